@@ -1,0 +1,95 @@
+"""Entry point of the ``clogkit`` command.
+
+Each subcommand lives in its own module of this package and exposes a click command (or
+group) named ``command``; :data:`SUBCOMMANDS` lists them. Subcommand modules import their
+heavy dependencies inside the command body, so ``clogkit --help`` stays fast.
+
+User errors (:class:`clogkit.errors.ClogkitError`, bad options) print one line on stderr
+and exit with status 2; ``--debug`` shows the traceback instead.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+import click
+
+from clogkit._version import __version__
+from clogkit.errors import ClogkitError
+
+#: Subcommand modules under ``clogkit.cli``, each defining ``command``.
+SUBCOMMANDS = [
+    "info",
+]
+
+EXIT_USER_ERROR = 2
+
+
+class _LazyGroup(click.Group):
+    """A group whose subcommands are imported only when listed or invoked."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted(name.replace("_", "-") for name in SUBCOMMANDS)
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        module_name = cmd_name.replace("-", "_")
+        if module_name not in SUBCOMMANDS:
+            return None
+        module = importlib.import_module(f"clogkit.cli.{module_name}")
+        return module.command
+
+
+@click.group(cls=_LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, "--version", "-V", prog_name="clogkit")
+@click.option("--debug", is_flag=True, help="Show full tracebacks for errors.")
+@click.pass_context
+def cli(ctx: click.Context, debug: bool) -> None:
+    """clogkit: clogging of soft particles in 2D hoppers.
+
+    Analyse hopper videos, fit rheometer data, simulate the bubble model, validate the
+    analysis on synthetic videos and compare experiments with simulations.
+    """
+    ctx.ensure_object(dict)
+    ctx.obj["debug"] = debug
+
+
+def _one_line(message: str) -> str:
+    return " ".join(str(message).split())
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the CLI; returns the exit status (0 ok, 1 a check failed, 2 a user error)."""
+    args = sys.argv[1:] if argv is None else list(argv)
+    debug = "--debug" in args
+    try:
+        cli.main(args=args, prog_name="clogkit", standalone_mode=False)
+    except click.exceptions.Exit as exc:
+        return exc.exit_code
+    except click.exceptions.Abort:
+        click.echo("clogkit: aborted", err=True)
+        return 130
+    except click.UsageError as exc:
+        if debug:
+            raise
+        command = exc.ctx.command_path if exc.ctx is not None else "clogkit"
+        click.echo(f"{command}: error: {_one_line(exc.format_message())}", err=True)
+        return EXIT_USER_ERROR
+    except click.ClickException as exc:
+        if debug:
+            raise
+        click.echo(f"clogkit: error: {_one_line(exc.format_message())}", err=True)
+        return exc.exit_code
+    except ClogkitError as exc:
+        if debug:
+            raise
+        click.echo(f"clogkit: error: {_one_line(str(exc))}", err=True)
+        return EXIT_USER_ERROR
+    except KeyboardInterrupt:
+        click.echo("clogkit: interrupted", err=True)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
