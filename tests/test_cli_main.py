@@ -12,8 +12,12 @@ from clogkit.errors import InputError
 
 
 def run(*args):
-    return subprocess.run([sys.executable, "-m", "clogkit.cli.main", *args],
-                          capture_output=True, text=True, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "clogkit.cli.main", *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
 
 
 def test_version():
@@ -42,8 +46,11 @@ def test_user_error_is_one_line_and_debug_shows_traceback(monkeypatch, capsys):
         raise InputError("trial.avi", "not a video")
 
     monkeypatch.setattr(cli_main, "SUBCOMMANDS", [*cli_main.SUBCOMMANDS, "boom"])
-    monkeypatch.setattr(cli_main._LazyGroup, "get_command",
-                        lambda self, ctx, name: boom if name == "boom" else None)
+    monkeypatch.setattr(
+        cli_main._LazyGroup,
+        "get_command",
+        lambda self, ctx, name: boom if name == "boom" else None,
+    )
     assert cli_main.main(["boom"]) == 2
     err = capsys.readouterr().err
     assert err.strip() == "clogkit: error: trial.avi: not a video"

@@ -14,20 +14,28 @@ SQ2 = math.sqrt(2.0)
 @pytest.fixture
 def h45():
     # Exit from x=-1 to x=1, walls at 45° rising to y=10, box to y=15, lid.
-    return Hopper(exit_width=2.0, wall_angle_deg=45.0, funnel_height=10.0, box_height=5.0,
-                  lid=True)
+    return Hopper(
+        exit_width=2.0, wall_angle_deg=45.0, funnel_height=10.0, box_height=5.0, lid=True
+    )
 
 
 def test_segments_and_names(h45):
     np.testing.assert_allclose(
         h45.segments,
-        [[-1, 0, -11, 10], [1, 0, 11, 10], [-11, 10, -11, 15], [11, 10, 11, 15],
-         [-11, 15, 11, 15]],
+        [
+            [-1, 0, -11, 10],
+            [1, 0, 11, 10],
+            [-11, 10, -11, 15],
+            [11, 10, 11, 15],
+            [-11, 15, 11, 15],
+        ],
     )
     assert h45.segment_names == ("left_wall", "right_wall", "left_box", "right_box", "lid")
     np.testing.assert_allclose(
         h45.inward_normals,
-        [[1 / SQ2, 1 / SQ2], [-1 / SQ2, 1 / SQ2], [1, 0], [-1, 0], [0, -1]], atol=1e-15)
+        [[1 / SQ2, 1 / SQ2], [-1 / SQ2, 1 / SQ2], [1, 0], [-1, 0], [0, -1]],
+        atol=1e-15,
+    )
 
 
 def test_distance_to_flat_stretch_of_both_walls(h45):
@@ -74,8 +82,12 @@ def test_width_and_asymmetric_angles():
     left, right = h.x_limits_at(2.0)
     assert right - left == pytest.approx(expected)
     seg = h.segments
-    assert math.degrees(math.atan2(seg[0, 3] - seg[0, 1], seg[0, 0] - seg[0, 2])) == pytest.approx(60)
-    assert math.degrees(math.atan2(seg[1, 3] - seg[1, 1], seg[1, 2] - seg[1, 0])) == pytest.approx(30)
+    assert math.degrees(math.atan2(seg[0, 3] - seg[0, 1], seg[0, 0] - seg[0, 2])) == pytest.approx(
+        60
+    )
+    assert math.degrees(math.atan2(seg[1, 3] - seg[1, 1], seg[1, 2] - seg[1, 0])) == pytest.approx(
+        30
+    )
 
 
 def test_scalar_kernel_matches_vectorised(h45):
@@ -94,10 +106,16 @@ def test_scaled_keeps_angles(h45):
     assert s.wall_angle_deg == h45.wall_angle_deg
 
 
-@pytest.mark.parametrize("kwargs", [{"exit_width": 0.0}, {"exit_width": -1.0},
-                                    {"exit_width": 1.0, "wall_angle_deg": 0.0},
-                                    {"exit_width": 1.0, "wall_angle_deg": 95.0},
-                                    {"exit_width": 1.0, "funnel_height": 0.0}])
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"exit_width": 0.0},
+        {"exit_width": -1.0},
+        {"exit_width": 1.0, "wall_angle_deg": 0.0},
+        {"exit_width": 1.0, "wall_angle_deg": 95.0},
+        {"exit_width": 1.0, "funnel_height": 0.0},
+    ],
+)
 def test_bad_geometry_is_an_error(kwargs):
     with pytest.raises(ParameterError):
         Hopper(**kwargs)

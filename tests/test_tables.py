@@ -12,10 +12,22 @@ from clogkit.errors import InputError, TableError
 
 def _trials_row(**overrides):
     row = {
-        "trial": "t0", "source": "video.avi", "kind": "experiment", "material": "emulsion",
-        "outcome": "clogged", "n_initial": 800, "n_remaining": 112, "clogged": True,
-        "arch_size": 2, "t_end": 12.5, "d": 20.0, "d_std": 0.6, "w": 27.0,
-        "w_over_d": 1.35, "hopper_angle_deg": 34.0, "length_unit": "px",
+        "trial": "t0",
+        "source": "video.avi",
+        "kind": "experiment",
+        "material": "emulsion",
+        "outcome": "clogged",
+        "n_initial": 800,
+        "n_remaining": 112,
+        "clogged": True,
+        "arch_size": 2,
+        "t_end": 12.5,
+        "d": 20.0,
+        "d_std": 0.6,
+        "w": 27.0,
+        "w_over_d": 1.35,
+        "hopper_angle_deg": 34.0,
+        "length_unit": "px",
     }
     row.update(overrides)
     return row
@@ -23,21 +35,58 @@ def _trials_row(**overrides):
 
 def valid_frames():
     return {
-        "detections": pd.DataFrame({"frame": [0, 0, 1], "x": [1.0, 2.5, 3.0],
-                                    "y": [4.0, 5.0, 6.0], "r": [3.0, 3.1, 2.9]}),
-        "tracks": pd.DataFrame({"frame": [0, 1], "x": [1.0, 1.5], "y": [2.0, 2.5],
-                                "r": [3.0, 3.0], "particle": [7, 7], "vx": [np.nan, 0.5],
-                                "vy": [np.nan, 0.5]}),
-        "trials": pd.DataFrame([_trials_row(),
-                                _trials_row(trial="t1", outcome="unfinished", clogged=None,
-                                            arch_size=None)]),
-        "pclog": pd.DataFrame({"w_over_d": [1.0, 1.5], "n_trials": [50, 50],
-                               "n_clogged": [45, 10], "p_clog": [0.9, 0.2],
-                               "p_lo": [0.79, 0.11], "p_hi": [0.96, 0.33]}),
-        "fits": pd.DataFrame({"a": [1.37], "a_lo": [1.3], "a_hi": [1.44], "b": [0.12],
-                              "b_lo": [0.08], "b_hi": [0.18], "method": ["ls"]}),
-        "trajectory": pd.DataFrame({"t": [0.0], "particle": [0], "x": [0.0], "y": [5.0],
-                                    "vx": [0.0], "vy": [-1.0], "r": [1.0]}),
+        "detections": pd.DataFrame(
+            {"frame": [0, 0, 1], "x": [1.0, 2.5, 3.0], "y": [4.0, 5.0, 6.0], "r": [3.0, 3.1, 2.9]}
+        ),
+        "tracks": pd.DataFrame(
+            {
+                "frame": [0, 1],
+                "x": [1.0, 1.5],
+                "y": [2.0, 2.5],
+                "r": [3.0, 3.0],
+                "particle": [7, 7],
+                "vx": [np.nan, 0.5],
+                "vy": [np.nan, 0.5],
+            }
+        ),
+        "trials": pd.DataFrame(
+            [
+                _trials_row(),
+                _trials_row(trial="t1", outcome="unfinished", clogged=None, arch_size=None),
+            ]
+        ),
+        "pclog": pd.DataFrame(
+            {
+                "w_over_d": [1.0, 1.5],
+                "n_trials": [50, 50],
+                "n_clogged": [45, 10],
+                "p_clog": [0.9, 0.2],
+                "p_lo": [0.79, 0.11],
+                "p_hi": [0.96, 0.33],
+            }
+        ),
+        "fits": pd.DataFrame(
+            {
+                "a": [1.37],
+                "a_lo": [1.3],
+                "a_hi": [1.44],
+                "b": [0.12],
+                "b_lo": [0.08],
+                "b_hi": [0.18],
+                "method": ["ls"],
+            }
+        ),
+        "trajectory": pd.DataFrame(
+            {
+                "t": [0.0],
+                "particle": [0],
+                "x": [0.0],
+                "y": [5.0],
+                "vx": [0.0],
+                "vy": [-1.0],
+                "r": [1.0],
+            }
+        ),
     }
 
 
@@ -104,7 +153,8 @@ def test_round_trip_with_provenance(tmp_path, kind, suffix):
             np.testing.assert_allclose(left.astype(float), right.astype(float))
         else:
             assert [None if pd.isna(v) else v for v in left] == [
-                None if pd.isna(v) else v for v in right]
+                None if pd.isna(v) else v for v in right
+            ]
     meta = tables.read_provenance(path)
     assert meta["parameters"] == {"seed": 3}
     assert meta["clogkit_version"]

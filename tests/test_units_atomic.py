@@ -12,10 +12,20 @@ from clogkit.units import parse_quantity, unit_factor
 
 @pytest.mark.parametrize(
     ("text", "quantity", "expected"),
-    [("13.1mm", "length", 0.0131), ("40nm", "length", 40e-9), ("400 um", "length", 4e-4),
-     ("400µm", "length", 4e-4), ("140kPa", "pressure", 1.4e5), ("70GPa", "pressure", 7e10),
-     ("5mN", "force", 5e-3), ("2 min", "time", 120.0), ("1.5g/cm3", "density", 1500.0),
-     ("1e3kg/m3", "density", 1000.0), ("3µN.m", "torque", 3e-6), ("10 g.cm", "torque", 9.80665e-4)],
+    [
+        ("13.1mm", "length", 0.0131),
+        ("40nm", "length", 40e-9),
+        ("400 um", "length", 4e-4),
+        ("400µm", "length", 4e-4),
+        ("140kPa", "pressure", 1.4e5),
+        ("70GPa", "pressure", 7e10),
+        ("5mN", "force", 5e-3),
+        ("2 min", "time", 120.0),
+        ("1.5g/cm3", "density", 1500.0),
+        ("1e3kg/m3", "density", 1000.0),
+        ("3µN.m", "torque", 3e-6),
+        ("10 g.cm", "torque", 9.80665e-4),
+    ],
 )
 def test_parse_quantity(text, quantity, expected):
     assert parse_quantity(text, quantity) == pytest.approx(expected, rel=1e-12)

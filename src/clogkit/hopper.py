@@ -63,8 +63,12 @@ def _closest_points(points, segments):
     for i in range(n):
         for k in range(m):
             cx, cy, dist = closest_point_on_segment(
-                points[i, 0], points[i, 1],
-                segments[k, 0], segments[k, 1], segments[k, 2], segments[k, 3],
+                points[i, 0],
+                points[i, 1],
+                segments[k, 0],
+                segments[k, 1],
+                segments[k, 2],
+                segments[k, 3],
             )
             closest[i, k, 0] = cx
             closest[i, k, 1] = cy
@@ -132,7 +136,9 @@ class Hopper:
     @property
     def right_angle_deg(self) -> float:
         """Right wall angle to the horizontal (degrees)."""
-        angle = self.wall_angle_deg if self.right_wall_angle_deg is None else self.right_wall_angle_deg
+        angle = (
+            self.wall_angle_deg if self.right_wall_angle_deg is None else self.right_wall_angle_deg
+        )
         return float(angle)
 
     @property
@@ -209,7 +215,9 @@ class Hopper:
         direction /= np.linalg.norm(direction, axis=1)[:, None]
         # Left-hand normal of the direction vector; fix the sign per wall below.
         normals = np.column_stack([-direction[:, 1], direction[:, 0]])
-        centre = np.array([self.exit_x, self.exit_y + 0.5 * (self.funnel_height + self.box_height)])
+        centre = np.array(
+            [self.exit_x, self.exit_y + 0.5 * (self.funnel_height + self.box_height)]
+        )
         midpoints = 0.5 * (segs[:, :2] + segs[:, 2:])
         flip = np.einsum("ij,ij->i", centre - midpoints, normals) < 0
         normals[flip] *= -1
@@ -245,7 +253,7 @@ class Hopper:
         the corner).
         """
         pts = np.atleast_2d(np.asarray(points, dtype=np.float64))
-        closest, distance = self.closest_points(pts)
+        _, distance = self.closest_points(pts)
         segs = self.segments
         side = np.einsum("nmk,mk->nm", pts[:, None, :] - segs[None, :, :2], self.inward_normals)
         return np.where(side < 0, -distance, distance)
@@ -350,7 +358,10 @@ class PixelFrame:
         pts = np.atleast_2d(np.asarray(points_px, dtype=np.float64))
         ox, oy = self.origin_px
         return np.column_stack(
-            [(pts[:, 0] - ox) / self.px_per_unit, self._y_sign * (pts[:, 1] - oy) / self.px_per_unit]
+            [
+                (pts[:, 0] - ox) / self.px_per_unit,
+                self._y_sign * (pts[:, 1] - oy) / self.px_per_unit,
+            ]
         )
 
     def length_to_pixels(self, length: np.ndarray | float) -> np.ndarray | float:

@@ -226,11 +226,17 @@ def validate(df: pd.DataFrame, kind: str, *, name: str | None = None) -> pd.Data
     missing = [c.name for c in contract if c.name not in df.columns]
     problems = []
     if missing:
-        problems.append("missing column" + ("s " if len(missing) > 1 else " ") + ", ".join(missing))
+        problems.append(
+            "missing column" + ("s " if len(missing) > 1 else " ") + ", ".join(missing)
+        )
     mistyped = []
     for column in (*contract, *OPTIONAL.get(kind, ())):
         if column.name in df.columns and not _matches(df[column.name], column):
-            hint = " (has missing values)" if df[column.name].isna().any() and not column.nullable else ""
+            hint = (
+                " (has missing values)"
+                if df[column.name].isna().any() and not column.nullable
+                else ""
+            )
             mistyped.append(f"{column.name} should be {column.dtype}{hint}")
     if mistyped:
         problems.append("wrong type: " + "; ".join(mistyped))
@@ -239,8 +245,10 @@ def validate(df: pd.DataFrame, kind: str, *, name: str | None = None) -> pd.Data
             if col in df.columns:
                 bad = sorted(set(df[col].dropna().astype(str)) - set(allowed))
                 if bad:
-                    problems.append(f"{col} has unknown value(s) {', '.join(bad)} "
-                                    f"(allowed: {', '.join(allowed)})")
+                    problems.append(
+                        f"{col} has unknown value(s) {', '.join(bad)} "
+                        f"(allowed: {', '.join(allowed)})"
+                    )
     if problems:
         raise TableError(f"{label} does not meet the {kind} contract: " + "; ".join(problems))
     return df
@@ -261,7 +269,9 @@ def coerce(df: pd.DataFrame, kind: str) -> pd.DataFrame:
         elif column.dtype == "bool":
             out[column.name] = out[column.name].map(_to_bool).astype("boolean")
         elif column.dtype == "str":
-            out[column.name] = out[column.name].astype(object).where(out[column.name].notna(), None)
+            out[column.name] = (
+                out[column.name].astype(object).where(out[column.name].notna(), None)
+            )
         else:
             out[column.name] = out[column.name].astype(_PANDAS_DTYPE[column.dtype])
     return out
@@ -366,7 +376,9 @@ def read_table(path: str | os.PathLike, kind: str | None = None) -> pd.DataFrame
     except pd.errors.EmptyDataError:
         raise InputError(path, "the file is empty") from None
     except Exception as exc:  # parser errors of pandas/pyarrow come in many types
-        raise InputError(path, f"cannot be read as a table ({type(exc).__name__}: {exc})") from None
+        raise InputError(
+            path, f"cannot be read as a table ({type(exc).__name__}: {exc})"
+        ) from None
     if kind is not None:
         validate(df, kind, name=str(path))
         df = coerce(df, kind)

@@ -33,8 +33,16 @@ BASE_UNITS = {
     "pressure": {"Pa": 1.0, "bar": 1e5},
     "time": {"s": 1.0, "min": 60.0, "h": 3600.0},
     "torque": {"N.m": 1.0, "Nm": 1.0, "N·m": 1.0, "g.cm": 9.80665e-5, "g·cm": 9.80665e-5},
-    "density": {"kg/m3": 1.0, "kg/m^3": 1.0, "kg/m³": 1.0, "g/cm3": 1e3, "g/cm^3": 1e3,
-                "g/cm³": 1e3, "g/mL": 1e3, "g/ml": 1e3},
+    "density": {
+        "kg/m3": 1.0,
+        "kg/m^3": 1.0,
+        "kg/m³": 1.0,
+        "g/cm3": 1e3,
+        "g/cm^3": 1e3,
+        "g/cm³": 1e3,
+        "g/mL": 1e3,
+        "g/ml": 1e3,
+    },
     "acceleration": {"m/s2": 1.0, "m/s^2": 1.0, "m/s²": 1.0},
 }
 

@@ -21,6 +21,7 @@ from clogkit.errors import ClogkitError
 #: Subcommand modules under ``clogkit.cli``, each defining ``command``.
 SUBCOMMANDS = [
     "info",
+    "sweep",
 ]
 
 EXIT_USER_ERROR = 2

@@ -1,0 +1,122 @@
+"""``clogkit sweep``: many simulator runs over g and w/d, resumable, on Dask."""
+
+from __future__ import annotations
+
+import shlex
+import sys
+
+import click
+
+from clogkit.errors import ClogkitError
+
+
+@click.command(name="sweep")
+@click.option(
+    "--g",
+    "g_values",
+    type=float,
+    multiple=True,
+    required=True,
+    help="Gravity g (repeat for several); g/F0 is the control parameter.",
+)
+@click.option("--f0", type=float, default=1.0, show_default=True, help="Contact stiffness F0.")
+@click.option(
+    "--w-over-d",
+    "widths",
+    required=True,
+    help="Exit widths w/d: START:STOP:STEP (inclusive) or a comma list.",
+)
+@click.option("--runs", type=int, required=True, help="Runs per (g, w/d) point.")
+@click.option("--n", type=int, default=800, show_default=True, help="Droplets per run.")
+@click.option(
+    "--seed",
+    type=int,
+    default=0,
+    show_default=True,
+    help="Sweep seed; each run's seed derives from it and the run's identity.",
+)
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(file_okay=False),
+    required=True,
+    help="Output folder (trials.csv, sweep.json); rerun to resume.",
+)
+@click.option(
+    "--workers", type=int, default=None, help="Local worker processes (default: number of cores)."
+)
+@click.option(
+    "--scheduler",
+    default=None,
+    help="Address of a running Dask scheduler, e.g. tcp://10.0.0.5:8786.",
+)
+@click.option(
+    "--angle",
+    "wall_angle_deg",
+    type=float,
+    default=None,
+    help="Wall angle to the horizontal, degrees (default 34).",
+)
+@click.option(
+    "--dt", type=float, default=None, help="RK4 time step (default: 0.1; 1.0 at g<=1e-4)."
+)
+@click.option(
+    "--max-time",
+    type=float,
+    default=None,
+    help="Cap on simulated time; runs stopped by it are 'unfinished'.",
+)
+@click.option(
+    "--wall-force",
+    type=click.Choice(["corner", "normal"]),
+    default=None,
+    help="Wall-force reading at the exit corners (default corner).",
+)
+@click.option("--stop", default=None, help="Stop rule (default exact: max speed < 1e-10 ρg/c).")
+def command(
+    g_values,
+    f0,
+    widths,
+    runs,
+    n,
+    seed,
+    out_dir,
+    workers,
+    scheduler,
+    wall_angle_deg,
+    dt,
+    max_time,
+    wall_force,
+    stop,
+):
+    """Run every (g, w/d, run) simulation and record each trial row as it completes.
+
+    Rows go to OUT/trials.csv (trials contract plus run and seed), the parameters to
+    OUT/sweep.json. Killed or interrupted, rerun the same command: completed runs are
+    skipped, none is repeated or duplicated.
+    """
+    from clogkit.sim.sweep import parse_widths, run_sweep, sweep_from_options
+
+    spec = sweep_from_options(
+        g=g_values,
+        w_over_d=parse_widths(widths),
+        runs=runs,
+        f0=f0,
+        n=n,
+        seed=seed,
+        wall_angle_deg=wall_angle_deg,
+        dt=dt,
+        max_time=max_time,
+        wall_force=wall_force,
+        stop=stop,
+    )
+    command_line = "clogkit " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    report = run_sweep(spec, out_dir, workers=workers, scheduler=scheduler, command=command_line)
+    click.echo(
+        f"sweep: {report.total} runs, {report.already_done} already done, "
+        f"{report.completed} completed now, {len(report.failed)} failed "
+        f"({report.wall_s:.1f} s); table: {out_dir}/trials.csv",
+        err=True,
+    )
+    if report.failed:
+        raise ClogkitError(f"{len(report.failed)} run(s) failed; see {out_dir}/errors.log")

@@ -1,0 +1,421 @@
+"""Render simulated hopper runs as synthetic videos that look like the lab's.
+
+Two looks, matched to the paper's experiments:
+
+``emulsion``
+    Grey-scale, back-lit oil droplets in water: bright disks with dark refracting rims on
+    a grey background, the hopper walls dark. Oil rises, so raw videos show the flow
+    going *up* the image (``flow="up"``, the default for this style).
+``hydrogel``
+    Colour: translucent green polyacrylamide beads with a darker rim and a specular
+    highlight, on a light background, acrylic walls; the beads fall, flow *down*.
+
+Realistic imperfections, each a parameter of :class:`RenderOptions`: sensor noise
+(Gaussian, grey levels), optical blur (Gaussian, px), uneven illumination (a smooth
+vignette plus a left-right gradient) and compression (JPEG at a given quality, applied
+frame by frame, as MJPG cameras do).
+
+The truth written beside a video (``FILE.truth.json``) holds the trial row in pixels
+(``d, w, hopper_angle_deg, n_initial, n_remaining, clogged, arch_size, clog_frame``) and
+the true per-frame positions and radii of the particles in view.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Iterator
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from clogkit.errors import InputError, ParameterError
+from clogkit.hopper import Hopper, PixelFrame
+from clogkit.io.atomic import atomic_write_json, provenance
+from clogkit.sim import render_kernels
+
+STYLES = ("emulsion", "hydrogel")
+
+
+@dataclass(frozen=True)
+class RenderOptions:
+    """How to draw a run.
+
+    Parameters
+    ----------
+    style : {"emulsion", "hydrogel"}
+    px_per_d : float
+        Pixels per mean particle diameter d = 2⟨R⟩.
+    fps : float
+        Frame rate written into the video (one frame per trajectory sample).
+    size : (int, int), optional
+        Frame ``(width, height)`` in px; the view is centred on the exit horizontally and
+        holds the exit near its downstream edge. Default: the whole chamber plus margins.
+    flow : {"up", "down"}, optional
+        Direction of flow in the image; default ``"up"`` for emulsion, ``"down"`` for
+        hydrogel.
+    noise_sd : float
+        Sensor noise, standard deviation in grey levels (0-255 scale).
+    blur_sigma : float
+        Gaussian blur of the optics, px (0: none).
+    illumination : float
+        Relative amplitude of uneven illumination (0: perfectly flat).
+    jpeg_quality : int, optional
+        Compress every frame as JPEG at this quality (1-100); None: no compression.
+    margin_d : float
+        Margin around the chamber and below the exit, in diameters.
+    seed : int
+        Seed of the noise.
+    """
+
+    style: str = "emulsion"
+    px_per_d: float = 16.0
+    fps: float = 10.0
+    size: tuple[int, int] | None = None
+    flow: str | None = None
+    noise_sd: float = 3.0
+    blur_sigma: float = 0.6
+    illumination: float = 0.12
+    jpeg_quality: int | None = None
+    margin_d: float = 1.5
+    seed: int = 0
+
+    def __post_init__(self):
+        if self.style not in STYLES:
+            raise ParameterError(f"style must be one of {', '.join(STYLES)}, got {self.style!r}")
+        if not self.px_per_d >= 4:
+            raise ParameterError(f"px_per_d must be at least 4, got {self.px_per_d}")
+        if not self.fps > 0:
+            raise ParameterError(f"fps must be positive, got {self.fps}")
+        if self.flow not in (None, "up", "down"):
+            raise ParameterError(f"flow must be 'up' or 'down', got {self.flow!r}")
+        if self.noise_sd < 0 or self.blur_sigma < 0 or self.illumination < 0:
+            raise ParameterError("noise_sd, blur_sigma and illumination must be >= 0")
+        if self.jpeg_quality is not None and not 1 <= self.jpeg_quality <= 100:
+            raise ParameterError(f"jpeg_quality must be in 1..100, got {self.jpeg_quality}")
+        if self.size is not None and (len(self.size) != 2 or min(self.size) < 16):
+            raise ParameterError(f"size must be WxH with both at least 16 px, got {self.size}")
+
+    @property
+    def image_flow(self) -> str:
+        """The flow direction in the image."""
+        if self.flow is not None:
+            return self.flow
+        return "up" if self.style == "emulsion" else "down"
+
+
+def parse_size(text: str | None) -> tuple[int, int] | None:
+    """``"640x480"`` → ``(640, 480)``; None stays None."""
+    if text is None:
+        return None
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise ParameterError(f"size must look like 640x480, got {text!r}") from None
+    return w, h
+
+
+def pixel_frame(
+    hopper: Hopper, mean_radius: float, options: RenderOptions
+) -> tuple[PixelFrame, tuple[int, int]]:
+    """Where the hopper lands in the image, and the frame size ``(width, height)``."""
+    px_per_unit = options.px_per_d / (2.0 * mean_radius)
+    margin = options.margin_d * 2.0 * mean_radius
+    segs = hopper.segments
+    x_lo, x_hi = segs[:, [0, 2]].min() - margin, segs[:, [0, 2]].max() + margin
+    y_hi = segs[:, [1, 3]].max() + margin
+    y_lo = hopper.exit_y - 2.0 * margin
+    if options.size is None:
+        width = int(math.ceil((x_hi - x_lo) * px_per_unit))
+        height = int(math.ceil((y_hi - y_lo) * px_per_unit))
+    else:
+        width, height = options.size
+    # The exit sits one downstream margin (2·margin) inside the downstream image edge.
+    if options.size is None:
+        ox = (hopper.exit_x - x_lo) * px_per_unit
+    else:
+        ox = width / 2.0  # a cropped view is centred on the exit
+    below = 2.0 * margin * px_per_unit
+    oy = height - below if options.image_flow == "down" else below
+    return PixelFrame(origin_px=(ox, oy), px_per_unit=px_per_unit, flow=options.image_flow), (
+        width,
+        height,
+    )
+
+
+def _background(
+    hopper: Hopper, frame: PixelFrame, size: tuple[int, int], options: RenderOptions
+) -> np.ndarray:
+    width, height = size
+    jj, ii = np.meshgrid(np.arange(width) + 0.0, np.arange(height) + 0.0)
+    pts = frame.from_pixels(np.column_stack([jj.ravel(), ii.ravel()]))
+    inside = hopper.contains(pts) | (pts[:, 1] <= hopper.exit_y)
+    # Above the funnel top, the chamber continues as the box, if any, else stays open.
+    inside |= pts[:, 1] >= hopper.exit_y + hopper.funnel_height
+    if hopper.box_height > 0:
+        left, right = hopper.x_limits_at(hopper.exit_y + hopper.funnel_height)
+        above = pts[:, 1] >= hopper.exit_y + hopper.funnel_height
+        inside &= ~above | ((pts[:, 0] > left) & (pts[:, 0] < right))
+    inside = inside.reshape(height, width)
+    if options.style == "emulsion":
+        canvas = np.where(inside, 128.0, 45.0).astype(np.float32)
+    else:
+        open_colour = np.array([228.0, 230.0, 222.0], dtype=np.float32)
+        wall_colour = np.array([150.0, 162.0, 175.0], dtype=np.float32)
+        canvas = np.where(inside[..., None], open_colour, wall_colour).astype(np.float32)
+    return canvas
+
+
+def _illumination(size: tuple[int, int], amplitude: float) -> np.ndarray:
+    width, height = size
+    x = (np.arange(width) - width / 2.0) / max(width, height)
+    y = (np.arange(height) - height / 2.0) / max(width, height)
+    xx, yy = np.meshgrid(x, y)
+    return (1.0 - amplitude * (2.0 * (xx**2 + yy**2)) + 0.5 * amplitude * xx).astype(np.float32)
+
+
+def _finish(
+    canvas: np.ndarray, light: np.ndarray, options: RenderOptions, rng: np.random.Generator
+) -> np.ndarray:
+    import cv2
+
+    image = canvas * (light if canvas.ndim == 2 else light[..., None])
+    if options.blur_sigma > 0:
+        image = cv2.GaussianBlur(image, (0, 0), options.blur_sigma)
+    if options.noise_sd > 0:
+        image = image + rng.normal(0.0, options.noise_sd, size=image.shape).astype(np.float32)
+    out = np.clip(np.rint(image), 0, 255).astype(np.uint8)
+    if options.jpeg_quality is not None:
+        code = cv2.cvtColor(out, cv2.COLOR_RGB2BGR) if out.ndim == 3 else out
+        _, buf = cv2.imencode(".jpg", code, [cv2.IMWRITE_JPEG_QUALITY, options.jpeg_quality])
+        decoded = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+        out = cv2.cvtColor(decoded, cv2.COLOR_BGR2RGB) if out.ndim == 3 else decoded
+    return out
+
+
+def render_frames(
+    trajectory: pd.DataFrame, hopper: Hopper, options: RenderOptions, *, mean_radius: float = 1.0
+) -> Iterator[tuple[np.ndarray, pd.DataFrame]]:
+    """Yield ``(frame, truth)`` for every time sample of a trajectory.
+
+    Parameters
+    ----------
+    trajectory : DataFrame
+        ``trajectory`` contract (t, particle, x, y, vx, vy, r; simulation units).
+    hopper : Hopper
+        The run's hopper (simulation units).
+    options : RenderOptions
+    mean_radius : float
+        ⟨R⟩ of the run, which ``px_per_d`` refers to.
+
+    Yields
+    ------
+    frame : ndarray
+        uint8, (H, W) for emulsion, (H, W, 3) RGB for hydrogel.
+    truth : DataFrame
+        ``frame, particle, x, y, r`` in pixels (image coordinates) of the particles whose
+        disk is at least partly in view, plus ``in_view`` (fully inside the frame).
+    """
+    frame_map, size = pixel_frame(hopper, mean_radius, options)
+    width, height = size
+    background = _background(hopper, frame_map, size, options)
+    light = _illumination(size, options.illumination)
+    rng = np.random.default_rng(options.seed)
+    scale = frame_map.px_per_unit
+    for index, (_, snap) in enumerate(trajectory.groupby("t", sort=True)):
+        px = frame_map.to_pixels(snap[["x", "y"]].to_numpy())
+        radius = snap["r"].to_numpy() * scale
+        visible = (
+            (px[:, 0] + radius > 0)
+            & (px[:, 0] - radius < width)
+            & (px[:, 1] + radius > 0)
+            & (px[:, 1] - radius < height)
+        )
+        xs = np.ascontiguousarray(px[visible, 0])
+        ys = np.ascontiguousarray(px[visible, 1])
+        rs = np.ascontiguousarray(radius[visible])
+        canvas = background.copy()
+        if options.style == "emulsion":
+            render_kernels.paint_emulsion(canvas, xs, ys, rs, 215.0, 40.0, 0.18, 1.0)
+        else:
+            render_kernels.paint_hydrogel(
+                canvas,
+                xs,
+                ys,
+                rs,
+                np.array([70.0, 175.0, 80.0]),
+                np.array([25.0, 100.0, 40.0]),
+                0.6,
+                40.0,
+                1.0,
+            )
+        image = _finish(canvas, light, options, rng)
+        in_view = (xs - rs >= 0) & (xs + rs <= width) & (ys - rs >= 0) & (ys + rs <= height)
+        truth = pd.DataFrame(
+            {
+                "frame": index,
+                "particle": snap["particle"].to_numpy()[visible],
+                "x": xs,
+                "y": ys,
+                "r": rs,
+                "in_view": in_view,
+            }
+        )
+        yield image, truth
+
+
+def clog_frame(
+    truth_frames: list[pd.DataFrame], hopper: Hopper, frame_map: PixelFrame
+) -> int | None:
+    """First frame after which the number of particles in the hopper never changes.
+
+    ``hopper`` is in the run's units; ``frame_map`` maps them to the frames' pixels.
+    """
+    counts = []
+    for truth in truth_frames:
+        pts = frame_map.from_pixels(truth[["x", "y"]].to_numpy())
+        counts.append(int(hopper.contains(pts).sum()) if len(truth) else 0)
+    if not counts:
+        return None
+    last = len(counts) - 1
+    while last > 0 and counts[last - 1] == counts[-1]:
+        last -= 1
+    return last
+
+
+def render_run(
+    run, out_file: str | os.PathLike, options: RenderOptions, *, codec: str | None = None
+) -> dict:
+    """Render a simulated run to a video plus ``<out_file>.truth.json``; return the truth.
+
+    Parameters
+    ----------
+    run : SimResult or path
+        A result of :func:`clogkit.sim.run.run_simulation` with a trajectory, or a run
+        folder written with ``--trajectory``.
+    out_file : path
+        Video file (``.avi``: lossless FFV1 unless ``codec="MJPG"``; ``.mp4``; ``.tif``).
+    options : RenderOptions
+    codec : str, optional
+        Passed to :func:`clogkit.io.video.write_video`.
+
+    Returns
+    -------
+    dict
+        The truth: ``{"trial": {...}, "frames": [...], "render": {...}, "provenance"}``.
+    """
+    from clogkit.io.video import write_tiff_stack, write_video
+    from clogkit.sim.run import SimResult, load_run
+
+    if not isinstance(run, SimResult):
+        run = load_run(run)
+    if run.trajectory is None or len(run.trajectory) == 0:
+        raise InputError(
+            getattr(run, "source", "run"),
+            "the run has no trajectory (simulate with --trajectory to render it)",
+        )
+    mean_radius = float(run.params.radius_mean)
+    frame_map, size = pixel_frame(run.hopper, mean_radius, options)
+    truths: list[pd.DataFrame] = []
+
+    def frames():
+        for image, truth in render_frames(
+            run.trajectory, run.hopper, options, mean_radius=mean_radius
+        ):
+            truths.append(truth)
+            yield image
+
+    out_file = Path(out_file)
+    if out_file.suffix.lower() in (".tif", ".tiff"):
+        write_tiff_stack(out_file, frames())
+    else:
+        write_video(out_file, frames(), fps=options.fps, codec=codec)
+
+    scale = frame_map.px_per_unit
+    row = run.trial_row
+    d_px = float(row["d"]) * scale
+    first = truths[0]
+    last = truths[-1]
+    hopper_pts = [frame_map.from_pixels(t[["x", "y"]].to_numpy()) for t in (first, last)]
+    n_initial = int(run.hopper.contains(hopper_pts[0]).sum()) if len(first) else 0
+    n_remaining = int(run.hopper.contains(hopper_pts[1]).sum()) if len(last) else 0
+    trial = {
+        "trial": row["trial"],
+        "source": os.fspath(out_file),
+        "kind": "simulation",
+        "material": options.style,
+        "outcome": row["outcome"],
+        "clogged": row["clogged"],
+        "arch_size": row["arch_size"],
+        "n_initial": n_initial,
+        "n_remaining": n_remaining,
+        "n_initial_sim": int(row["n_initial"]),
+        "d": d_px,
+        "d_std": float(row["d_std"]) * scale,
+        "w": float(row["w"]) * scale,
+        "w_over_d": float(row["w"]) / float(row["d"]),
+        "hopper_angle_deg": float(row["hopper_angle_deg"]),
+        "length_unit": "px",
+        "clog_frame": clog_frame(truths, run.hopper, frame_map) if row["clogged"] else None,
+        "n_frames": len(truths),
+        "fps": options.fps,
+        "flow": options.image_flow,
+        "exit_px": list(frame_map.origin_px),
+        "px_per_R": scale,
+        "arch_particles": [int(p) for p in run.final.loc[run.final["in_arch"], "particle"]]
+        if "in_arch" in run.final
+        else [],
+    }
+    frames_out = [
+        {
+            "frame": int(t["frame"].iloc[0]) if len(t) else k,
+            "particle": t["particle"].astype(int).tolist(),
+            "x": np.round(t["x"].to_numpy(), 3).tolist(),
+            "y": np.round(t["y"].to_numpy(), 3).tolist(),
+            "r": np.round(t["r"].to_numpy(), 3).tolist(),
+            "in_view": t["in_view"].tolist(),
+        }
+        for k, t in enumerate(truths)
+    ]
+    render = {**asdict(options), "flow": options.image_flow, "size": list(size)}
+    truth = {
+        "trial": trial,
+        "render": render,
+        "frames": frames_out,
+        "provenance": provenance({"render": render, "sim": run.params.to_dict()}),
+    }
+    atomic_write_json(truth_path(out_file), truth)
+    return truth
+
+
+def truth_path(video: str | os.PathLike) -> Path:
+    """``FILE.truth.json`` beside a rendered video."""
+    video = Path(video)
+    return video.with_name(video.name + ".truth.json")
+
+
+def truth_detections(truth: dict) -> pd.DataFrame:
+    """The true per-frame particles of a truth record as a detections-like table."""
+    rows = [
+        pd.DataFrame({k: f[k] for k in ("particle", "x", "y", "r", "in_view")}).assign(
+            frame=f["frame"]
+        )
+        for f in truth["frames"]
+    ]
+    if not rows:
+        return pd.DataFrame(columns=["frame", "particle", "x", "y", "r", "in_view"])
+    return pd.concat(rows, ignore_index=True)[["frame", "particle", "x", "y", "r", "in_view"]]
+
+
+__all__ = [
+    "STYLES",
+    "RenderOptions",
+    "parse_size",
+    "pixel_frame",
+    "render_frames",
+    "render_run",
+    "truth_detections",
+    "truth_path",
+]

@@ -1,0 +1,374 @@
+"""Parameter sweeps of the hopper simulator: many runs, resumable, on Dask.
+
+A sweep is every combination of gravity ``g`` (with ``F0`` fixed, so ``g/F0`` varies),
+exit width ``w/d`` and run index. Each finished run's trial row is recorded in
+``DIR/trials.csv`` as soon as it completes; ``DIR/sweep.json`` holds the full parameter
+set. Rerunning the same sweep on the same folder skips the runs already recorded.
+
+Guarantees:
+
+* **Nothing lost, nothing doubled.** ``trials.csv`` is rewritten atomically (temporary
+  file, then rename) after each completed run, so a sweep killed at any moment, even by
+  ``SIGKILL``, leaves a readable table holding only complete runs, each once.
+* **Seeds independent of scheduling.** A run's seed is derived from (sweep seed, g, F0,
+  w/d, run index) alone (:func:`run_seed`), so 1 worker and 8 give identical rows; the
+  table is kept sorted by (g, w/d, run) so the files are identical too.
+* **No silent mixing.** Reusing a folder with different parameters is an error.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+from clogkit import tables
+from clogkit.errors import InputError, ParameterError
+from clogkit.io.atomic import atomic_write_json, atomic_write_text, to_jsonable
+
+TRIALS_FILE = "trials.csv"
+SPEC_FILE = "sweep.json"
+ERRORS_FILE = "errors.log"
+#: Columns that identify one run of a sweep.
+RUN_KEY = ("g_over_f0", "w_over_d", "run")
+_DECIMALS = 10  # w/d values from START:STOP:STEP are rounded to this many decimals
+
+
+def parse_widths(text: str) -> list[float]:
+    """Parse ``"START:STOP:STEP"`` (inclusive of STOP) or ``"0.8,0.85,0.9"`` into w/d values.
+
+    Examples
+    --------
+    >>> parse_widths("0.75:0.9:0.05")
+    [0.75, 0.8, 0.85, 0.9]
+    >>> parse_widths("1.75, 1.9")
+    [1.75, 1.9]
+    """
+    text = text.strip()
+    try:
+        if ":" in text:
+            parts = [float(p) for p in text.split(":")]
+            if len(parts) != 3:
+                raise ValueError
+            start, stop, step = parts
+            if step <= 0 or stop < start:
+                raise ParameterError(f"w/d range {text!r}: need START <= STOP and STEP > 0")
+            count = math.floor((stop - start) / step + 1e-9) + 1
+            values = [round(start + k * step, _DECIMALS) for k in range(count)]
+        else:
+            values = [round(float(p), _DECIMALS) for p in text.split(",") if p.strip()]
+    except ValueError:
+        raise ParameterError(
+            f"cannot read w/d values {text!r}: use START:STOP:STEP or a comma list"
+        ) from None
+    if not values or any(not v > 0 for v in values):
+        raise ParameterError(f"w/d values must be positive, got {text!r}")
+    if len(set(values)) != len(values):
+        raise ParameterError(f"w/d values repeat in {text!r}")
+    return values
+
+
+def run_seed(sweep_seed: int, g: float, f0: float, w_over_d: float, run: int) -> int:
+    """The seed of one run, from its identity only (not from scheduling order).
+
+    A BLAKE2 hash of the exact float values (``float.hex``) and integers, folded to 63
+    bits: stable across processes, machines and Python versions.
+    """
+    key = "|".join(
+        [
+            str(int(sweep_seed)),
+            float(g).hex(),
+            float(f0).hex(),
+            float(w_over_d).hex(),
+            str(int(run)),
+        ]
+    )
+    digest = hashlib.blake2b(key.encode(), digest_size=8).digest()
+    return int.from_bytes(digest, "little") & ((1 << 63) - 1)
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """Everything that defines a sweep (stored in ``sweep.json``).
+
+    Parameters
+    ----------
+    g : sequence of float
+        Gravity values; with ``f0`` they give g/F0.
+    w_over_d : sequence of float
+        Exit widths over the mean diameter d = 2⟨R⟩.
+    runs : int
+        Runs per (g, w/d) point.
+    f0 : float
+        Contact stiffness F0.
+    n : int
+        Droplets per run.
+    seed : int
+        Sweep seed from which every run's seed derives (:func:`run_seed`).
+    sim : dict
+        Further :class:`clogkit.sim.model.SimParams` fields shared by every run
+        (``wall_angle_deg``, ``dt``, ``max_time``, ``wall_force``, ``stop``, ...).
+    """
+
+    g: tuple[float, ...]
+    w_over_d: tuple[float, ...]
+    runs: int
+    f0: float = 1.0
+    n: int = 800
+    seed: int = 0
+    sim: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        object.__setattr__(self, "g", tuple(float(v) for v in self.g))
+        object.__setattr__(
+            self, "w_over_d", tuple(round(float(v), _DECIMALS) for v in self.w_over_d)
+        )
+        if not self.g or any(not v > 0 for v in self.g):
+            raise ParameterError(f"g values must be positive, got {list(self.g)}")
+        if not self.f0 > 0:
+            raise ParameterError(f"F0 must be positive, got {self.f0}")
+        if self.runs < 1:
+            raise ParameterError(f"runs must be >= 1, got {self.runs}")
+        if self.n < 1:
+            raise ParameterError(f"n must be >= 1, got {self.n}")
+        if len(set(self.g)) != len(self.g):
+            raise ParameterError(f"g values repeat: {list(self.g)}")
+
+    def tasks(self) -> list[dict]:
+        """One dict per run: g, f0, w_over_d, run, seed, n and the shared options."""
+        return [
+            {
+                "g": g,
+                "f0": self.f0,
+                "w_over_d": w,
+                "run": run,
+                "n": self.n,
+                "seed": run_seed(self.seed, g, self.f0, w, run),
+                "sim": dict(self.sim),
+            }
+            for g in self.g
+            for w in self.w_over_d
+            for run in range(self.runs)
+        ]
+
+    def to_dict(self) -> dict:
+        return to_jsonable(asdict(self))
+
+    @classmethod
+    def from_dict(cls, d: dict) -> SweepSpec:
+        return cls(
+            g=tuple(d["g"]),
+            w_over_d=tuple(d["w_over_d"]),
+            runs=int(d["runs"]),
+            f0=float(d["f0"]),
+            n=int(d["n"]),
+            seed=int(d["seed"]),
+            sim=dict(d.get("sim") or {}),
+        )
+
+
+def run_one(task: dict) -> dict:
+    """Run one simulation of a sweep and return its trial row (top-level: picklable)."""
+    from clogkit.sim.model import SimParams
+    from clogkit.sim.run import run_simulation
+
+    params = SimParams(
+        g=task["g"],
+        f0=task["f0"],
+        w_over_d=task["w_over_d"],
+        n=task["n"],
+        seed=task["seed"],
+        **task["sim"],
+    )
+    result = run_simulation(params)
+    row = dict(result.trial_row)
+    row["run"] = task["run"]
+    row["trial"] = f"g{task['g']:g}-w{task['w_over_d']:g}-r{task['run']}"
+    return row
+
+
+def _key(g_over_f0: float, w_over_d: float, run: int) -> tuple:
+    return (round(float(g_over_f0), 12), round(float(w_over_d), _DECIMALS), int(run))
+
+
+def _task_key(task: dict) -> tuple:
+    return _key(task["g"] / task["f0"], task["w_over_d"], task["run"])
+
+
+def _check_spec(out_dir: Path, spec: SweepSpec) -> None:
+    spec_path = out_dir / SPEC_FILE
+    if not spec_path.exists():
+        return
+    import json
+
+    try:
+        old = json.loads(spec_path.read_text())
+        old_spec = SweepSpec.from_dict(old["sweep"])
+    except (ValueError, KeyError, TypeError) as exc:
+        raise InputError(spec_path, f"not a clogkit sweep description ({exc})") from None
+    if old_spec != spec:
+        mine, theirs = spec.to_dict(), old_spec.to_dict()
+        differ = [k for k in mine if mine[k] != theirs.get(k)]
+        details = "; ".join(f"{k}: {theirs.get(k)} there, {mine[k]} now" for k in differ)
+        raise ParameterError(
+            f"{out_dir} already holds a sweep with other parameters ({details}); "
+            "use a new --out folder or rerun with the same parameters"
+        )
+
+
+def load_done(out_dir: Path) -> pd.DataFrame:
+    """The rows already recorded in ``out_dir/trials.csv`` (empty frame if none)."""
+    path = out_dir / TRIALS_FILE
+    if not path.exists():
+        return pd.DataFrame()
+    return tables.read_table(path, "trials")
+
+
+def _write_rows(out_dir: Path, rows: pd.DataFrame, spec: SweepSpec) -> None:
+    ordered = rows.sort_values(list(RUN_KEY), kind="stable").reset_index(drop=True)
+    tables.write_table(
+        ordered, out_dir / TRIALS_FILE, kind="trials", parameters={"sweep": spec.to_dict()}
+    )
+
+
+@dataclass
+class SweepReport:
+    """What a call of :func:`run_sweep` did."""
+
+    total: int
+    already_done: int
+    completed: int
+    failed: list = field(default_factory=list)
+    wall_s: float = 0.0
+
+    @property
+    def ok(self) -> bool:
+        return not self.failed
+
+
+def run_sweep(
+    spec: SweepSpec,
+    out_dir: str | os.PathLike,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: bool | None = None,
+    command: str | None = None,
+) -> SweepReport:
+    """Run (or resume) a sweep into ``out_dir``.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+    out_dir : path
+        Output folder; created if needed. Holds ``sweep.json``, ``trials.csv`` (trials
+        contract plus ``run``, ``seed``) and, if any run failed, ``errors.log``.
+    workers : int, optional
+        Local Dask worker processes (default: core count; 1 runs in this process).
+    scheduler : str, optional
+        Address of an existing Dask scheduler (then ``workers`` is ignored).
+    progress : bool or None
+        Progress bar on stderr; None: only when stderr is a terminal.
+    command : str, optional
+        Command line recorded in ``sweep.json``.
+
+    Returns
+    -------
+    SweepReport
+    """
+    from tqdm.auto import tqdm
+
+    from clogkit.io.atomic import provenance
+    from clogkit.parallel import run_tasks
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    _check_spec(out_dir, spec)
+    done = load_done(out_dir)
+    done_keys = set()
+    if len(done):
+        missing = [c for c in RUN_KEY if c not in done.columns]
+        if missing:
+            raise InputError(out_dir / TRIALS_FILE, f"not a sweep table (no {', '.join(missing)})")
+        done_keys = {_key(*k) for k in done[list(RUN_KEY)].itertuples(index=False)}
+    meta = provenance({"sweep": spec.to_dict()}, command=command)
+    meta["sweep"] = spec.to_dict()
+    if not (out_dir / SPEC_FILE).exists():
+        atomic_write_json(out_dir / SPEC_FILE, meta)
+
+    tasks = spec.tasks()
+    todo = [t for t in tasks if _task_key(t) not in done_keys]
+    report = SweepReport(total=len(tasks), already_done=len(tasks) - len(todo), completed=0)
+    new_rows: list[dict] = []
+    clogs = int(done["clogged"].fillna(False).astype(bool).sum()) if len(done) else 0
+    start = time.monotonic()
+    bar = tqdm(
+        total=len(tasks),
+        initial=report.already_done,
+        unit="run",
+        desc="sweep",
+        disable=(None if progress is None else not progress),
+        dynamic_ncols=True,
+    )
+    errors = []
+    try:
+        for task, row, error in run_tasks(run_one, todo, workers=workers, scheduler=scheduler):
+            if error is not None:
+                errors.append(
+                    f"g={task['g']:g} w/d={task['w_over_d']:g} run={task['run']} "
+                    f"seed={task['seed']}: {type(error).__name__}: {error}"
+                )
+                report.failed.append(task)
+                atomic_write_text(out_dir / ERRORS_FILE, "\n".join(errors) + "\n")
+            else:
+                new_rows.append(row)
+                frames = [f for f in (done, pd.DataFrame(new_rows)) if len(f)]
+                _write_rows(out_dir, pd.concat(frames, ignore_index=True), spec)
+                report.completed += 1
+                clogs += bool(row.get("clogged"))
+            bar.update(1)
+            bar.set_postfix(clogged=clogs, failed=len(report.failed))
+    finally:
+        bar.close()
+    report.wall_s = time.monotonic() - start
+    return report
+
+
+def sweep_from_options(
+    *,
+    g: Sequence[float],
+    w_over_d: Sequence[float],
+    runs: int,
+    f0: float = 1.0,
+    n: int = 800,
+    seed: int = 0,
+    **sim,
+) -> SweepSpec:
+    """Build a :class:`SweepSpec`, dropping simulator options left at None."""
+    return SweepSpec(
+        g=tuple(g),
+        w_over_d=tuple(w_over_d),
+        runs=runs,
+        f0=f0,
+        n=n,
+        seed=seed,
+        sim={k: v for k, v in sim.items() if v is not None},
+    )
+
+
+__all__ = [
+    "SweepReport",
+    "SweepSpec",
+    "load_done",
+    "parse_widths",
+    "run_one",
+    "run_seed",
+    "run_sweep",
+    "sweep_from_options",
+]

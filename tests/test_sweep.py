@@ -1,0 +1,193 @@
+"""Sweeps: Dask workers, identical rows for any worker count, kill-safety, scheduler."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from clogkit import tables
+from clogkit.errors import ParameterError
+from clogkit.sim.sweep import SweepSpec, parse_widths, run_seed, run_sweep
+
+SMALL = {"n": 60, "f0": 1.0, "seed": 11}
+WIDTHS = (0.5, 3.0)  # one clogs quickly, one drains quickly at g/F0 = 0.1
+
+
+def small_spec(runs=4, **kw):
+    return SweepSpec(g=(0.1,), w_over_d=WIDTHS, runs=runs, **{**SMALL, **kw})
+
+
+def test_parse_widths():
+    assert parse_widths("0.75:0.9:0.05") == [0.75, 0.8, 0.85, 0.9]
+    assert parse_widths("0.8") == [0.8]
+    assert parse_widths("1.75,1.9") == [1.75, 1.9]
+    for bad in ["0.9:0.8:0.05", "0.8:0.9:0", "a,b", "0.8:0.9", "-1", "0.8,0.8"]:
+        with pytest.raises(ParameterError):
+            parse_widths(bad)
+
+
+def test_run_seed_depends_on_identity_only():
+    seeds = {run_seed(0, g, 1.0, w, r) for g in (0.1, 0.01) for w in (0.8, 0.85) for r in range(5)}
+    assert len(seeds) == 20
+    assert run_seed(0, 0.1, 1.0, 0.8, 3) == run_seed(0, 0.1, 1.0, 0.8, 3)
+    assert run_seed(0, 0.1, 1.0, 0.8, 3) != run_seed(1, 0.1, 1.0, 0.8, 3)
+
+
+def test_two_worker_cluster_matches_one_worker(tmp_path):
+    spec = small_spec()
+    one = run_sweep(spec, tmp_path / "one", workers=1, progress=False)
+    two = run_sweep(spec, tmp_path / "two", workers=2, progress=False)
+    assert one.ok and two.ok and one.completed == two.completed == 8
+    a = tables.read_table(tmp_path / "one" / "trials.csv", "trials")
+    b = tables.read_table(tmp_path / "two" / "trials.csv", "trials")
+    assert len(a) == 8
+    assert sorted(zip(a["w_over_d"], a["run"])) == [(w, r) for w in WIDTHS for r in range(4)]
+    assert set(a["outcome"]) <= {"clogged", "drained"}
+    assert (
+        a["seed"] == [run_seed(11, 0.1, 1.0, w, r) for w, r in zip(a["w_over_d"], a["run"])]
+    ).all()
+    pd.testing.assert_frame_equal(a, b)
+    spec_json = json.loads((tmp_path / "one" / "sweep.json").read_text())
+    assert spec_json["sweep"]["runs"] == 4 and spec_json["clogkit_version"]
+    # Rerunning does nothing new.
+    again = run_sweep(spec, tmp_path / "one", workers=1, progress=False)
+    assert again.already_done == 8 and again.completed == 0
+
+
+def test_changed_parameters_are_refused(tmp_path):
+    run_sweep(small_spec(runs=1), tmp_path, workers=1, progress=False)
+    with pytest.raises(ParameterError, match=r"already holds a sweep with other parameters.*runs"):
+        run_sweep(small_spec(runs=2), tmp_path, workers=1, progress=False)
+
+
+def _sweep_cmd(out, runs, extra=()):
+    return [
+        sys.executable,
+        "-m",
+        "clogkit.cli.main",
+        "sweep",
+        "--g",
+        "0.1",
+        "--w-over-d",
+        ",".join(map(str, WIDTHS)),
+        "--runs",
+        str(runs),
+        "--n",
+        "60",
+        "--seed",
+        "11",
+        "--out",
+        str(out),
+        *extra,
+    ]
+
+
+def _rows(path):
+    if not path.exists():
+        return 0
+    return len(pd.read_csv(path))
+
+
+def test_sigkill_then_resume_finishes_without_duplicates(tmp_path):
+    out = tmp_path / "sweep"
+    runs = 12
+    total = runs * len(WIDTHS)
+    table = out / "trials.csv"
+    proc = subprocess.Popen(
+        _sweep_cmd(out, runs, ["--workers", "1"]),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+    )
+    deadline = time.monotonic() + 240
+    while _rows(table) < 3 and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    before = pd.read_csv(table)
+    assert 3 <= len(before) < total, (
+        "the sweep must be killed partway for this test to mean anything"
+    )
+    result = subprocess.run(
+        _sweep_cmd(out, runs, ["--workers", "1"]), capture_output=True, text=True, timeout=300
+    )
+    assert result.returncode == 0, result.stderr
+    after = pd.read_csv(table)
+    assert len(after) == total
+    assert not after.duplicated(["g_over_f0", "w_over_d", "run"]).any()
+    merged = before.merge(after, on=["g_over_f0", "w_over_d", "run"], suffixes=("_b", "_a"))
+    assert len(merged) == len(before)
+    for column in ["seed", "outcome", "n_remaining", "t_end", "steps"]:
+        assert (merged[f"{column}_b"] == merged[f"{column}_a"]).all(), column
+    leftovers = [p.name for p in out.iterdir() if "partial" in p.name]
+    assert leftovers == []
+
+
+def test_sweep_through_a_separate_dask_scheduler(tmp_path):
+    scheduler_file = tmp_path / "scheduler.json"
+    env = {**os.environ, "DASK_DISTRIBUTED__WORKER__DAEMON": "False"}
+    scheduler = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "distributed.cli.dask_scheduler",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            "0",
+            "--no-dashboard",
+            "--scheduler-file",
+            str(scheduler_file),
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env=env,
+        start_new_session=True,
+    )
+    worker = None
+    try:
+        deadline = time.monotonic() + 60
+        while not scheduler_file.exists() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        address = json.loads(scheduler_file.read_text())["address"]
+        assert address.startswith("tcp://127.0.0.1:")
+        worker = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "distributed.cli.dask_worker",
+                address,
+                "--nworkers",
+                "1",
+                "--nthreads",
+                "1",
+                "--no-dashboard",
+                "--host",
+                "127.0.0.1",
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            env=env,
+            start_new_session=True,
+        )
+        out = tmp_path / "sweep"
+        result = subprocess.run(
+            _sweep_cmd(out, 2, ["--scheduler", address]),
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert result.returncode == 0, result.stderr
+        table = tables.read_table(Path(out) / "trials.csv", "trials")
+        assert len(table) == 4 and set(table["outcome"]) <= {"clogged", "drained"}
+    finally:
+        for proc in (worker, scheduler):
+            if proc is not None:
+                os.killpg(proc.pid, signal.SIGTERM)
+                proc.wait(timeout=30)
