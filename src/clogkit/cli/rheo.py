@@ -1,0 +1,363 @@
+"""``clogkit rheo``: Young's modulus, Poisson ratio and friction from rheometer files.
+
+Each subcommand fits every FILE, prints one line per file and a summary line (mean ±
+sample sd over the files, as the paper reports repeats); with ``--json`` the lines are
+JSON objects instead (one per file, then ``{"summary": ..., "mean", "sd", "n"}``). With
+``--out DIR`` it also writes a plot per file and a JSON record of all results with
+provenance.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+from clogkit.errors import ParameterError
+
+_IMAGE_SUFFIXES = {
+    ".tif",
+    ".tiff",
+    ".avi",
+    ".mp4",
+    ".mov",
+    ".mkv",
+    ".png",
+    ".jpg",
+    ".jpeg",
+    ".bmp",
+}
+
+
+def _length(text: str, option: str) -> float:
+    from clogkit.units import parse_quantity
+
+    try:
+        value = parse_quantity(text, "length")
+    except ParameterError as exc:
+        raise click.BadParameter(str(exc), param_hint=option) from None
+    if not value > 0:
+        raise click.BadParameter(f"must be positive, got {text!r}", param_hint=option)
+    return value
+
+
+def _force(text: str | None, option: str) -> float | None:
+    from clogkit.units import parse_quantity
+
+    if text is None:
+        return None
+    try:
+        return parse_quantity(text, "force")
+    except ParameterError as exc:
+        raise click.BadParameter(str(exc), param_hint=option) from None
+
+
+def _emit_json(record: dict) -> None:
+    from clogkit.io.atomic import to_jsonable
+
+    click.echo(json.dumps(to_jsonable(record), allow_nan=False))
+
+
+def _unique_stems(paths: list[Path]) -> list[str]:
+    seen: dict[str, int] = {}
+    stems = []
+    for path in paths:
+        stem = path.stem or path.name
+        count = seen.get(stem, 0)
+        seen[stem] = count + 1
+        stems.append(stem if count == 0 else f"{stem}-{count + 1}")
+    return stems
+
+
+def _save_figure(ax, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    from clogkit.io.atomic import atomic_path
+
+    with atomic_path(path) as tmp:
+        ax.figure.savefig(tmp, dpi=120, bbox_inches="tight")
+    plt.close(ax.figure)
+
+
+def _write_record(
+    out: Path | None, name: str, results: list[dict], summary: dict, parameters: dict
+) -> None:
+    if out is None:
+        return
+    from clogkit.io.atomic import atomic_write_json, provenance
+
+    atomic_write_json(
+        out / name, {"results": results, "summary": summary, "provenance": provenance(parameters)}
+    )
+
+
+def _summary_record(quantity: str, values: list[float], unit: str) -> dict:
+    from clogkit.rheo.repeats import summarize
+
+    summary = summarize(values)
+    return {
+        "summary": quantity,
+        "mean": summary.mean,
+        "sd": summary.sd,
+        "n": summary.n,
+        "unit": unit,
+    }
+
+
+def _summary_text(quantity: str, values: list[float], scale: float, unit: str) -> str:
+    from clogkit.rheo.repeats import format_summary, summarize
+
+    return (
+        f"{quantity} = {format_summary(summarize(values), scale=scale, unit=unit)}"
+        " (mean ± sample sd over files)"
+    )
+
+
+@click.group(name="rheo")
+def command() -> None:
+    """Fit rheometer measurements: Hertz modulus, Poisson ratio, friction.
+
+    Files are TA TRIOS exports (LIMS [Step] text, or .txt/.csv with [step] blocks),
+    Anton Paar RheoCompass exports, or CSVs whose header names quantity and unit, e.g.
+    'Gap (mm)', 'Normal force (N)'. Lengths take units: 13.1mm, 40nm.
+    """
+
+
+@command.command(name="hertz")
+@click.argument("files", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("--nu", type=float, required=True, help="Poisson ratio of the particle.")
+@click.option(
+    "--geometry",
+    type=click.Choice(["two-plates", "sphere-on-flat"]),
+    default="two-plates",
+    show_default=True,
+    help="two-plates: sphere between parallel plates (plate travel = 2δ); "
+    "sphere-on-flat: one contact of radius R.",
+)
+@click.option("--diameter", help="Particle diameter with unit, e.g. 13.1mm.")
+@click.option("--radius", help="Sphere (or indenter) radius with unit, e.g. 6.55mm.")
+@click.option(
+    "--max-strain",
+    type=float,
+    help="Cap the fit range at this strain (travel past contact over the diameter).",
+)
+@click.option("--max-force", help="Cap the fit range at this force above baseline, e.g. 0.5N.")
+@click.option("--step", help="Step to fit, by name or 0-based index.")
+@click.option(
+    "--out",
+    type=click.Path(file_okay=False, path_type=Path),
+    help="Folder for plots (<file>_hertz.png), plateau tables "
+    "(<file>_plateau.csv) and hertz.json.",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print JSON lines.")
+def hertz_command(
+    files, nu, geometry, diameter, radius, max_strain, max_force, step, out, as_json
+):
+    """Young's modulus from Hertz fits of sphere-compression curves.
+
+    Prints per file E ± standard error, the contact point, the fit range and the rms
+    residual; then E as mean ± sample sd over the files.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+
+    from clogkit.io.atomic import atomic_path
+    from clogkit.io.rheometer import read_rheometer
+    from clogkit.rheo.hertz import compression_curve, fit_hertz, hertz_plateau
+
+    if (diameter is None) == (radius is None):
+        raise click.UsageError("give exactly one of --diameter or --radius")
+    size = (
+        {"diameter": _length(diameter, "--diameter")}
+        if diameter
+        else {"radius": _length(radius, "--radius")}
+    )
+    force_cap = _force(max_force, "--max-force")
+    if max_strain is not None and not max_strain > 0:
+        raise click.BadParameter("must be positive", param_hint="--max-strain")
+    stems = _unique_stems(list(files))
+    results, values = [], []
+    for path, stem in zip(files, stems):
+        table = read_rheometer(path, step=step, require=("normal_force", "gap|displacement"))
+        travel, force, reference_gap = compression_curve(table)
+        options = dict(
+            nu=nu,
+            geometry=geometry,
+            max_strain=max_strain,
+            max_force=force_cap,
+            source=str(path),
+            **size,
+        )
+        fit = fit_hertz(travel, force, reference_gap=reference_gap, **options)
+        record = {
+            **fit.to_dict(),
+            "step": str(table["step"].iloc[0]),
+            "layout": table.attrs.get("layout"),
+        }
+        results.append(record)
+        values.append(fit.E)
+        if out is not None:
+            _save_figure(fit.plot(), out / f"{stem}_hertz.png")
+            plateau_options = {k: v for k, v in options.items() if k != "max_strain"}
+            plateau = hertz_plateau(travel, force, **plateau_options)
+            with atomic_path(out / f"{stem}_plateau.csv") as tmp:
+                plateau.to_csv(tmp, index=False)
+        if as_json:
+            _emit_json(record)
+        else:
+            gap = (
+                f", contact at gap {fit.contact_gap * 1e3:.4g} mm"
+                if fit.contact_gap is not None
+                else f", contact at travel {fit.contact_point * 1e3:.4g} mm"
+            )
+            click.echo(
+                f"{path}: E = {fit.E / 1e3:.4g} ± {fit.E_err / 1e3:.2g} kPa{gap}, "
+                f"{fit.n_points} points, max strain {fit.max_strain:.3g}, "
+                f"rms residual {fit.rms_residual * 1e3:.3g} mN"
+            )
+    summary = _summary_record("E", values, "Pa")
+    if as_json:
+        _emit_json(summary)
+    else:
+        click.echo(_summary_text("E", values, 1e3, "kPa"))
+    _write_record(
+        out,
+        "hertz.json",
+        results,
+        summary,
+        {
+            "files": [str(f) for f in files],
+            "nu": nu,
+            "geometry": geometry,
+            **size,
+            "max_strain": max_strain,
+            "max_force": force_cap,
+            "step": step,
+        },
+    )
+
+
+def _poisson_one(path: Path, progress: bool):
+    from clogkit.rheo.poisson import fit_poisson_table, poisson_from_frames
+
+    if path.is_dir() or path.suffix.lower() in _IMAGE_SUFFIXES:
+        from clogkit.io.video import open_video
+
+        with open_video(path) as frames:
+            fit, _table = poisson_from_frames(frames, progress=progress, source=str(path))
+        return fit, "images"
+    from clogkit.io.rheometer import read_strain_table
+
+    return fit_poisson_table(read_strain_table(path), source=str(path)), "table"
+
+
+@command.command(name="poisson")
+@click.argument("files", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option(
+    "--out",
+    type=click.Path(file_okay=False, path_type=Path),
+    help="Folder for plots (<file>_poisson.png) and poisson.json.",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print JSON lines.")
+def poisson_command(files, out, as_json):
+    """Poisson ratio from strain tables or side-view images of a compressed cube.
+
+    A FILE is a CSV with vertical and horizontal strain columns (or height and width
+    columns), or an image folder, TIFF stack or video of the cube between the plates
+    (height and width measured by edge detection, strains relative to the first frame).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+
+    stems = _unique_stems(list(files))
+    results, values = [], []
+    for path, stem in zip(files, stems):
+        fit, kind = _poisson_one(path, progress=not as_json)
+        record = {**fit.to_dict(), "input": kind}
+        results.append(record)
+        values.append(fit.nu)
+        if out is not None:
+            _save_figure(fit.plot(), out / f"{stem}_poisson.png")
+        if as_json:
+            _emit_json(record)
+        else:
+            click.echo(
+                f"{path}: nu = {fit.nu:.4g} ± {fit.nu_err:.2g} ({fit.n_points} points "
+                f"from {kind}, max strain {fit.max_strain:.3g}, "
+                f"R² = {fit.r_squared:.4f})"
+            )
+    summary = _summary_record("nu", values, "")
+    if as_json:
+        _emit_json(summary)
+    else:
+        click.echo(_summary_text("nu", values, 1.0, ""))
+    _write_record(out, "poisson.json", results, summary, {"files": [str(f) for f in files]})
+
+
+@command.command(name="friction")
+@click.argument("files", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option(
+    "--radius", required=True, help="Distance of each particle from the rheometer axis, e.g. 20mm."
+)
+@click.option("--step", help="Step to use, by name or 0-based index.")
+@click.option(
+    "--steady-start", type=float, help="Start of steady sliding (s), instead of detecting it."
+)
+@click.option(
+    "--out",
+    type=click.Path(file_okay=False, path_type=Path),
+    help="Folder for plots (<file>_friction.png) and friction.json.",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print JSON lines.")
+def friction_command(files, radius, step, steady_start, out, as_json):
+    """Friction coefficient mu = tau / (2 N R) on the steady-sliding part of each record.
+
+    The static peak and start-up transient are excluded; prints mu ± its spread (sd over
+    the steady points), then mu as mean ± sample sd over the files.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+
+    from clogkit.io.rheometer import read_rheometer
+    from clogkit.rheo.friction import fit_friction_table
+
+    arm = _length(radius, "--radius")
+    stems = _unique_stems(list(files))
+    results, values = [], []
+    for path, stem in zip(files, stems):
+        table = read_rheometer(path, step=step, require=("torque", "normal_force"))
+        fit = fit_friction_table(table, radius=arm, steady_start=steady_start, source=str(path))
+        record = {**fit.to_dict(), "step": str(table["step"].iloc[0])}
+        results.append(record)
+        values.append(fit.mu)
+        if out is not None:
+            _save_figure(fit.plot(), out / f"{stem}_friction.png")
+        if as_json:
+            _emit_json(record)
+        else:
+            click.echo(
+                f"{path}: mu = {fit.mu:.3g} ± {fit.mu_sd:.2g} (sd over "
+                f"{fit.n_points} steady points from t = {fit.t_start:.3g} s; "
+                f"static peak {fit.static_mu:.3g})"
+            )
+    summary = _summary_record("mu", values, "")
+    if as_json:
+        _emit_json(summary)
+    else:
+        click.echo(_summary_text("mu", values, 1.0, ""))
+    _write_record(
+        out,
+        "friction.json",
+        results,
+        summary,
+        {
+            "files": [str(f) for f in files],
+            "radius": arm,
+            "step": step,
+            "steady_start": steady_start,
+        },
+    )
