@@ -17,6 +17,7 @@ Scripts that call this with worker processes must sit under
 from __future__ import annotations
 
 import contextlib
+import logging
 import os
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any
@@ -63,7 +64,7 @@ def dask_client(*, workers: int | None = None, scheduler: str | None = None):
         processes=True,
         host="127.0.0.1",
         dashboard_address=None,
-        silence_logs="error",
+        silence_logs=logging.ERROR,
     )
     client = Client(cluster)
     try:

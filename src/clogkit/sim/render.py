@@ -66,6 +66,10 @@ class RenderOptions:
         Compress every frame as JPEG at this quality (1-100); None: no compression.
     margin_d : float
         Margin around the chamber and below the exit, in diameters.
+    tail_frames : int, optional
+        Frames kept after the last particle left the hopper (a clogged run's
+        trajectory goes on while the velocities decay to the clog criterion; a video
+        needs only a few static frames to show the clog). None keeps every sample.
     seed : int
         Seed of the noise.
     """
@@ -80,6 +84,7 @@ class RenderOptions:
     illumination: float = 0.12
     jpeg_quality: int | None = None
     margin_d: float = 1.5
+    tail_frames: int | None = 10
     seed: int = 0
 
     def __post_init__(self):
@@ -95,6 +100,8 @@ class RenderOptions:
             raise ParameterError("noise_sd, blur_sigma and illumination must be >= 0")
         if self.jpeg_quality is not None and not 1 <= self.jpeg_quality <= 100:
             raise ParameterError(f"jpeg_quality must be in 1..100, got {self.jpeg_quality}")
+        if self.tail_frames is not None and self.tail_frames < 1:
+            raise ParameterError(f"tail_frames must be >= 1, got {self.tail_frames}")
         if self.size is not None and (len(self.size) != 2 or min(self.size) < 16):
             raise ParameterError(f"size must be WxH with both at least 16 px, got {self.size}")
 
@@ -118,18 +125,24 @@ def parse_size(text: str | None) -> tuple[int, int] | None:
 
 
 def pixel_frame(
-    hopper: Hopper, mean_radius: float, options: RenderOptions
+    hopper: Hopper, mean_radius: float, options: RenderOptions, *, content_top: float | None = None
 ) -> tuple[PixelFrame, tuple[int, int]]:
-    """Where the hopper lands in the image, and the frame size ``(width, height)``."""
+    """Where the hopper lands in the image, and the frame size ``(width, height)``.
+
+    ``content_top`` (hopper units) limits the default view to the height the particles
+    reach, so an empty settling box above the pile is not drawn.
+    """
     px_per_unit = options.px_per_d / (2.0 * mean_radius)
     margin = options.margin_d * 2.0 * mean_radius
-    segs = hopper.segments
-    x_lo, x_hi = segs[:, [0, 2]].min() - margin, segs[:, [0, 2]].max() + margin
-    y_hi = segs[:, [1, 3]].max() + margin
+    top = hopper.top_y if content_top is None else min(hopper.top_y, content_top)
+    left, right = hopper.x_limits_at(top)
+    x_lo, x_hi = float(left) - margin, float(right) + margin
+    y_hi = top + margin
     y_lo = hopper.exit_y - 2.0 * margin
     if options.size is None:
-        width = int(math.ceil((x_hi - x_lo) * px_per_unit))
-        height = int(math.ceil((y_hi - y_lo) * px_per_unit))
+        # Video encoders need even sizes.
+        width = 2 * math.ceil((x_hi - x_lo) * px_per_unit / 2)
+        height = 2 * math.ceil((y_hi - y_lo) * px_per_unit / 2)
     else:
         width, height = options.size
     # The exit sits one downstream margin (2·margin) inside the downstream image edge.
@@ -195,6 +208,29 @@ def _finish(
     return out
 
 
+def trim_trajectory(
+    trajectory: pd.DataFrame, hopper: Hopper, tail_frames: int | None
+) -> pd.DataFrame:
+    """Drop the samples more than ``tail_frames`` after the hopper's count last changed."""
+    if tail_frames is None or len(trajectory) == 0:
+        return trajectory
+    inside = hopper.contains(trajectory[["x", "y"]].to_numpy())
+    counts = pd.Series(inside).groupby(trajectory["t"].to_numpy()).sum()
+    changes = np.flatnonzero(np.diff(counts.to_numpy()) != 0)
+    last_change = int(changes[-1]) + 1 if len(changes) else 0
+    keep_until = counts.index[min(len(counts) - 1, last_change + tail_frames)]
+    return trajectory[trajectory["t"] <= keep_until]
+
+
+def view_for(
+    trajectory: pd.DataFrame, hopper: Hopper, options: RenderOptions, *, mean_radius: float = 1.0
+) -> tuple[PixelFrame, tuple[int, int]]:
+    """The pixel frame and frame size used to draw ``trajectory`` (view up to the pile top)."""
+    first = trajectory[trajectory["t"] == trajectory["t"].min()]
+    content_top = float((first["y"] + first["r"]).max()) if len(first) else None
+    return pixel_frame(hopper, mean_radius, options, content_top=content_top)
+
+
 def render_frames(
     trajectory: pd.DataFrame, hopper: Hopper, options: RenderOptions, *, mean_radius: float = 1.0
 ) -> Iterator[tuple[np.ndarray, pd.DataFrame]]:
@@ -218,7 +254,7 @@ def render_frames(
         ``frame, particle, x, y, r`` in pixels (image coordinates) of the particles whose
         disk is at least partly in view, plus ``in_view`` (fully inside the frame).
     """
-    frame_map, size = pixel_frame(hopper, mean_radius, options)
+    frame_map, size = view_for(trajectory, hopper, options, mean_radius=mean_radius)
     width, height = size
     background = _background(hopper, frame_map, size, options)
     light = _illumination(size, options.illumination)
@@ -238,7 +274,7 @@ def render_frames(
         rs = np.ascontiguousarray(radius[visible])
         canvas = background.copy()
         if options.style == "emulsion":
-            render_kernels.paint_emulsion(canvas, xs, ys, rs, 215.0, 40.0, 0.18, 1.0)
+            render_kernels.paint_emulsion(canvas, xs, ys, rs, 215.0, 40.0, 0.2, 1.0)
         else:
             render_kernels.paint_hydrogel(
                 canvas,
@@ -317,12 +353,13 @@ def render_run(
             "the run has no trajectory (simulate with --trajectory to render it)",
         )
     mean_radius = float(run.params.radius_mean)
-    frame_map, size = pixel_frame(run.hopper, mean_radius, options)
+    trajectory = trim_trajectory(run.trajectory, run.hopper, options.tail_frames)
+    frame_map, size = view_for(trajectory, run.hopper, options, mean_radius=mean_radius)
     truths: list[pd.DataFrame] = []
 
     def frames():
         for image, truth in render_frames(
-            run.trajectory, run.hopper, options, mean_radius=mean_radius
+            trajectory, run.hopper, options, mean_radius=mean_radius
         ):
             truths.append(truth)
             yield image

@@ -42,8 +42,9 @@ def paint_emulsion(canvas, xs, ys, rs, interior, rim, rim_fraction, edge_px):
                 cover = min(1.0, max(0.0, (r - s) / edge_px + 0.5))
                 if cover <= 0.0:
                     continue
-                # Inside: smooth transition from the rim to the bright centre.
-                t = min(1.0, max(0.0, (r - s) / rim_w))
+                # A dark band of width rim_w at the edge, then a smooth rise over another
+                # rim_w to the bright, lens-focused centre.
+                t = min(1.0, max(0.0, (r - s - rim_w) / rim_w))
                 value = rim + (interior - rim) * t * t * (3.0 - 2.0 * t)
                 canvas[i, j] = canvas[i, j] * (1.0 - cover) + value * cover
 

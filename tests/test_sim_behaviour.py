@@ -1,0 +1,183 @@
+"""Behaviour of whole bubble-model runs: protocol, outcomes, outputs, determinism."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from clogkit import tables
+from clogkit.errors import ParameterError
+from clogkit.sim.model import SimParams
+from clogkit.sim.run import load_run, run_simulation
+
+EXTRA_COLUMNS = ["g_over_f0", "f0", "seed", "dt", "steps", "wall_force", "stop"]
+
+
+@pytest.fixture(scope="module")
+def clogged_run():
+    return run_simulation(SimParams(g=0.1, w_over_d=0.5, n=100, seed=0))
+
+
+@pytest.fixture(scope="module")
+def drained_run():
+    return run_simulation(SimParams(g=0.1, w_over_d=4.0, n=100, seed=0, trajectory_every=200))
+
+
+def test_small_exit_clogs_behind_a_one_droplet_arch(clogged_run):
+    row = clogged_run.trial_row
+    assert row["outcome"] == "clogged" and row["clogged"] is True
+    assert row["arch_size"] == 1
+    assert 0 < row["n_remaining"] < 100
+    assert clogged_run.info["stop_reason"] == "exact"
+    # The exact criterion: the last speed row is below 1e-10 rho g / c.
+    speeds = clogged_run.speeds
+    assert speeds["max_speed"].iat[-1] < 1e-10 * 0.1
+    assert speeds["n_left"].iat[-1] == row["n_remaining"]
+    # The arch droplet touches both inclined walls and sits at the exit.
+    arch = clogged_run.final[clogged_run.final["in_arch"]]
+    assert len(arch) == 1 and abs(arch["y"].iat[0]) < 1.0
+    walls = clogged_run.contacts.query("kind == 'wall' and i == @arch.index[0]")
+    assert set(walls["wall"]) == {"left_wall", "right_wall"}
+
+
+def test_wide_exit_drains(drained_run):
+    row = drained_run.trial_row
+    assert row["outcome"] == "drained" and row["clogged"] is False
+    assert row["arch_size"] == 0 and row["n_remaining"] == 0
+    assert not drained_run.final["in_hopper"].any()
+    assert len(drained_run.contacts) == 0
+    n_left = drained_run.speeds["n_left"].to_numpy()
+    assert n_left[0] == 100 and n_left[-1] == 0 and np.all(np.diff(n_left) <= 0)
+    assert np.all(np.diff(drained_run.speeds["t"].to_numpy()) > 0)
+
+
+def test_trial_row_meets_the_trials_contract(clogged_run, drained_run):
+    for run in (clogged_run, drained_run):
+        row = run.trial_row
+        df = pd.DataFrame([row])
+        tables.validate(df, "trials")
+        for column in [*tables.columns("trials"), *EXTRA_COLUMNS]:
+            assert column in row
+        assert row["kind"] == "simulation" and row["material"] == "bubble-model"
+        assert row["length_unit"] == "R" and row["hopper_angle_deg"] == 34.0
+        assert row["d"] == pytest.approx(2 * run.final["r"].mean())
+        assert row["w"] == pytest.approx(2 * row["w_over_d"])
+        assert row["t_end"] == pytest.approx(row["steps"] * row["dt"])
+        assert row["wall_force"] == "corner" and row["stop"] == "exact"
+
+
+def test_same_seed_gives_the_identical_run_and_another_seed_does_not():
+    params = SimParams(g=0.1, w_over_d=4.0, n=60, seed=5)
+    first, second = run_simulation(params), run_simulation(params)
+    assert first.trial_row == second.trial_row
+    pd.testing.assert_frame_equal(first.final, second.final)
+    pd.testing.assert_frame_equal(first.speeds, second.speeds)
+    other = run_simulation(SimParams(g=0.1, w_over_d=4.0, n=60, seed=6))
+    assert not np.array_equal(other.final["r"], first.final["r"])
+
+
+def test_max_time_gives_an_unfinished_run():
+    res = run_simulation(SimParams(g=0.1, w_over_d=0.5, n=60, seed=1, max_time=50.0))
+    row = res.trial_row
+    assert row["outcome"] == "unfinished"
+    assert row["clogged"] is None and row["arch_size"] is None
+    assert row["t_end"] == pytest.approx(50.0) and row["steps"] == 500
+    assert row["n_remaining"] == 60
+    tables.validate(pd.DataFrame([row]), "trials")
+
+
+def test_trajectory_is_sampled_every_k_steps_with_droplets_still_present(drained_run):
+    traj = drained_run.trajectory
+    tables.validate(traj, "trajectory")
+    times = np.unique(traj["t"])
+    dt = drained_run.trial_row["dt"]
+    assert times[0] == 0.0 and times[-1] < drained_run.trial_row["t_end"] + 1e-9
+    assert np.allclose(np.diff(times)[:-1], 200 * dt)
+    assert traj.groupby("t").size().iat[0] == 100
+    # Removed droplets never reappear.
+    last_seen = traj.groupby("particle")["t"].max()
+    counts = traj.groupby("particle").size()
+    assert np.all(counts.to_numpy() == np.round(last_seen.to_numpy() / (200 * dt)) + 1)
+
+
+def test_contacts_table_forces_follow_the_force_laws(clogged_run):
+    contacts = clogged_run.contacts
+    final = clogged_run.final.set_index("particle")
+    pairs = contacts[contacts["kind"] == "pair"]
+    assert len(pairs) > 50
+    d = np.hypot(pairs["x_i"] - pairs["x_j"], pairs["y_i"] - pairs["y_j"]).to_numpy()
+    s = (final.loc[pairs["i"], "r"].to_numpy() + final.loc[pairs["j"], "r"].to_numpy())
+    assert np.allclose(pairs["force"], 1.0 * (1 - d / s))
+    assert np.all(pairs["i"].to_numpy() < pairs["j"].to_numpy())
+    walls = contacts[contacts["kind"] == "wall"]
+    h = np.hypot(walls["x_i"] - walls["x_j"], walls["y_i"] - walls["y_j"]).to_numpy()
+    r = final.loc[walls["i"], "r"].to_numpy()
+    assert np.all(h < r) and np.allclose(walls["force"], 1.0 / h - 1.0 / r)
+    assert np.all(walls["j"] == -1)
+
+
+def test_write_and_load_run_round_trip(tmp_path, drained_run):
+    out = drained_run.write(tmp_path / "run")
+    names = {p.name for p in out.iterdir()}
+    assert {"trial.json", "final.parquet", "contacts.parquet", "speeds.csv",
+            "trajectory.parquet"} <= names
+    back = load_run(out)
+    assert back.trial_row == drained_run.trial_row
+    assert back.params == drained_run.params and back.hopper == drained_run.hopper
+    pd.testing.assert_frame_equal(back.final, drained_run.final, check_dtype=False)
+    pd.testing.assert_frame_equal(back.trajectory.reset_index(drop=True),
+                                  drained_run.trajectory, check_dtype=False)
+    assert tables.read_provenance(out / "final.parquet")["parameters"]["g"] == 0.1
+
+
+def test_arch_early_stop_gives_the_same_outcome_as_the_exact_criterion():
+    # Seeds on both sides of the clogging transition of a 100-droplet pile at g/F0 = 0.1.
+    outcomes = {"clogged": 0, "drained": 0}
+    for w_over_d in (0.8, 0.85):
+        for seed in range(5):
+            exact = run_simulation(SimParams(g=0.1, w_over_d=w_over_d, n=100, seed=seed))
+            early = run_simulation(SimParams(g=0.1, w_over_d=w_over_d, n=100, seed=seed,
+                                             stop="arch"))
+            for key in ("outcome", "n_remaining", "arch_size"):
+                assert early.trial_row[key] == exact.trial_row[key], (w_over_d, seed, key)
+            assert early.trial_row["t_end"] <= exact.trial_row["t_end"]
+            outcomes[exact.trial_row["outcome"]] += 1
+    assert outcomes["clogged"] >= 3 and outcomes["drained"] >= 3
+
+
+def test_normal_wall_reading_is_recorded_and_runs():
+    res = run_simulation(SimParams(g=0.1, w_over_d=0.5, n=40, seed=2, wall_force="normal"))
+    assert res.trial_row["wall_force"] == "normal"
+    assert res.trial_row["outcome"] == "clogged"
+
+
+def test_hopper_holds_the_pile_and_has_a_lid():
+    params = SimParams(g=0.1, w_over_d=0.87)
+    hopper = params.hopper()
+    assert hopper.lid and hopper.box_height > 0
+    assert hopper.exit_width == pytest.approx(1.74)
+    assert hopper.wall_angle_deg == 34.0
+    # The funnel's area holds the 800 droplets at an area fraction below 0.9.
+    area = hopper.funnel_height * (hopper.exit_width + hopper.width_at(hopper.funnel_height)) / 2
+    assert 800 * np.pi * 1.01 / area == pytest.approx(0.85, rel=1e-9)
+
+
+@pytest.mark.parametrize(("kwargs", "word"), [
+    ({"w_over_d": 0.0}, "w_over_d"), ({"w_over_d": -1.0}, "w_over_d"),
+    ({"g": 0.0}, "g"), ({"g": -0.1}, "g"), ({"n": 0}, "n"),
+    ({"wall_angle_deg": 0.0}, "wall_angle"), ({"wall_angle_deg": 90.0}, "wall_angle"),
+    ({"wall_angle_deg": 120.0}, "wall_angle"), ({"wall_force": "sideways"}, "wall_force"),
+    ({"stop": "never"}, "stop"), ({"dt": 0.0}, "dt"), ({"f0": float("nan")}, "f0"),
+])
+def test_bad_parameters_are_a_clear_error(kwargs, word):
+    base = {"g": 0.1, "w_over_d": 1.0}
+    with pytest.raises(ParameterError, match=word):
+        SimParams(**{**base, **kwargs})
+
+
+def test_default_time_step_follows_the_paper():
+    assert SimParams(g=0.1, w_over_d=1.0).time_step == 0.1
+    assert SimParams(g=1e-3, w_over_d=1.0).time_step == 0.1
+    assert SimParams(g=1e-4, w_over_d=1.0).time_step == 1.0
+    assert SimParams(g=1e-4, w_over_d=1.0, dt=0.5).time_step == 0.5
