@@ -1,0 +1,292 @@
+"""``clogkit pclog``: P_clog tables and sigmoid fits from trials tables, with the figure."""
+
+from __future__ import annotations
+
+import json
+
+import click
+
+
+def _read_inputs(paths):
+    """Split the inputs into trials tables and ready P_clog (counts) tables."""
+    import pandas as pd
+
+    from clogkit import tables
+    from clogkit.analysis.pclog import is_counts_table
+    from clogkit.errors import InputError
+
+    trials, counts = [], []
+    for path in paths:
+        df = tables.read_table(path)
+        if is_counts_table(df):
+            counts.append(df)
+        elif "outcome" in df.columns:
+            trials.append(tables.read_table(path, "trials"))
+        else:
+            raise InputError(
+                path,
+                "neither a trials table (no outcome column) nor a P_clog "
+                "table (w_over_d, n_trials, n_clogged)",
+            )
+    trials_df = pd.concat(trials, ignore_index=True) if trials else None
+    counts_df = pd.concat(counts, ignore_index=True) if counts else None
+    return trials_df, counts_df
+
+
+def _merge(points, counts, by, ci, level):
+    """Add ready counts to points from trials (same series and w/d are summed)."""
+    import pandas as pd
+
+    from clogkit.analysis.pclog import pclog_from_counts
+
+    if counts is None:
+        return points
+    if points is None:
+        return pclog_from_counts(counts, by=by, ci=ci, level=level, name="P_clog table")
+    keep = [
+        c
+        for c in points.columns
+        if c not in ("p_clog", "p_lo", "p_hi", "p_err_poisson", "ci_method", "ci_level")
+    ]
+    both = pd.concat([points[keep], counts], ignore_index=True)
+    return pclog_from_counts(both, by=by, ci=ci, level=level, name="P_clog tables")
+
+
+@click.command(name="pclog")
+@click.argument("inputs", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@click.option(
+    "--by",
+    "by",
+    multiple=True,
+    metavar="COL",
+    help="Condition column defining a series (repeat for several), e.g. g_over_f0.",
+)
+@click.option(
+    "--method",
+    type=click.Choice(["ls", "mle", "both"]),
+    default="ls",
+    show_default=True,
+    help="Sigmoid fit: least squares on the points (the paper's), binomial maximum "
+    "likelihood on the trials, or both.",
+)
+@click.option(
+    "--bins",
+    default="auto",
+    show_default=True,
+    help="Group w/d: auto, exact, or a number of equal-width bins per series.",
+)
+@click.option("--bin-width", type=float, default=None, help="Bin w/d with this width instead.")
+@click.option(
+    "--ci",
+    type=click.Choice(["wilson", "clopper-pearson"]),
+    default="wilson",
+    show_default=True,
+    help="Binomial interval of each P_clog.",
+)
+@click.option(
+    "--level",
+    type=float,
+    default=0.95,
+    show_default=True,
+    help="Confidence level of all intervals.",
+)
+@click.option(
+    "--fit-ci",
+    type=click.Choice(["profile", "bootstrap"]),
+    default="profile",
+    show_default=True,
+    help="Intervals of the mle fit (the ls fit always uses a parametric bootstrap).",
+)
+@click.option("--n-boot", type=int, default=1000, show_default=True, help="Bootstrap replicates.")
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the bootstrap.")
+@click.option(
+    "--errors",
+    type=click.Choice(["ci", "poisson"]),
+    default="ci",
+    show_default=True,
+    help="Figure error bars: the binomial interval or the paper's sqrt(n)/N.",
+)
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(file_okay=False),
+    default=".",
+    show_default=True,
+    help="Folder for pclog.csv, fits.csv and pclog.png.",
+)
+@click.option(
+    "--figure",
+    "figure_path",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="Where to write the figure (default OUT/pclog.png).",
+)
+@click.option(
+    "--json",
+    "as_json",
+    is_flag=True,
+    help="Print one JSON line per fitted series (messages go to stderr).",
+)
+def command(
+    inputs,
+    by,
+    method,
+    bins,
+    bin_width,
+    ci,
+    level,
+    fit_ci,
+    n_boot,
+    seed,
+    errors,
+    out_dir,
+    figure_path,
+    as_json,
+):
+    """P_clog per series and w/d from TRIALS tables (or ready P_clog tables), and fits.
+
+    Each input is a trials table (one row per trial; only drained/clogged trials count) or
+    a P_clog table with columns w_over_d, n_trials, n_clogged. Writes OUT/pclog.csv,
+    OUT/fits.csv and the figure; prints each series' a (w/d at P_clog = 1/2) and width b
+    with their confidence intervals.
+    """
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from clogkit import tables
+    from clogkit.analysis.pclog import fit_pclog, pclog_table, series_label, skipped_outcomes
+    from clogkit.analysis.plots import plot_pclog
+    from clogkit.cli.plot import save_figure
+    from clogkit.errors import FitError
+    from clogkit.io.atomic import to_jsonable
+
+    by = list(by)
+    trials, counts = _read_inputs(inputs)
+    skipped = skipped_outcomes(trials) if trials is not None else {}
+    note = click.echo if not as_json else (lambda text: click.echo(text, err=True))
+    if skipped:
+        note(
+            "skipped "
+            + ", ".join(f"{n} {name}" for name, n in skipped.items())
+            + " trial(s) (only drained/clogged count)"
+        )
+
+    points = None
+    if trials is not None:
+        points = pclog_table(trials, by=by, bins=bins, bin_width=bin_width, ci=ci, level=level)
+    pclog = _merge(points, counts, by, ci, level)
+
+    methods = ["ls", "mle"] if method == "both" else [method]
+    fit_tables, failures = [], []
+    for name in methods:
+        fit_points = pclog
+        if name == "mle" and trials is not None:
+            # Likelihood of the trials at their own w/d, not at bin centres.
+            exact = pclog_table(trials, by=by, bins="exact", ci=ci, level=level)
+            fit_points = _merge(exact, counts, by, ci, level)
+        fits, failed = fit_pclog(
+            fit_points,
+            by=by,
+            method=name,
+            level=level,
+            ci=fit_ci if name == "mle" else None,
+            n_boot=n_boot,
+            seed=seed,
+        )
+        fit_tables.append(fits)
+        failures += [(name, condition, reason) for condition, reason in failed]
+
+    import pandas as pd
+
+    fits = (
+        pd.concat([f for f in fit_tables if not f.empty], ignore_index=True)
+        if any(not f.empty for f in fit_tables)
+        else None
+    )
+    parameters = {
+        "inputs": list(inputs),
+        "by": by,
+        "method": method,
+        "bins": bins,
+        "bin_width": bin_width,
+        "ci": ci,
+        "level": level,
+        "fit_ci": fit_ci,
+        "n_boot": n_boot,
+        "seed": seed,
+        "skipped": skipped,
+    }
+    out = Path(out_dir)
+    written = [tables.write_table(pclog, out / "pclog.csv", kind="pclog", parameters=parameters)]
+    if fits is not None:
+        written.append(
+            tables.write_table(fits, out / "fits.csv", kind="fits", parameters=parameters)
+        )
+    ax = plot_pclog(pclog, fits, by=by, errors=errors)
+    figure = Path(figure_path) if figure_path else out / "pclog.png"
+    written.append(save_figure(ax.figure, figure))
+    plt.close(ax.figure)
+
+    for name, condition, reason in failures:
+        label = series_label(condition) or "all trials"
+        click.echo(f"clogkit pclog: {name} fit of {label} not done: {reason}", err=True)
+    if fits is None:
+        raise FitError("no series could be fitted (" + "; ".join(r for _, _, r in failures) + ")")
+
+    series_columns = [
+        c
+        for c in fits.columns
+        if c
+        not in (
+            "a",
+            "a_lo",
+            "a_hi",
+            "b",
+            "b_lo",
+            "b_hi",
+            "method",
+            "ci_method",
+            "ci_level",
+            "n_points",
+            "n_trials",
+            "converged",
+            "message",
+        )
+    ]
+    for _, row in fits.iterrows():
+        if as_json:
+            record = {c: row[c] for c in series_columns}
+            record.update(
+                {
+                    c: row[c]
+                    for c in (
+                        "a",
+                        "a_lo",
+                        "a_hi",
+                        "b",
+                        "b_lo",
+                        "b_hi",
+                        "method",
+                        "ci_method",
+                        "ci_level",
+                        "n_points",
+                        "n_trials",
+                    )
+                }
+            )
+            click.echo(json.dumps(to_jsonable(record)))
+        else:
+            label = series_label({c: row[c] for c in by}) or "all trials"
+            ci_text = f"{100 * row['ci_level']:g}% {row['ci_method']}"
+            click.echo(
+                f"{label}: {row['method']} a = {row['a']:.4g} [{row['a_lo']:.4g}, "
+                f"{row['a_hi']:.4g}], b = {row['b']:.3g} [{row['b_lo']:.3g}, {row['b_hi']:.3g}]"
+                f" ({ci_text}; {row['n_points']} points, {row['n_trials']} trials)"
+                + (f"; note: {row['message']}" if row["message"] else "")
+            )
+    for path in written:
+        note(f"wrote {path}")

@@ -1,0 +1,443 @@
+"""The analysis commands: pclog, softness, collapse, plot."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from clogkit import tables
+from clogkit.cli.main import main
+from clogkit.cli.plot import run_reference
+from clogkit.hopper import Hopper
+
+SAMPLE = Path(__file__).resolve().parents[1] / "sample_data"
+TABLE1 = SAMPLE / "paper_table1_emulsion_pclog.csv"
+
+
+def make_run_dir(path, *, g_over_f0=0.01, f0=1.0, seed=0, with_g=True):
+    """A small synthetic clogged run in the agreed run-folder format.
+
+    Droplets (R ≈ 1) sit on a triangular lattice in a w/d = 1.5 hopper, more squeezed
+    toward the exit; contact forces follow the bubble model's laws in the model's units
+    (pairs F0 (1 − dist/(R_i + R_j)), walls F0 (1/h − 1/R)); speeds fall freely, flow,
+    then decay. trial.json has the simulator's layout (trial_row, parameters, hopper).
+    """
+    path = Path(path)
+    path.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(seed)
+    hopper = Hopper(exit_width=3.0, wall_angle_deg=34.0, funnel_height=14.0)
+    xy, radii = [], []
+    y = 0.9
+    for row in range(8):
+        spacing = 1.95 + 0.006 * row
+        offset = 0.0 if row % 2 == 0 else spacing / 2
+        for x in np.arange(-12.0, 12.0, spacing) + offset:
+            r = 1.0 + rng.normal(0.0, 0.03)
+            if hopper.signed_distances([[x, y]]).min() > 0.96 * r:
+                xy.append((x, y))
+                radii.append(r)
+        y += spacing * np.sqrt(3) / 2
+    xy = np.array(xy)
+    radii = np.array(radii)
+    n = len(xy)
+    lowest = xy[:, 1] == xy[:, 1].min()
+    final = pd.DataFrame(
+        {
+            "particle": np.arange(n),
+            "x": xy[:, 0],
+            "y": xy[:, 1],
+            "r": radii,
+            "vx": 0.0,
+            "vy": 0.0,
+            "in_hopper": True,
+            "in_arch": lowest,
+        }
+    )
+    gone = pd.DataFrame(
+        {
+            "particle": [n, n + 1],
+            "x": [0.3, -0.4],
+            "y": [-6.0, -12.0],
+            "r": [1.0, 1.0],
+            "vx": 0.0,
+            "vy": [-0.01, -0.01],
+            "in_hopper": False,
+            "in_arch": False,
+        }
+    )
+    final = pd.concat([final, gone], ignore_index=True)
+    rows = []
+    for i in range(n):
+        for j in range(i + 1, n):
+            dist = np.hypot(*(xy[j] - xy[i]))
+            if dist < radii[i] + radii[j]:
+                force = f0 * (1.0 - dist / (radii[i] + radii[j]))
+                rows.append(("pair", i, j, "", *xy[i], *xy[j], force))
+        closest, distance = hopper.closest_points(xy[i : i + 1])
+        for k, name in enumerate(hopper.segment_names):
+            h = distance[0, k]
+            if h < radii[i]:
+                force = f0 * (1.0 / h - 1.0 / radii[i])
+                rows.append(("wall", i, -1, name, *xy[i], *closest[0, k], force))
+    contacts = pd.DataFrame(
+        rows, columns=["kind", "i", "j", "wall", "x_i", "y_i", "x_j", "y_j", "force"]
+    )
+    t = np.arange(0.0, 3000.0, 5.0)
+    g = g_over_f0 * f0  # rho = <R> = 1
+    max_speed = np.where(t < 200, g, g * (2.0 + 0.6 * rng.random(t.size)))
+    mean_speed = np.where(t < 200, g, g * (0.4 + 0.2 * rng.random(t.size)))
+    decay = np.exp(-(t - 1500.0) / 60.0)
+    max_speed = np.where(t >= 1500, np.maximum(2 * g * decay, 1e-15), max_speed)
+    mean_speed = np.where(t >= 1500, np.maximum(0.3 * g * decay, 1e-16), mean_speed)
+    n_left = np.where(t < 200, 800, np.maximum(800 - (t - 200) * 366 / 1300, 434)).astype(int)
+    pd.DataFrame(
+        {"t": t, "max_speed": max_speed, "mean_speed": mean_speed, "n_left": n_left}
+    ).to_csv(path / "speeds.csv", index=False)
+    final.to_parquet(path / "final.parquet")
+    contacts.to_parquet(path / "contacts.parquet")
+    row = {
+        "trial": "synthetic-0",
+        "outcome": "clogged",
+        "w_over_d": 1.5,
+        "w": 3.0,
+        "hopper_angle_deg": 34.0,
+        "f0": f0,
+    }
+    parameters = {
+        "w_over_d": 1.5,
+        "f0": f0,
+        "rho": 1.0,
+        "c": 1.0,
+        "radius_mean": 1.0,
+        "clog_speed": 1e-10,
+    }
+    if with_g:
+        row["g_over_f0"] = g_over_f0
+        parameters["g"] = g
+    trial = {"trial_row": row, "parameters": parameters, "hopper": hopper.to_dict()}
+    (path / "trial.json").write_text(json.dumps(trial))
+    return path
+
+
+def _trials_csv(path, series, hydrogel=None):
+    """Trials per series key; ``hydrogel`` maps a key to its columns instead of g/F0."""
+    rows = []
+    for g, points in series.items():
+        for w, n_clog, n_drain in points:
+            for outcome in ["clogged"] * n_clog + ["drained"] * n_drain:
+                rows.append(
+                    {
+                        "trial": f"t{len(rows)}",
+                        "source": "synthetic",
+                        "kind": "simulation",
+                        "material": "bubble-model",
+                        "outcome": outcome,
+                        "n_initial": 800,
+                        "n_remaining": 0,
+                        "clogged": outcome == "clogged",
+                        "arch_size": 0,
+                        "t_end": 1.0,
+                        "d": 2.0,
+                        "d_std": 0.2,
+                        "w": 2 * w,
+                        "w_over_d": w,
+                        "hopper_angle_deg": 34.0,
+                        "length_unit": "R",
+                        **(hydrogel[g] if hydrogel else {"g_over_f0": g, "f0": 1.0}),
+                    }
+                )
+    rows.append({**rows[0], "trial": "late", "outcome": "unfinished", "clogged": None})
+    tables.write_table(pd.DataFrame(rows), path, kind="trials")
+    return path
+
+
+def test_hydrogel_trials_to_collapse_plot(tmp_path, capsys):
+    hydrogel = {"kind": "experiment", "material": "hydrogel", "length_unit": "mm"}
+    softness = {
+        90: {**hydrogel, "tilt_deg": 90.0, "delta_over_d": 0.0061},
+        10: {**hydrogel, "tilt_deg": 10.0, "delta_over_d": 0.0019},
+    }
+    trials = _trials_csv(
+        tmp_path / "hydrogel.csv",
+        {
+            90: [(1.6, 18, 2), (1.8, 9, 11), (2.0, 1, 19)],
+            10: [(2.2, 18, 2), (2.4, 10, 10), (2.6, 2, 18)],
+        },
+        hydrogel=softness,
+    )
+    assert main(["pclog", str(trials), "--by", "tilt_deg", "--out", str(tmp_path)]) == 0
+    fits = pd.read_csv(tmp_path / "fits.csv")
+    assert sorted(fits["delta_over_d"]) == [0.0019, 0.0061]  # carried from the trials
+    out = tmp_path / "collapse.png"
+    assert main(["collapse", "--experiments", str(tmp_path / "fits.csv"), "--out", str(out)]) == 0
+    assert "experiment: δ/d = 0.0019, a = 2.4" in capsys.readouterr().out
+    assert out.stat().st_size > 0
+
+
+def _json_lines(text):
+    return [json.loads(line) for line in text.splitlines() if line.startswith("{")]
+
+
+def test_pclog_on_paper_table1_both_methods(tmp_path, capsys):
+    assert (
+        main(
+            [
+                "pclog",
+                str(TABLE1),
+                "--method",
+                "both",
+                "--n-boot",
+                "300",
+                "--out",
+                str(tmp_path),
+                "--json",
+            ]
+        )
+        == 0
+    )
+    out = capsys.readouterr()
+    records = _json_lines(out.out)
+    assert [r["method"] for r in records] == ["ls", "mle"]
+    for record in records:
+        assert round(record["a"], 2) == 1.37
+        assert record["a_lo"] < record["a"] < record["a_hi"]
+        assert {"a", "a_lo", "a_hi", "b", "b_lo", "b_hi", "method"} <= set(record)
+    assert out.out.strip().count("\n") == 1  # stdout holds only the JSON lines
+    for name in ("pclog.csv", "fits.csv", "pclog.png", "pclog.csv.meta.json"):
+        assert (tmp_path / name).stat().st_size > 0
+    tables.read_table(tmp_path / "pclog.csv", "pclog")
+    fits = tables.read_table(tmp_path / "fits.csv", "fits")
+    assert len(fits) == 2
+
+
+def test_pclog_on_trials_by_condition(tmp_path, capsys):
+    trials = _trials_csv(
+        tmp_path / "trials.csv",
+        {
+            0.01: [(1.5, 19, 1), (1.8, 11, 9), (2.1, 2, 18)],
+            0.001: [(2.2, 18, 2), (2.5, 9, 11), (2.8, 1, 19)],
+        },
+    )
+    assert (
+        main(
+            [
+                "pclog",
+                str(trials),
+                "--by",
+                "g_over_f0",
+                "--method",
+                "mle",
+                "--out",
+                str(tmp_path / "out"),
+                "--json",
+            ]
+        )
+        == 0
+    )
+    out = capsys.readouterr()
+    records = _json_lines(out.out)
+    assert sorted(r["g_over_f0"] for r in records) == [0.001, 0.01]
+    assert all(r["method"] == "mle" and r["ci_method"] == "profile" for r in records)
+    assert "skipped 1 unfinished" in out.err
+    by_g = {r["g_over_f0"]: r for r in records}
+    assert by_g[0.01]["a"] < by_g[0.001]["a"]
+    # Human-readable summary without --json.
+    assert main(["pclog", str(trials), "--by", "g_over_f0", "--out", str(tmp_path / "o2")]) == 0
+    text = capsys.readouterr().out
+    assert "g/F0 = 0.01: ls a = " in text and "skipped 1 unfinished" in text
+
+
+def test_pclog_degenerate_series_is_a_one_line_error(tmp_path, capsys):
+    trials = _trials_csv(tmp_path / "trials.csv", {0.01: [(1.0, 10, 0), (1.2, 10, 0)]})
+    assert main(["pclog", str(trials), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "all 20 trials clogged" in err
+    assert err.strip().splitlines()[-1].startswith("clogkit: error:")
+    assert (tmp_path / "out" / "pclog.csv").exists()  # the counts are still written
+
+
+def test_pclog_rejects_other_tables(tmp_path, capsys):
+    other = tmp_path / "other.csv"
+    pd.DataFrame({"x": [1.0]}).to_csv(other, index=False)
+    assert main(["pclog", str(other), "--out", str(tmp_path)]) == 2
+    assert "neither a trials table" in capsys.readouterr().err
+
+
+def test_softness_commands(capsys):
+    assert (
+        main(
+            [
+                "softness",
+                "hertz",
+                "--E",
+                "140kPa",
+                "--nu",
+                "0.27",
+                "--d",
+                "13.1mm",
+                "--rho",
+                "1000",
+                "--tilt",
+                "90",
+                "--tilt",
+                "10",
+                "--json",
+            ]
+        )
+        == 0
+    )
+    records = _json_lines(capsys.readouterr().out)
+    assert [round(r["delta_over_d"], 4) for r in records] == [0.0061, 0.0019]
+    assert (
+        main(
+            [
+                "softness",
+                "hertz",
+                "--E",
+                "70GPa",
+                "--nu",
+                "0.22",
+                "--d",
+                "400um",
+                "--rho",
+                "2.6g/cm3",
+                "--g-factor",
+                "20",
+            ]
+        )
+        == 0
+    )
+    assert "δ/d = 1.33e-06" in capsys.readouterr().out
+    assert main(["softness", "bubble", "--g-over-f0", "0.01", "--json"]) == 0
+    record = _json_lines(capsys.readouterr().out)[0]
+    assert record["delta_over_d"] == pytest.approx(0.02) and record["convention"] == "paper"
+    assert main(["softness", "bubble", "--g-over-f0", "0.01", "--convention", "model"]) == 0
+    assert "model's self-weight deformation" in capsys.readouterr().out
+    assert (
+        main(["softness", "hertz", "--E", "140", "--nu", "0.27", "--d", "13.1mm", "--rho", "1000"])
+        == 2
+    )
+    assert "has no unit" in capsys.readouterr().err
+
+
+def test_collapse_from_sample_fits(tmp_path, capsys):
+    out = tmp_path / "collapse.png"
+    assert (
+        main(
+            [
+                "collapse",
+                "--experiments",
+                str(SAMPLE / "paper_hydrogel_fits.csv"),
+                "--simulations",
+                str(SAMPLE / "paper_simulation_fits.csv"),
+                "--out",
+                str(out),
+                "--table",
+                str(tmp_path / "collapse.csv"),
+            ]
+        )
+        == 0
+    )
+    text = capsys.readouterr().out
+    assert "simulation: δ/d = 0.02, a = 1.83" in text
+    assert "paper's convention" in text
+    assert out.stat().st_size > 0
+    points = pd.read_csv(tmp_path / "collapse.csv")
+    assert sorted(points["kind"].unique()) == ["experiment", "simulation"]
+    assert (
+        main(
+            [
+                "collapse",
+                "--simulations",
+                str(SAMPLE / "paper_simulation_fits.csv"),
+                "--convention",
+                "model",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    assert "simulation: δ/d = 0.00495, a = 1.83" in capsys.readouterr().out
+    # Experiments need their softness.
+    assert (
+        main(
+            [
+                "collapse",
+                "--experiments",
+                str(SAMPLE / "paper_simulation_fits.csv"),
+                "--out",
+                str(out),
+            ]
+        )
+        == 2
+    )
+    assert "no delta_over_d column" in capsys.readouterr().err
+
+
+def test_plot_run_figures(tmp_path, capsys):
+    run = make_run_dir(tmp_path / "run")
+    assert main(["plot", "speeds", str(run), "--out", str(tmp_path / "speeds.png")]) == 0
+    assert main(["plot", "forces", str(run), "--out", str(tmp_path / "forces.png")]) == 0
+    assert (tmp_path / "speeds.png").stat().st_size > 0
+    assert (tmp_path / "forces.png").stat().st_size > 0
+    bare = make_run_dir(tmp_path / "bare", with_g=False)
+    capsys.readouterr()
+    assert main(["plot", "forces", str(bare), "--out", str(tmp_path / "f.png")]) == 2
+    assert "--weight" in capsys.readouterr().err
+    assert (
+        main(["plot", "forces", str(bare), "--weight", "0.01", "--out", str(tmp_path / "f.png")])
+        == 0
+    )
+
+
+def test_run_reference_weight_and_clog_speed():
+    simulator = {
+        "parameters": {
+            "g": 0.1,
+            "f0": 10.0,
+            "rho": 1.0,
+            "c": 1.0,
+            "radius_mean": 1.0,
+            "clog_speed": 1e-10,
+        }
+    }
+    weight, clog_speed = run_reference(simulator)
+    assert weight == pytest.approx(0.1) and clog_speed == pytest.approx(1e-11)
+    flat = {"trial_row": {"g_over_f0": 0.01, "f0": 10.0}}
+    assert run_reference(flat) == pytest.approx((0.1, 1e-11))
+    assert run_reference({"g_over_f0": 0.01}) == pytest.approx((0.01, 1e-12))
+    assert run_reference({}) == (None, None)
+
+
+def test_plot_pclog_redraws_written_tables(tmp_path, capsys):
+    assert main(["pclog", str(TABLE1), "--n-boot", "100", "--out", str(tmp_path)]) == 0
+    assert (
+        main(
+            [
+                "plot",
+                "pclog",
+                str(tmp_path / "pclog.csv"),
+                "--fits",
+                str(tmp_path / "fits.csv"),
+                "--errors",
+                "poisson",
+                "--out",
+                str(tmp_path / "again.png"),
+            ]
+        )
+        == 0
+    )
+    assert main(["plot", "pclog", str(TABLE1), "--out", str(tmp_path / "raw.png")]) == 0
+    assert (tmp_path / "again.png").stat().st_size > 0 and (tmp_path / "raw.png").exists()
+
+
+def test_commands_are_registered(capsys):
+    assert main(["--help"]) == 0
+    listing = capsys.readouterr().out
+    for name in ("pclog", "softness", "collapse", "plot"):
+        assert name in listing
