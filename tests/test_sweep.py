@@ -102,7 +102,7 @@ def test_sigkill_then_resume_finishes_without_duplicates(tmp_path):
     proc = subprocess.Popen(
         _sweep_cmd(out, runs, ["--workers", "1"]),
         stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
         start_new_session=True,
     )
     deadline = time.monotonic() + 240

@@ -21,7 +21,14 @@ from clogkit.errors import ClogkitError
 #: Subcommand modules under ``clogkit.cli``, each defining ``command``.
 SUBCOMMANDS = [
     "info",
+    "rheo",
     "sweep",
+    "render",
+    "simulate",
+    "pclog",
+    "softness",
+    "collapse",
+    "plot",
 ]
 
 EXIT_USER_ERROR = 2
@@ -64,7 +71,8 @@ def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else list(argv)
     debug = "--debug" in args
     try:
-        cli.main(args=args, prog_name="clogkit", standalone_mode=False)
+        # Without standalone mode click returns ctx.exit()'s code instead of raising.
+        status = cli.main(args=args, prog_name="clogkit", standalone_mode=False)
     except click.exceptions.Exit as exc:
         return exc.exit_code
     except click.exceptions.Abort:
@@ -89,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         click.echo("clogkit: interrupted", err=True)
         return 130
-    return 0
+    return status if isinstance(status, int) else 0
 
 
 if __name__ == "__main__":  # pragma: no cover

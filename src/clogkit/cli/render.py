@@ -1,0 +1,123 @@
+"""``clogkit render``: a simulated run as a synthetic video, with its truth."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+
+@click.command(name="render")
+@click.argument("run_dir", type=click.Path(path_type=Path))
+@click.option(
+    "--style",
+    type=click.Choice(["emulsion", "hydrogel"]),
+    default="emulsion",
+    show_default=True,
+    help="Look of the video (see docs/validation.md).",
+)
+@click.option(
+    "--out",
+    "out_file",
+    type=click.Path(path_type=Path, dir_okay=False),
+    required=True,
+    help="Video file: .avi (FFV1, or MJPG with --codec), .mp4, .tif.",
+)
+@click.option(
+    "--px-per-d", type=float, default=16.0, show_default=True, help="Pixels per mean diameter."
+)
+@click.option("--fps", type=float, default=10.0, show_default=True, help="Frame rate written.")
+@click.option("--size", default=None, help="Frame size WxH in px (default: whole chamber).")
+@click.option(
+    "--flow",
+    type=click.Choice(["up", "down"]),
+    default=None,
+    help="Flow direction in the image (default: up for emulsion, down for hydrogel).",
+)
+@click.option(
+    "--noise",
+    "noise_sd",
+    type=float,
+    default=3.0,
+    show_default=True,
+    help="Sensor noise, grey levels (sd).",
+)
+@click.option(
+    "--blur",
+    "blur_sigma",
+    type=float,
+    default=0.6,
+    show_default=True,
+    help="Optical blur, Gaussian sigma in px.",
+)
+@click.option(
+    "--illumination",
+    type=float,
+    default=0.12,
+    show_default=True,
+    help="Uneven illumination, relative amplitude.",
+)
+@click.option(
+    "--jpeg-quality",
+    type=int,
+    default=None,
+    help="JPEG-compress every frame at this quality (1-100).",
+)
+@click.option(
+    "--codec",
+    type=click.Choice(["FFV1", "MJPG", "mp4v"]),
+    default=None,
+    help="Video codec (default by extension: FFV1 for .avi, mp4v for .mp4).",
+)
+@click.option(
+    "--tail-frames",
+    type=int,
+    default=10,
+    show_default=True,
+    help="Static frames kept after the last particle leaves.",
+)
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the noise.")
+def command(
+    run_dir,
+    style,
+    out_file,
+    px_per_d,
+    fps,
+    size,
+    flow,
+    noise_sd,
+    blur_sigma,
+    illumination,
+    jpeg_quality,
+    codec,
+    tail_frames,
+    seed,
+):
+    """Render RUN_DIR (from `clogkit simulate --trajectory --out RUN_DIR`) as a video.
+
+    Writes the video and FILE.truth.json: the true trial row in pixels and the true
+    per-frame positions and radii, for `clogkit validate`-style comparisons.
+    """
+    from clogkit.sim.render import RenderOptions, parse_size, render_run
+
+    options = RenderOptions(
+        style=style,
+        px_per_d=px_per_d,
+        fps=fps,
+        size=parse_size(size),
+        flow=flow,
+        noise_sd=noise_sd,
+        blur_sigma=blur_sigma,
+        illumination=illumination,
+        jpeg_quality=jpeg_quality,
+        tail_frames=tail_frames,
+        seed=seed,
+    )
+    truth = render_run(run_dir, out_file, options, codec=codec)
+    trial = truth["trial"]
+    width, height = truth["render"]["size"]
+    click.echo(
+        f"{out_file}: {trial['n_frames']} frames {width}x{height}, {style}, flow "
+        f"{trial['flow']}; truth: {trial['outcome']}, N = {trial['n_initial']}, "
+        f"d = {trial['d']:.2f} px, w/d = {trial['w_over_d']:.3f}, arch {trial['arch_size']}"
+    )

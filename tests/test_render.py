@@ -1,0 +1,139 @@
+"""Renderer: disks land where the truth says, both looks, options behave."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from clogkit.errors import ParameterError
+from clogkit.io.video import open_video
+from clogkit.sim.model import SimParams
+from clogkit.sim.render import RenderOptions, render_frames, render_run, truth_path
+from clogkit.sim.run import SimResult
+
+
+def fake_run(n_frames=6):
+    """Three droplets falling down a w/d = 0.6 hopper, then stuck; a fourth leaves at once."""
+    params = SimParams(g=0.1, w_over_d=0.6, n=3, seed=0)
+    hopper = params.hopper()
+    rows = []
+    for k in range(n_frames):
+        t = 10.0 * k
+        drop = max(0.0, 6.0 - 1.5 * k)
+        for p, (x, y) in enumerate([(0.0, 1.0 + drop), (-2.5, 3.5 + drop), (2.5, 3.5 + drop)]):
+            rows.append({"t": t, "particle": p, "x": x, "y": y, "vx": 0.0, "vy": 0.0, "r": 1.0})
+        if k < 2:  # passes the exit between frames 0 and 1, then is removed
+            rows.append(
+                {
+                    "t": t,
+                    "particle": 3,
+                    "x": 0.0,
+                    "y": 0.5 - 1.5 * k,
+                    "vx": 0.0,
+                    "vy": 0.0,
+                    "r": 0.5,
+                }
+            )
+    trajectory = pd.DataFrame(rows)
+    last = trajectory[trajectory["t"] == trajectory["t"].max()]
+    final = last.assign(in_hopper=True, in_arch=last["particle"] == 0)[
+        ["particle", "x", "y", "r", "vx", "vy", "in_hopper", "in_arch"]
+    ]
+    row = {
+        "trial": "fake",
+        "outcome": "clogged",
+        "clogged": True,
+        "arch_size": 1,
+        "n_initial": 3,
+        "d": 2.0,
+        "d_std": 0.0,
+        "w": 1.2,
+        "hopper_angle_deg": 34.0,
+    }
+    return SimResult(
+        params=params,
+        hopper=hopper,
+        trial_row=row,
+        final=final,
+        contacts=pd.DataFrame(),
+        speeds=pd.DataFrame(),
+        trajectory=trajectory,
+    )
+
+
+@pytest.mark.parametrize("style", ["emulsion", "hydrogel"])
+@pytest.mark.parametrize("flow", ["up", "down"])
+def test_disks_are_drawn_at_the_true_positions(style, flow):
+    run = fake_run()
+    options = RenderOptions(
+        style=style, flow=flow, noise_sd=0, blur_sigma=0, illumination=0, px_per_d=20
+    )
+    frames = list(render_frames(run.trajectory, run.hopper, options))
+    assert len(frames) == 6
+    image, truth = frames[-1]
+    assert len(frames[0][1]) == 4
+    assert image.ndim == (2 if style == "emulsion" else 3)
+    assert image.shape[0] % 2 == 0 and image.shape[1] % 2 == 0
+    assert len(truth) == 3 and truth["in_view"].all()
+    np.testing.assert_allclose(truth["r"], 10.0)
+    grey = image if image.ndim == 2 else image[..., 1]
+    background = np.median(grey)
+    for x, y, r in truth[["x", "y", "r"]].to_numpy():
+        centre = grey[int(round(y)), int(round(x))]
+        outside = grey[int(round(y)), int(round(x + r + 3))]
+        if style == "emulsion":
+            assert centre > background + 50  # bright lens
+            rim = grey[int(round(y)), int(round(x + r - 1))]
+            assert rim < centre - 80  # dark rim
+        else:
+            assert abs(int(centre) - int(outside)) > 15  # tinted bead vs open chamber
+    # Flow up: the exit (and the stuck droplet) is near the top of the image.
+    stuck = truth.loc[truth["particle"] == 0, "y"].item()
+    assert (stuck < image.shape[0] / 2) == (flow == "up")
+
+
+def test_render_run_writes_video_and_truth(tmp_path):
+    out = tmp_path / "trial.avi"
+    truth = render_run(fake_run(), out, RenderOptions(style="emulsion", seed=3, tail_frames=2))
+    with open_video(out) as video:
+        # The hopper's count last changes at frame 1; two tail frames are kept.
+        assert len(video) == truth["trial"]["n_frames"] == 4
+        assert video.frame_shape == tuple(reversed(truth["render"]["size"]))
+    saved = json.loads(truth_path(out).read_text())
+    trial = saved["trial"]
+    assert trial["clogged"] is True and trial["arch_size"] == 1
+    assert trial["d"] == pytest.approx(16.0) and trial["w_over_d"] == pytest.approx(0.6)
+    assert trial["n_initial"] == 4 and trial["n_remaining"] == 3
+    assert trial["clog_frame"] == 1
+    assert len(saved["frames"]) == 4 and saved["provenance"]["clogkit_version"]
+
+
+def test_same_seed_same_video_and_options_change_it():
+    run = fake_run(2)
+    base = RenderOptions(style="hydrogel", seed=5)
+    a = [f for f, _ in render_frames(run.trajectory, run.hopper, base)]
+    b = [f for f, _ in render_frames(run.trajectory, run.hopper, base)]
+    np.testing.assert_array_equal(a[1], b[1])
+    other = RenderOptions(style="hydrogel", seed=6)
+    c = [f for f, _ in render_frames(run.trajectory, run.hopper, other)]
+    assert not np.array_equal(a[1], c[1])
+    jpeg = RenderOptions(style="hydrogel", seed=5, jpeg_quality=30)
+    d = [f for f, _ in render_frames(run.trajectory, run.hopper, jpeg)]
+    assert 0 < np.abs(a[1].astype(int) - d[1].astype(int)).mean() < 10
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"style": "foam"},
+        {"px_per_d": 1},
+        {"noise_sd": -1},
+        {"jpeg_quality": 0},
+        {"flow": "left"},
+        {"size": (8, 8)},
+    ],
+)
+def test_bad_options(kwargs):
+    with pytest.raises(ParameterError):
+        RenderOptions(**kwargs)
