@@ -76,6 +76,14 @@ import click
     show_default=True,
     help="Static frames kept after the last particle leaves.",
 )
+@click.option("--max-frames", type=int, default=None,
+              help="Keep at most this many frames, evenly spaced (short sample videos).")
+@click.option(
+    "--max-frames",
+    type=int,
+    default=None,
+    help="Keep at most this many frames, evenly spaced (short sample videos).",
+)
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the noise.")
 def command(
     run_dir,
@@ -91,6 +99,7 @@ def command(
     jpeg_quality,
     codec,
     tail_frames,
+    max_frames,
     seed,
 ):
     """Render RUN_DIR (from `clogkit simulate --trajectory --out RUN_DIR`) as a video.
@@ -111,6 +120,7 @@ def command(
         illumination=illumination,
         jpeg_quality=jpeg_quality,
         tail_frames=tail_frames,
+        max_frames=max_frames,
         seed=seed,
     )
     truth = render_run(run_dir, out_file, options, codec=codec)

@@ -85,6 +85,7 @@ class RenderOptions:
     jpeg_quality: int | None = None
     margin_d: float = 1.5
     tail_frames: int | None = 10
+    max_frames: int | None = None
     seed: int = 0
 
     def __post_init__(self):
@@ -100,6 +101,8 @@ class RenderOptions:
             raise ParameterError("noise_sd, blur_sigma and illumination must be >= 0")
         if self.jpeg_quality is not None and not 1 <= self.jpeg_quality <= 100:
             raise ParameterError(f"jpeg_quality must be in 1..100, got {self.jpeg_quality}")
+        if self.max_frames is not None and self.max_frames < 2:
+            raise ParameterError(f"max_frames must be >= 2, got {self.max_frames}")
         if self.tail_frames is not None and self.tail_frames < 1:
             raise ParameterError(f"tail_frames must be >= 1, got {self.tail_frames}")
         if self.size is not None and (len(self.size) != 2 or min(self.size) < 16):
@@ -222,6 +225,15 @@ def trim_trajectory(
     return trajectory[trajectory["t"] <= keep_until]
 
 
+def subsample_trajectory(trajectory: pd.DataFrame, max_frames: int | None) -> pd.DataFrame:
+    """Keep at most ``max_frames`` time samples, evenly spaced, first and last included."""
+    times = np.unique(trajectory["t"].to_numpy())
+    if max_frames is None or len(times) <= max_frames:
+        return trajectory
+    keep = times[np.unique(np.rint(np.linspace(0, len(times) - 1, max_frames)).astype(int))]
+    return trajectory[trajectory["t"].isin(keep)]
+
+
 def view_for(
     trajectory: pd.DataFrame, hopper: Hopper, options: RenderOptions, *, mean_radius: float = 1.0
 ) -> tuple[PixelFrame, tuple[int, int]]:
@@ -232,7 +244,12 @@ def view_for(
 
 
 def render_frames(
-    trajectory: pd.DataFrame, hopper: Hopper, options: RenderOptions, *, mean_radius: float = 1.0
+    trajectory: pd.DataFrame,
+    hopper: Hopper,
+    options: RenderOptions,
+    *,
+    mean_radius: float = 1.0,
+    view: tuple[PixelFrame, tuple[int, int]] | None = None,
 ) -> Iterator[tuple[np.ndarray, pd.DataFrame]]:
     """Yield ``(frame, truth)`` for every time sample of a trajectory.
 
@@ -245,6 +262,9 @@ def render_frames(
     options : RenderOptions
     mean_radius : float
         ⟨R⟩ of the run, which ``px_per_d`` refers to.
+    view : (PixelFrame, (width, height)), optional
+        A fixed camera (e.g. from :func:`view_for` on another run, for several trials
+        in one video); default: :func:`view_for` this trajectory.
 
     Yields
     ------
@@ -254,7 +274,9 @@ def render_frames(
         ``frame, particle, x, y, r`` in pixels (image coordinates) of the particles whose
         disk is at least partly in view, plus ``in_view`` (fully inside the frame).
     """
-    frame_map, size = view_for(trajectory, hopper, options, mean_radius=mean_radius)
+    if view is None:
+        view = view_for(trajectory, hopper, options, mean_radius=mean_radius)
+    frame_map, size = view
     width, height = size
     background = _background(hopper, frame_map, size, options)
     light = _illumination(size, options.illumination)
@@ -353,13 +375,15 @@ def render_run(
             "the run has no trajectory (simulate with --trajectory to render it)",
         )
     mean_radius = float(run.params.radius_mean)
-    trajectory = trim_trajectory(run.trajectory, run.hopper, options.tail_frames)
+    trajectory = subsample_trajectory(
+        trim_trajectory(run.trajectory, run.hopper, options.tail_frames), options.max_frames
+    )
     frame_map, size = view_for(trajectory, run.hopper, options, mean_radius=mean_radius)
     truths: list[pd.DataFrame] = []
 
     def frames():
         for image, truth in render_frames(
-            trajectory, run.hopper, options, mean_radius=mean_radius
+            trajectory, run.hopper, options, mean_radius=mean_radius, view=(frame_map, size)
         ):
             truths.append(truth)
             yield image

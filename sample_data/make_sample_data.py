@@ -1,0 +1,184 @@
+"""Regenerate clogkit's bundled sample data from fixed seeds.
+
+    python sample_data/make_sample_data.py [--out sample_data]
+
+Everything here is synthetic, made by clogkit itself, so that the demo, the notebooks and
+the tests have data with a known truth:
+
+* ``videos/``: short hopper trials simulated with the bubble model and rendered in the
+  two experimental looks (grey-scale emulsion, flow up; colour hydrogel, flow down),
+  clogged and drained, plus one video holding three consecutive trials of one chamber
+  (the lab refills the hopper between trials). Each video has a ``.truth.json`` with
+  the true trial row(s); the per-frame truth is left out to keep the files small.
+* ``metadata.csv``: per-video condition columns (material, tilt, chamber) for
+  ``clogkit analyze --metadata``.
+* ``rheometer/``: sphere compressions (Hertz), cube strain tables (Poisson) and torque
+  records (friction) for the paper's hydrogel (E = 140 kPa, ν = 0.27, μ = 0.006), written
+  in the instrument layouts clogkit reads (TRIOS LIMS, TRIOS text, Anton Paar, generic
+  CSV), with realistic noise.
+
+The paper tables (``paper_*.csv``) are data entered by hand from the paper and are not
+touched by this script.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from clogkit.io.atomic import atomic_write_json, atomic_write_text
+from clogkit.sim.model import SimParams
+from clogkit.sim.render import (
+    RenderOptions,
+    render_frames,
+    render_run,
+    subsample_trajectory,
+    trim_trajectory,
+    truth_path,
+    view_for,
+)
+from clogkit.sim.run import run_simulation
+
+#: (file stem, style, g/F0, w/d, droplets, seed) of the single-trial videos.
+TRIALS = [
+    ("emulsion_clogged", "emulsion", 0.1, 0.6, 150, 3),
+    ("emulsion_drained", "emulsion", 0.1, 2.0, 150, 4),
+    ("hydrogel_clogged", "hydrogel", 0.01, 1.3, 120, 1),
+    ("hydrogel_drained", "hydrogel", 0.01, 3.0, 120, 2),
+]
+#: The three consecutive trials of one hydrogel chamber (same w/d, new fill each time).
+CHAMBER = ("hydrogel_chamber_three_trials", "hydrogel", 0.01, 1.6, 120, (11, 12, 13))
+FRAMES_PER_TRIAL = 60
+PX_PER_D = 16.0
+REFILL_FRAMES = 3  # empty-hopper frames between consecutive trials
+
+
+def simulate(g, w_over_d, n, seed):
+    params = SimParams(g=g, w_over_d=w_over_d, n=n, seed=seed, trajectory_every=20)
+    return run_simulation(params)
+
+
+def options(style, seed):
+    return RenderOptions(style=style, px_per_d=PX_PER_D, fps=10.0, seed=seed, tail_frames=6,
+                         max_frames=FRAMES_PER_TRIAL)
+
+
+def drop_frame_truth(video: Path) -> dict:
+    """Keep the trial truth of a rendered video, drop the bulky per-frame truth."""
+    path = truth_path(video)
+    truth = json.loads(path.read_text())
+    truth.pop("frames", None)
+    atomic_write_json(path, truth)
+    return truth
+
+
+def single_trials(out: Path) -> list[dict]:
+    rows = []
+    for stem, style, g, w_over_d, n, seed in TRIALS:
+        run = simulate(g, w_over_d, n, seed)
+        video = out / "videos" / f"{stem}.mp4"
+        render_run(run, video, options(style, seed))
+        truth = drop_frame_truth(video)
+        rows.append({"file": video.name, **truth["trial"]})
+        print(f"{video}: {truth['trial']['outcome']}, arch {truth['trial']['arch_size']}")
+    return rows
+
+
+def chamber_video(out: Path) -> list[dict]:
+    """Three trials in one video: each fill drains or clogs, then the hopper is refilled."""
+    from clogkit.io.video import write_video
+
+    stem, style, g, w_over_d, n, seeds = CHAMBER
+    runs = [simulate(g, w_over_d, n, seed) for seed in seeds]
+    opts = options(style, seeds[0])
+    frames, trials = [], []
+    prepared = [
+        subsample_trajectory(trim_trajectory(run.trajectory, run.hopper, opts.tail_frames),
+                             opts.max_frames)
+        for run in runs
+    ]
+    # One fixed camera for the three fills, as in the lab.
+    view = view_for(prepared[0], runs[0].hopper, opts)
+    for k, (run, traj) in enumerate(zip(runs, prepared)):
+        start = len(frames)
+        frames.extend(image for image, _ in render_frames(traj, run.hopper, opts, view=view))
+        row = run.trial_row
+        trials.append({"trial_index": k, "first_frame": start, "last_frame": len(frames) - 1,
+                       "outcome": row["outcome"], "clogged": row["clogged"],
+                       "arch_size": row["arch_size"], "n_initial": row["n_initial"],
+                       "n_remaining": row["n_remaining"], "w_over_d": row["w_over_d"],
+                       "seed": row["seed"]})
+        if k < len(runs) - 1:
+            # The lab empties the hopper and refills it: a few frames of an empty chamber.
+            nothing = traj.iloc[:1].assign(y=-1e6)
+            blank = next(render_frames(nothing, run.hopper, opts, view=view))[0]
+            frames.extend([blank] * REFILL_FRAMES)
+    video = out / "videos" / f"{stem}.mp4"
+    write_video(video, frames, fps=opts.fps)
+    atomic_write_json(truth_path(video), {"trials": trials, "style": style,
+                                          "px_per_d": PX_PER_D, "n_frames": len(frames)})
+    print(f"{video}: {len(trials)} trials, {len(frames)} frames")
+    return trials
+
+
+def rheometer(out: Path) -> None:
+    from clogkit.rheo import synthetic
+
+    folder = out / "rheometer"
+    folder.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(2024)
+    layouts = ["trios-lims", "trios-text", "anton-paar", "generic", "trios-text"]
+    suffixes = {"trios-lims": ".txt", "trios-text": ".txt", "anton-paar": ".csv",
+                "generic": ".csv"}
+    # Five beads of the paper's hydrogel: E scattered as the paper's 140 ± 30 kPa.
+    for k, layout in enumerate(layouts, start=1):
+        E = float(rng.normal(140e3, 30e3))
+        diameter = float(rng.normal(13.1e-3, 0.3e-3))
+        curve = synthetic.hertz_curve(E=E, nu=0.27, diameter=diameter, max_travel=1.2e-3,
+                                      n_points=600, contact_gap=diameter + 0.2e-3,
+                                      baseline=0.004, noise=5e-3, seed=100 + k)
+        synthetic.write_export(curve, folder / f"hertz_bead{k}{suffixes[layout]}", layout=layout)
+    for k in range(1, 5):
+        table = synthetic.strain_table(nu=float(rng.normal(0.27, 0.03)), noise=0.002,
+                                       seed=200 + k)
+        path = folder / f"poisson_cube{k}.csv"
+        atomic_write_text(path, table.to_csv(index=False))
+    for k in range(1, 4):
+        record = synthetic.friction_record(mu=abs(float(rng.normal(0.006, 0.004))),
+                                           radius=0.02, normal_force=1.0, static_mu=0.03,
+                                           torque_noise=2e-6, seed=300 + k)
+        synthetic.write_export(record, folder / f"friction_pair{k}.txt", layout="trios-text")
+    print(f"{folder}: 5 compression, 4 Poisson, 3 friction files")
+
+
+def metadata(out: Path, rows: list[dict]) -> None:
+    tilt = {"emulsion": None, "hydrogel": 90.0}
+    meta = pd.DataFrame(
+        [{"file": r["file"], "material": r["material"], "tilt_deg": tilt[r["material"]],
+          "chamber": r["file"].split("_")[0] + "-A"} for r in rows]
+        + [{"file": f"{CHAMBER[0]}.mp4", "material": "hydrogel", "tilt_deg": 90.0,
+            "chamber": "hydrogel-B"}]
+    )
+    atomic_write_text(out / "metadata.csv", meta.to_csv(index=False))
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parent)
+    args = parser.parse_args(argv)
+    out = args.out
+    (out / "videos").mkdir(parents=True, exist_ok=True)
+    rows = single_trials(out)
+    chamber_video(out)
+    metadata(out, rows)
+    rheometer(out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
