@@ -29,6 +29,8 @@ SUBCOMMANDS = [
     "softness",
     "collapse",
     "plot",
+    "detect",
+    "analyze",
 ]
 
 EXIT_USER_ERROR = 2

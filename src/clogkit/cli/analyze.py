@@ -1,0 +1,71 @@
+"""``clogkit analyze``: hopper videos (or images, or folders) to a trials table."""
+
+from __future__ import annotations
+
+import click
+
+
+@click.command(name="analyze")
+@click.argument("paths", nargs=-1, required=True, type=click.Path())
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False),
+              help="Output folder: trials.csv and one folder per source and trial.")
+@click.option("--material", type=click.Choice(["emulsion", "hydrogel", "auto"]), default="auto",
+              show_default=True, help="auto: colour video -> hydrogel, grey -> emulsion.")
+@click.option("--scale", default=None, help="Length per pixel, e.g. 10.2um or 0.05mm.")
+@click.option("--flow", type=click.Choice(["auto", "up", "down"]), default="auto",
+              show_default=True, help="Image direction of the flow (auto: funnel shape).")
+@click.option("--metadata", "metadata_path", type=click.Path(dir_okay=False), default=None,
+              help="CSV or TOML mapping videos to condition columns (tilt_deg, ...).")
+@click.option("--diameter", type=float, default=None, help="Particle diameter, px.")
+@click.option("--workers", type=int, default=1, show_default=True,
+              help="Dask worker processes (1: in this process).")
+@click.option("--scheduler", default=None, help="Address of a running Dask scheduler.")
+@click.option("--json", "as_json", is_flag=True, help="Print each trial row as a JSON line.")
+def command(paths, out_dir, material, scale, flow, metadata_path, diameter, workers,
+            scheduler, as_json):
+    """Analyse hopper videos: one row per trial in OUT/trials.csv.
+
+    Per trial it writes detections.parquet, tracks.parquet, overlay.png and
+    particles_left.png under OUT/<source>/trial_NN/. A file that fails is reported by
+    name with the reason on stderr; the others complete; the exit status is then 2.
+    """
+    import json
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import pandas as pd
+
+    from clogkit.io.atomic import to_jsonable
+    from clogkit.tables import coerce, write_table
+    from clogkit.vision.analyze import AnalyzeOptions, parse_scale, run_batch
+
+    parse_scale(scale)  # fail early on a bad --scale
+    options = AnalyzeOptions(material=material, scale=scale, flow=flow, diameter=diameter)
+    rows = []
+    failed = 0
+    for source, result, error in run_batch(paths, out_dir, options=options,
+                                           metadata_path=metadata_path, workers=workers,
+                                           scheduler=scheduler, progress=True):
+        if error is not None:
+            failed += 1
+            reason = " ".join(str(error).split())
+            if str(source) not in reason:
+                reason = f"{source}: {reason}"
+            click.echo(f"clogkit analyze: error: {reason}", err=True)
+            continue
+        rows.extend(result)
+        if as_json:
+            for row in result:
+                click.echo(json.dumps(to_jsonable({k: (None if v is pd.NA else v)
+                                                   for k, v in row.items()})))
+    if rows:
+        table = coerce(pd.DataFrame(rows), "trials")
+        write_table(table, Path(out_dir) / "trials.csv", kind="trials",
+                    parameters={"options": options.to_dict(), "metadata": metadata_path})
+        if not as_json:
+            click.echo(f"{len(rows)} trial(s) from {len({r['source'] for r in rows})} file(s) "
+                       f"-> {Path(out_dir) / 'trials.csv'}")
+    if failed:
+        raise click.exceptions.Exit(2)

@@ -1,0 +1,443 @@
+"""From a hopper video (or still image) to trial rows: the per-file pipeline and batch.
+
+Pipeline of :func:`analyze_frames`:
+
+1. calibrate a :class:`~clogkit.vision.detect.Detector` on the first frame (the second
+   try is the middle frame), detect every frame;
+2. the static image (median over up to 31 frames) and the particles still in it give
+   the hopper (:func:`~clogkit.vision.hopper_fit.fit_hopper`); detections inside the
+   wall material are dropped, those cut by a wall or the frame are flagged;
+3. detections are linked (:func:`~clogkit.vision.track.link`) with velocities;
+4. the count of particles in the hopper per frame is split into trials and each is
+   classified (:mod:`clogkit.vision.trial`).
+
+A still image is one frame: count, d, w, angles and the arch (if one spans the exit),
+with outcome ``ambiguous`` and ``clogged`` empty.
+
+``t_end`` is seconds from the trial's first frame when the video has a frame rate,
+frames otherwise (the ``time_unit`` column says which); ``start_frame``, ``end_frame``,
+``clog_frame`` are video frame indices.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from clogkit.errors import ClogkitError, FitError, InputError, ParameterError
+
+MATERIALS = ("emulsion", "hydrogel", "auto")
+_UNIT_NAMES = {"mm": "mm", "um": "um", "µm": "um", "μm": "um", "m": "m", "cm": "cm"}
+
+
+@dataclass(frozen=True)
+class AnalyzeOptions:
+    """Options of an analysis run (all plain values, so they pickle to Dask workers).
+
+    Attributes
+    ----------
+    material : {"auto", "emulsion", "hydrogel"}
+        ``auto``: colour video -> hydrogel, grey -> emulsion (the lab's two set-ups).
+    scale : str, optional
+        Length per pixel with its unit, e.g. ``"10.2um"``; lengths are then reported in
+        that unit (``mm`` or ``um``), else in px.
+    flow : {"auto", "up", "down"}
+    diameter : float, optional
+        Particle diameter in px (default: estimated).
+    still_seconds : float
+        Still time that makes a clog (frames when the frame rate is unknown: 10).
+    metadata : dict
+        Extra columns for this source's rows.
+    """
+
+    material: str = "auto"
+    scale: str | None = None
+    flow: str = "auto"
+    diameter: float | None = None
+    still_seconds: float = 1.0
+    metadata: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        """Plain dict."""
+        return asdict(self)
+
+
+@dataclass
+class VideoAnalysis:
+    """Everything one source's analysis produced."""
+
+    detections: pd.DataFrame
+    tracks: pd.DataFrame
+    fit: object
+    trials: list
+    counts: np.ndarray
+    settings: object
+    material: str
+    fps: float | None
+    n_frames: int
+    d_px: float
+    d_std_px: float
+
+
+def parse_scale(scale: str | None) -> tuple[float, str]:
+    """``(factor, unit)`` turning px into the unit of ``scale`` (``(1, "px")`` if None)."""
+    from clogkit.units import parse_quantity, unit_factor
+
+    if scale is None:
+        return 1.0, "px"
+    text = str(scale).strip()
+    unit = text.lstrip("0123456789.eE+- ").strip() or ""
+    if unit not in _UNIT_NAMES or _UNIT_NAMES[unit] not in ("mm", "um"):
+        raise ParameterError(f"--scale needs a length per pixel in mm or um, e.g. 10.2um, "
+                             f"got {scale!r}")
+    metres = parse_quantity(text, "length")
+    if not metres > 0:
+        raise ParameterError(f"--scale must be positive, got {scale!r}")
+    name = _UNIT_NAMES[unit]
+    return metres / unit_factor(name, "length"), name
+
+
+def _material(material: str, is_color: bool) -> str:
+    if material not in MATERIALS:
+        raise ParameterError(f"material must be one of {', '.join(MATERIALS)}, got {material!r}")
+    if material == "auto":
+        return "hydrogel" if is_color else "emulsion"
+    return material
+
+
+def _calibrated_detector(frames, options: AnalyzeOptions, path):
+    from clogkit.vision.detect import Detector
+
+    n = len(frames)
+    tries = sorted({0, n // 2, n - 1})
+    last_error = None
+    for i in tries:
+        det = Detector(diameter=options.diameter, look="ring")
+        try:
+            det.calibrate(frames[i])
+            return det
+        except ParameterError as exc:
+            last_error = exc
+    raise InputError(path, f"no particles found ({last_error})")
+
+
+def analyze_frames(frames, *, fps: float | None = None, options: AnalyzeOptions | None = None,
+                   path: str | os.PathLike = "<frames>", progress: bool = False) -> VideoAnalysis:
+    """Run the whole analysis on a frame sequence (see the module doc).
+
+    Parameters
+    ----------
+    frames : sequence of ndarray
+        Frames (a FrameSequence, a list, or a (T, H, W[, 3]) array).
+    fps : float, optional
+        Frame rate; None if unknown.
+    options : AnalyzeOptions, optional
+    path : str
+        Name used in error messages.
+
+    Raises
+    ------
+    InputError
+        No particles found, or no hopper in view.
+    """
+    from tqdm.auto import tqdm
+
+    from clogkit.vision.detect import size_summary
+    from clogkit.vision.hopper_fit import chamber_flags, fit_hopper, static_image
+    from clogkit.vision.track import link, velocities
+    from clogkit.vision.trial import analyse_trials, hopper_counts
+
+    options = options or AnalyzeOptions()
+    n = len(frames)
+    if n == 0:
+        raise InputError(path, "no frames")
+    first = np.asarray(frames[0])
+    material = _material(options.material, first.ndim == 3)
+    detector = _calibrated_detector(frames, options, path)
+    parts = []
+    for i in tqdm(range(n), disable=not progress, desc=Path(str(path)).name, leave=False):
+        parts.append(detector(np.asarray(frames[i]), frame=i))
+    detections = pd.concat(parts, ignore_index=True)
+    if len(detections) == 0:
+        raise InputError(path, "no particles found in any frame")
+    # the hopper from the static parts of the video
+    if n > 1:
+        static = static_image(frames)
+        static_u8 = np.clip(static, 0, 255).astype(np.uint8) if first.dtype == np.uint8 else static
+        try:
+            static_dets = detector(static_u8, frame=-1)
+        except ClogkitError:
+            static_dets = None
+    else:
+        static_u8, static_dets = first, detections
+    try:
+        fit = fit_hopper(static_u8, detections=static_dets, flow=options.flow)
+    except FitError as exc:
+        reason = str(exc) if "no hopper" in str(exc) else f"no hopper in view ({exc})"
+        raise InputError(path, reason) from None
+    in_material, wall, in_hopper = chamber_flags(detections, fit)
+    detections = detections[~in_material].reset_index(drop=True)
+    detections["wall"] = wall[~in_material]
+    detections["in_hopper"] = in_hopper[~in_material]
+    ok = ~(detections["edge"] | detections["wall"])
+    n_ok, d_px, d_std_px = size_summary(detections[ok])
+    if n_ok == 0:
+        raise InputError(path, "no particle fully in view")
+    tracks = velocities(link(detections, 0.6 * d_px, memory=2, predict=False))
+    counts = hopper_counts(detections, n)
+    still = max(5, int(round(options.still_seconds * fps))) if fps else 10
+    if n > 1:
+        trials = analyse_trials(counts, tracks, d=d_px, hopper=fit.hopper,
+                                pixel_frame=fit.pixel_frame, still_frames=still)
+    else:
+        from clogkit.vision.trial import TrialResult, arch_of
+
+        arch = arch_of(detections, fit.hopper, fit.pixel_frame)
+        trials = [TrialResult(start_frame=0, end_frame=0, last_frame=0, outcome="ambiguous",
+                              clog_frame=None, n_initial=int(counts[0]),
+                              n_remaining=int(counts[0]), arch=arch, arch_frame=0,
+                              note="still image: one frame cannot tell a clog from a pause",
+                              counts=counts.copy())]
+    return VideoAnalysis(detections=detections, tracks=tracks, fit=fit, trials=trials,
+                         counts=counts, settings=detector.settings, material=material,
+                         fps=fps, n_frames=n, d_px=d_px, d_std_px=d_std_px)
+
+
+def _trial_sizes(result: VideoAnalysis, trial) -> tuple[float, float]:
+    """Mean and spread of diameters of the trial's particles, px (per-track medians)."""
+    tr = result.tracks
+    sel = tr[(tr["frame"] >= trial.start_frame) & (tr["frame"] <= trial.last_frame)]
+    sel = sel[~(sel["edge"] | sel["wall"]) & sel["in_hopper"]]
+    if len(sel) == 0:
+        return result.d_px, result.d_std_px
+    per = 2.0 * sel.groupby("particle")["r"].median()
+    return float(per.mean()), float(per.std(ddof=1)) if len(per) > 1 else 0.0
+
+
+def trial_rows(result: VideoAnalysis, source: str, *, options: AnalyzeOptions,
+               trial_prefix: str) -> list[dict]:
+    """One trials-contract row per trial of ``result``."""
+    factor, unit = parse_scale(options.scale)
+    fps = result.fps
+    rows = []
+    w_px = result.fit.exit_width
+    for k, tr in enumerate(result.trials, start=1):
+        d_px, d_std_px = _trial_sizes(result, tr)
+        clogged = {"clogged": True, "drained": False}.get(tr.outcome, pd.NA)
+        if result.n_frames == 1:
+            clogged = pd.NA
+        if tr.outcome == "drained":
+            arch_size = 0
+        elif tr.arch:
+            arch_size = tr.arch_size
+        else:
+            arch_size = pd.NA
+        span = tr.end_frame - tr.start_frame
+        row = {
+            "trial": f"{trial_prefix}#{k}",
+            "source": source,
+            "kind": "experiment",
+            "material": result.material,
+            "outcome": tr.outcome,
+            "n_initial": tr.n_initial,
+            "n_remaining": tr.n_remaining,
+            "clogged": clogged,
+            "arch_size": arch_size,
+            "t_end": float(span / fps) if fps else float(span),
+            "d": d_px * factor,
+            "d_std": d_std_px * factor,
+            "w": w_px * factor,
+            "w_over_d": w_px / d_px,
+            "hopper_angle_deg": result.fit.hopper.mean_angle_deg,
+            "length_unit": unit,
+            "left_angle_deg": result.fit.hopper.left_angle_deg,
+            "right_angle_deg": result.fit.hopper.right_angle_deg,
+            "flow": result.fit.pixel_frame.flow,
+            "start_frame": tr.start_frame,
+            "end_frame": tr.end_frame,
+            "clog_frame": tr.clog_frame if tr.clog_frame is not None else pd.NA,
+            "fps": fps if fps else np.nan,
+            "time_unit": "s" if fps else "frame",
+            "note": tr.note,
+        }
+        for key, value in options.metadata.items():
+            row.setdefault(key, value)
+        rows.append(row)
+    return rows
+
+
+def write_trial_outputs(result: VideoAnalysis, frames, trial_dir_base: Path,
+                        rows: list[dict], *, parameters: dict | None = None) -> None:
+    """Per trial: detections.parquet, tracks.parquet, overlay.png, particles_left.png."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from clogkit.io.video import write_image
+    from clogkit.tables import write_table
+    from clogkit.vision.overlay import draw_overlay, plot_particles_left
+
+    for k, (tr, row) in enumerate(zip(result.trials, rows), start=1):
+        out = trial_dir_base / f"trial_{k:02d}"
+        out.mkdir(parents=True, exist_ok=True)
+        in_trial = (result.detections["frame"] >= tr.start_frame) & (
+            result.detections["frame"] <= tr.last_frame)
+        det = result.detections[in_trial]
+        write_table(det.reset_index(drop=True), out / "detections.parquet", kind="detections",
+                    parameters=parameters)
+        trk = result.tracks[(result.tracks["frame"] >= tr.start_frame)
+                            & (result.tracks["frame"] <= tr.last_frame)]
+        write_table(trk.reset_index(drop=True), out / "tracks.parquet", kind="tracks",
+                    parameters=parameters)
+        frame_no = tr.arch_frame if tr.arch_frame is not None else tr.last_frame
+        shown = result.tracks[result.tracks["frame"] == frame_no]
+        image = draw_overlay(np.asarray(frames[frame_no]), shown, fit=result.fit,
+                             arch=[a for a in tr.arch if a in shown.index])
+        write_image(out / "overlay.png", image)
+        fig, ax = plt.subplots(figsize=(5, 3.2))
+        plot_particles_left(tr.counts, fps=result.fps, start=tr.start_frame, ax=ax,
+                            events={"clog": tr.clog_frame,
+                                    "drained": tr.end_frame if tr.outcome == "drained"
+                                    else None})
+        ax.set_title(f"{row['trial']}: {tr.outcome}", fontsize=9)
+        fig.tight_layout()
+        from clogkit.io.atomic import atomic_path
+
+        with atomic_path(out / "particles_left.png") as tmp:
+            fig.savefig(tmp, dpi=110)
+        plt.close(fig)
+
+
+def read_metadata(path: str | os.PathLike) -> dict[str, dict]:
+    """Condition columns per video from a CSV or TOML file.
+
+    CSV: one row per video, a column ``source`` (or ``video``/``file``) holding the file
+    name (or its stem, or a path), other columns pass through. TOML: one table per video
+    named by its file name (``["trial01.avi"]``), keys pass through; an optional
+    ``[defaults]`` table applies to every video.
+
+    Returns
+    -------
+    dict
+        ``{key: {column: value}}`` with keys as written; matched by :func:`metadata_for`.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise InputError(path, "no such metadata file")
+    suffix = path.suffix.lower()
+    if suffix == ".toml":
+        try:
+            import tomllib
+        except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+            import tomli as tomllib
+        try:
+            data = tomllib.loads(path.read_text())
+        except Exception as exc:
+            raise InputError(path, f"cannot be read as TOML ({exc})") from None
+        out = {}
+        for key, value in data.items():
+            if not isinstance(value, dict):
+                raise InputError(path, f"entry {key!r} should be a table of columns")
+            out[str(key)] = dict(value)
+        return out
+    if suffix == ".csv":
+        try:
+            df = pd.read_csv(path)
+        except Exception as exc:
+            raise InputError(path, f"cannot be read as CSV ({exc})") from None
+        key = next((c for c in ("source", "video", "file") if c in df.columns), None)
+        if key is None:
+            raise InputError(path, "needs a column 'source' (or 'video'/'file') naming videos")
+        out = {}
+        for _, row in df.iterrows():
+            values = {c: (None if pd.isna(v) else v) for c, v in row.items() if c != key}
+            out[str(row[key])] = {c: (v.item() if hasattr(v, "item") else v)
+                                  for c, v in values.items()}
+        return out
+    raise InputError(path, "metadata must be a .csv or .toml file")
+
+
+def metadata_for(metadata: dict[str, dict], source: Path) -> dict:
+    """The metadata columns for ``source`` (by path, file name or stem; defaults first)."""
+    out = dict(metadata.get("defaults", {}))
+    for key in (str(source), source.name, source.stem):
+        if key in metadata:
+            out.update(metadata[key])
+            break
+    return out
+
+
+def analyze_source(item: tuple) -> list[dict]:
+    """Analyse one source and write its per-trial outputs; returns its trial rows.
+
+    ``item`` is ``(source_path, out_dir, trial_prefix, options_dict)`` (plain values, so
+    the function can run on Dask workers).
+    """
+    from clogkit.io.video import open_video
+
+    source, out_dir, prefix, opts = item
+    options = AnalyzeOptions(**opts)
+    source = Path(source)
+    with open_video(source) as frames:
+        fps = getattr(frames, "fps", None)
+        fps = float(fps) if fps and math.isfinite(fps) and fps > 0 else None
+        if len(frames) == 1:
+            fps = None
+        frame_list = frames if len(frames) > 400 else [frames[i] for i in range(len(frames))]
+        result = analyze_frames(frame_list, fps=fps, options=options, path=source)
+        rows = trial_rows(result, str(source), options=options, trial_prefix=prefix)
+        params = {"source": str(source), "options": options.to_dict(),
+                  "detector": result.settings.to_dict(), "hopper": result.fit.to_dict()}
+        write_trial_outputs(result, frame_list, Path(out_dir) / prefix, rows,
+                            parameters=params)
+    return rows
+
+
+def unique_prefixes(sources: list[Path]) -> list[str]:
+    """Short, unique names for sources (stems, made unique with their parent folders)."""
+    names = [s.stem or s.name for s in sources]
+    seen: dict[str, int] = {}
+    out = []
+    for s, name in zip(sources, names):
+        if names.count(name) > 1:
+            name = f"{s.parent.name}_{name}"
+        k = seen.get(name, 0)
+        seen[name] = k + 1
+        out.append(name if k == 0 else f"{name}_{k + 1}")
+    return out
+
+
+def run_batch(paths, out_dir, *, options: AnalyzeOptions, metadata_path=None,
+              workers: int | None = 1, scheduler: str | None = None, progress: bool = False):
+    """Analyse every source under ``paths``; yields ``(source, rows or None, error)``.
+
+    Sources come from :func:`clogkit.io.video.discover_sources`; they run through
+    :func:`clogkit.parallel.run_tasks` (Dask), so one failing file never stops the others.
+    """
+    from tqdm.auto import tqdm
+
+    from clogkit.io.video import discover_sources
+    from clogkit.parallel import run_tasks
+
+    sources = discover_sources(paths)
+    metadata = read_metadata(metadata_path) if metadata_path else {}
+    prefixes = unique_prefixes(sources)
+    items = []
+    for src, prefix in zip(sources, prefixes):
+        opts = replace(options, metadata={**options.metadata, **metadata_for(metadata, src)})
+        items.append((str(src), str(out_dir), prefix, opts.to_dict()))
+    bar = tqdm(total=len(items), disable=None if progress else True, desc="analyze",
+               unit="file")
+    try:
+        for item, rows, error in run_tasks(analyze_source, items, workers=workers,
+                                           scheduler=scheduler):
+            bar.update(1)
+            yield Path(item[0]), rows, error
+    finally:
+        bar.close()

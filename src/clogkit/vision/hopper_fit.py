@@ -1,0 +1,574 @@
+"""Hopper geometry from the video itself: the two walls, the exit and the flow direction.
+
+Method: on a *static* image (the median of frames spread over the video, so moving
+particles fade out) with the particles that remain masked out, Canny edges vote in a
+Hough transform for straight lines inclined 12–78° to the horizontal. The strongest line
+of each slope sign is a wall; each is refined to sub-pixel precision from the steepest
+intensity change across it at every pixel along it (a robust straight-line fit).
+The walls meet at the funnel's apex: the flow runs from the wide side toward it (so the
+direction comes from the funnel's shape). Each exit corner is where the wall material
+ends along its wall line: the intensity on the material side changes from the wall's to
+the open region's there; sampling it at two distances from the line and extrapolating
+to the line itself removes the offset a slanted underside would cause.
+
+Angles are to the image horizontal (rotate photographs so the exit line is horizontal,
+as the lab does). The result is a :class:`clogkit.hopper.Hopper` in pixel lengths, with
+the exit centre at the hopper-frame origin, and the :class:`clogkit.hopper.PixelFrame`
+that maps it into the image.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from clogkit.errors import FitError, ParameterError
+from clogkit.hopper import Hopper, PixelFrame
+
+
+@dataclass(frozen=True)
+class WallLine:
+    """A straight wall edge in the image: a point on it and its unit direction."""
+
+    x0: float
+    y0: float
+    ux: float
+    uy: float
+
+    @property
+    def angle_deg(self) -> float:
+        """Angle to the image horizontal, degrees in [0, 90]."""
+        return math.degrees(math.atan2(abs(self.uy), abs(self.ux)))
+
+    def point(self, s: float) -> np.ndarray:
+        """The point at signed distance ``s`` along the line."""
+        return np.array([self.x0 + s * self.ux, self.y0 + s * self.uy])
+
+    def intersect(self, other: WallLine) -> np.ndarray:
+        """Intersection point with another line."""
+        a = np.array([[self.ux, -other.ux], [self.uy, -other.uy]])
+        b = np.array([other.x0 - self.x0, other.y0 - self.y0])
+        s, _ = np.linalg.solve(a, b)
+        return self.point(s)
+
+
+@dataclass(frozen=True)
+class HopperFit:
+    """Detected hopper geometry.
+
+    Attributes
+    ----------
+    hopper : Hopper
+        Lengths in px; exit centre at the origin.
+    pixel_frame : PixelFrame
+        ``origin_px`` = exit centre in the image, ``px_per_unit = 1``, ``flow``.
+    left_corner, right_corner : (float, float)
+        Exit corners in the image, px.
+    left_wall, right_wall : WallLine
+        The fitted wall lines.
+    flow_source : str
+        ``"shape"`` or ``"given"``.
+    """
+
+    hopper: Hopper
+    pixel_frame: PixelFrame
+    left_corner: tuple[float, float]
+    right_corner: tuple[float, float]
+    left_wall: WallLine
+    right_wall: WallLine
+    flow_source: str = "shape"
+
+    @property
+    def exit_width(self) -> float:
+        """Exit width w, px."""
+        return float(self.hopper.exit_width)
+
+    def to_dict(self) -> dict:
+        """Plain numbers for reports."""
+        return {
+            "exit_width_px": self.exit_width,
+            "left_angle_deg": self.hopper.left_angle_deg,
+            "right_angle_deg": self.hopper.right_angle_deg,
+            "exit_x_px": self.pixel_frame.origin_px[0],
+            "exit_y_px": self.pixel_frame.origin_px[1],
+            "flow": self.pixel_frame.flow,
+            "flow_source": self.flow_source,
+        }
+
+
+def static_image(frames, *, max_frames: int = 31) -> np.ndarray:
+    """Median of up to ``max_frames`` frames spread evenly over a sequence (float32)."""
+    n = len(frames)
+    if n == 0:
+        raise ParameterError("no frames")
+    idx = np.unique(np.linspace(0, n - 1, min(n, max_frames)).round().astype(int))
+    stack = np.stack([np.asarray(frames[int(i)], dtype=np.float32) for i in idx])
+    return np.median(stack, axis=0)
+
+
+def _grey(image: np.ndarray) -> np.ndarray:
+    img = np.asarray(image, dtype=np.float32)
+    if img.ndim == 3:
+        img = img[..., :3] @ np.array([0.299, 0.587, 0.114], dtype=np.float32)
+    if img.max() > 1.5:
+        img = img / 255.0
+    return np.ascontiguousarray(img, dtype=np.float32)
+
+
+def particle_mask(shape, detections: pd.DataFrame | None, *, pad: float = 3.0) -> np.ndarray:
+    """Boolean mask of the detected particles' disks (radius + ``pad``)."""
+    import cv2
+
+    mask = np.zeros(shape[:2], dtype=np.uint8)
+    if detections is not None:
+        for x, y, r in detections[["x", "y", "r"]].to_numpy():
+            cv2.circle(mask, (int(round(x)), int(round(y))), int(math.ceil(r + pad)), 1, -1)
+    return mask.astype(bool)
+
+
+def _hough_walls(edges: np.ndarray):
+    from skimage.transform import hough_line, hough_line_peaks
+
+    # line normal angle theta: a line at angle a to the horizontal has normal a ± 90°
+    thetas = np.deg2rad(np.concatenate([np.arange(-78, -11.9, 0.25), np.arange(12, 78.1, 0.25)]))
+    hspace, angles, dists = hough_line(edges, theta=thetas)
+    acc, ang, dist = hough_line_peaks(hspace, angles, dists, num_peaks=12,
+                                      min_distance=9, min_angle=8)
+    lines = []
+    for votes, theta, rho in zip(acc, ang, dist):
+        # points with x cos t + y sin t = rho; direction (-sin t, cos t)
+        ux, uy = -math.sin(theta), math.cos(theta)
+        x0, y0 = rho * math.cos(theta), rho * math.sin(theta)
+        lines.append((int(votes), WallLine(x0, y0, ux, uy)))
+    return lines
+
+
+def _clip_extent(line: WallLine, shape) -> tuple[float, float]:
+    """Range of s for which the line lies inside the image."""
+    h, w = shape
+    lo, hi = -np.inf, np.inf
+    for p0, u, size in ((line.x0, line.ux, w), (line.y0, line.uy, h)):
+        if abs(u) < 1e-12:
+            if not (0 <= p0 <= size - 1):
+                return 0.0, 0.0
+            continue
+        a, b = (0 - p0) / u, (size - 1 - p0) / u
+        lo, hi = max(lo, min(a, b)), min(hi, max(a, b))
+    return float(lo), float(hi)
+
+
+def _refine_line(img, line: WallLine, mask, shape, *, half_width: float = 5.0) -> WallLine:
+    from clogkit.vision.kernels import line_profile_edges
+
+    lo, hi = _clip_extent(line, shape)
+    s = np.arange(lo + 2, hi - 2, 1.0)
+    nx, ny = -line.uy, line.ux
+    current = line
+    for _ in range(3):
+        off, slope = line_profile_edges(img, current.x0, current.y0, current.ux, current.uy,
+                                        nx, ny, s, -half_width, half_width, 0.25)
+        ok = np.isfinite(off)
+        # a profile that crosses a particle is not a clean wall edge
+        for o in np.linspace(-half_width, half_width, 11):
+            pts = np.column_stack([current.x0 + s * current.ux + o * nx,
+                                   current.y0 + s * current.uy + o * ny])
+            ij = np.clip(np.rint(pts).astype(int), 0, [shape[1] - 1, shape[0] - 1])
+            ok &= ~mask[ij[:, 1], ij[:, 0]]
+        if ok.sum() < 10:
+            raise FitError("a wall line has too few clean edge points")
+        # keep the dominant edge sign (the wall's own edge)
+        sign = np.sign(np.median(slope[ok]))
+        ok &= np.sign(slope) == sign
+        ok &= np.abs(slope) > 0.3 * np.median(np.abs(slope[ok]))
+        for _ in range(4):
+            a, b = np.polyfit(s[ok], off[ok], 1)
+            res = off - (a * s + b)
+            mad = 1.4826 * np.median(np.abs(res[ok])) + 1e-3
+            ok &= np.abs(res) < max(3 * mad, 0.5)
+        a, b = np.polyfit(s[ok], off[ok], 1)
+        # new line: points (s, a s + b) in the (u, n) frame of the current line
+        p0 = np.array([current.x0 + b * nx, current.y0 + b * ny])
+        d = np.array([current.ux + a * nx, current.uy + a * ny])
+        d /= np.linalg.norm(d)
+        current = WallLine(float(p0[0]), float(p0[1]), float(d[0]), float(d[1]))
+        nx, ny = -current.uy, current.ux
+        if abs(a) < 1e-5 and abs(b) < 1e-3:
+            break
+    return current
+
+
+def _refine_line_material(img, line: WallLine, material_normal, shape, *,
+                          reach: float = 6.0, step: float = 0.25) -> WallLine:
+    """Refine a wall line from the edge of its uniform material side.
+
+    Along profiles across the line, going from inside the material toward the chamber,
+    the wall edge is where the intensity first departs from the material's own level by
+    half the typical material-to-chamber step. Particles pressed against the wall only
+    change what lies beyond that point, so no masking is needed.
+    """
+    from clogkit.vision.kernels import sample_points
+
+    current = line
+    for _ in range(3):
+        n = np.asarray(material_normal, dtype=float)
+        lo, hi = _clip_extent(current, shape)
+        s = np.arange(lo + reach, hi - reach, 1.0)
+        t = np.arange(reach, -reach - step / 2, -step)  # from material to chamber
+        px = current.x0 + s[:, None] * current.ux + t[None, :] * n[0]
+        py = current.y0 + s[:, None] * current.uy + t[None, :] * n[1]
+        v = sample_points(img, np.ascontiguousarray(px.ravel()),
+                          np.ascontiguousarray(py.ravel())).reshape(px.shape)
+        rows = np.isfinite(v).all(axis=1)
+        v, s_ok = v[rows], s[rows]
+        if len(s_ok) < 20:
+            raise FitError("a wall line runs out of the image")
+        k = max(3, int(2.0 / step))
+        material = np.median(v[:, :k], axis=1)
+        chamber = np.median(v[:, -k:])
+        mat_level = np.median(material)
+        # profiles whose material end is not material (beyond the corner, outside the wall)
+        good = np.abs(material - mat_level) < 0.25 * abs(chamber - mat_level) + 0.01
+        # half of each profile's own step (the chamber side differs: background, rims...)
+        far = v[:, int(np.argmin(np.abs(t + 3.0)))]
+        local = np.abs(far - material)
+        good &= local > 0.3 * abs(chamber - mat_level)
+        thr = (0.5 * local)[:, None]
+        dev = np.abs(v - material[:, None])
+        crossed = dev > thr
+        first = np.argmax(crossed, axis=1)
+        good &= crossed.any(axis=1) & (first > 0)
+        i = np.flatnonzero(good)
+        f = first[i]
+        d0, d1 = dev[i, f - 1], dev[i, f]
+        frac = np.where(d1 > d0, (thr[i, 0] - d0) / np.maximum(d1 - d0, 1e-9), 0.0)
+        edge_t = t[f - 1] - frac * step
+        ss = s_ok[i]
+        if ss.size < 20:
+            raise FitError("a wall has too few clean edge points")
+        ok = np.ones(ss.size, dtype=bool)
+        for _ in range(5):
+            a, b = np.polyfit(ss[ok], edge_t[ok], 1)
+            res = edge_t - (a * ss + b)
+            mad = 1.4826 * np.median(np.abs(res[ok])) + 1e-3
+            ok = np.abs(res) < max(3 * mad, 0.3)
+        # a wall is one straight edge along much of its visible length
+        if ok.sum() < max(20, 0.3 * len(s)):
+            raise FitError("no straight wall edge along the candidate line")
+        a, b = np.polyfit(ss[ok], edge_t[ok], 1)
+        p0 = np.array([current.x0 + b * n[0], current.y0 + b * n[1]])
+        d = np.array([current.ux + a * n[0], current.uy + a * n[1]])
+        d /= np.linalg.norm(d)
+        current = WallLine(float(p0[0]), float(p0[1]), float(d[0]), float(d[1]))
+        # keep the normal on the material side of the new direction
+        nn = np.array([-current.uy, current.ux])
+        material_normal = nn if np.dot(nn, n) > 0 else -nn
+        if abs(a) < 1e-5 and abs(b) < 1e-3:
+            break
+    return current
+
+
+def _corner(img, line: WallLine, toward_apex: float, material_normal, shape,
+            offsets=(2.5, 5.0)) -> float:
+    """Position s along ``line`` where the wall material ends (the exit corner)."""
+    from clogkit.vision.kernels import sample_points
+
+    lo, hi = _clip_extent(line, shape)
+    s = np.arange(lo + 1, hi - 1, 0.25)
+    ends = []
+    for o in offsets:
+        xs = line.x0 + s * line.ux + o * material_normal[0]
+        ys = line.y0 + s * line.uy + o * material_normal[1]
+        v = sample_points(img, np.ascontiguousarray(xs), np.ascontiguousarray(ys))
+        ok = np.isfinite(v)
+        ss, vv = s[ok], v[ok]
+        if ss.size < 20:
+            raise FitError("the wall runs out of the image")
+        # order along the wall toward the apex
+        order = np.argsort(toward_apex * ss)
+        ss, vv = ss[order], vv[order]
+        k = max(8, ss.size // 10)
+        # material level: median of the far part; open level: beyond the corner
+        material = np.median(vv[: ss.size // 3])
+        # find the first place where the value departs from the material level for good
+        from scipy.ndimage import median_filter
+
+        sm = median_filter(vv, size=9, mode="nearest")
+        dev = np.abs(sm - material)
+        # the open region beyond the corner may hold falling particles: take a typical
+        # departure of its values from the material level
+        jump = float(np.percentile(np.abs(vv[-max(k, ss.size // 4):] - material), 75))
+        if jump < 0.03:
+            raise FitError("no exit corner found along a wall (the wall reaches the image edge)")
+        half = 0.5 * jump
+        above = np.flatnonzero(dev > half)
+        # first crossing after which it stays departed for a while
+        crossing = None
+        for i in above:
+            if np.all(dev[i:min(i + 6, dev.size)] > half):
+                crossing = i
+                break
+        if crossing is None or crossing == 0:
+            raise FitError("no exit corner found along a wall")
+        # sub-sample interpolation of the half-level crossing
+        d0, d1 = dev[crossing - 1], dev[crossing]
+        frac = (half - d0) / (d1 - d0) if d1 != d0 else 0.0
+        ends.append(ss[crossing - 1] + frac * (ss[crossing] - ss[crossing - 1]))
+    ends = np.asarray(ends)
+    o = np.asarray(offsets)
+    _, intercept = np.polyfit(o, ends, 1)
+    return float(intercept)
+
+
+def _underside_corner(img, wall: WallLine, corner: np.ndarray, outward: float, mask,
+                      shape, *, span: float = 80.0) -> np.ndarray | None:
+    """Refine an exit corner as the wall line's intersection with the underside edge.
+
+    The underside is the edge of the wall material that runs outward from the corner
+    (near-horizontal, as hopper blocks are cut); it is fitted from vertical profiles.
+    """
+    from clogkit.vision.kernels import line_profile_edges
+
+    s = corner[0] + outward * np.arange(6.0, span, 1.0)
+    s = s[(s > 1) & (s < shape[1] - 2)]
+    if s.size < 12:
+        return None
+    off, slope = line_profile_edges(img, 0.0, float(corner[1]), 1.0, 0.0, 0.0, 1.0, s,
+                                    -8.0, 8.0, 0.25)
+    ok = np.isfinite(off)
+    for o in (-8.0, -4.0, 0.0, 4.0, 8.0):
+        ij = np.clip(np.rint(np.column_stack([s, np.full(s.size, corner[1] + o)])).astype(int),
+                     0, [shape[1] - 1, shape[0] - 1])
+        ok &= ~mask[ij[:, 1], ij[:, 0]]
+    if ok.sum() < 12:
+        return None
+    sign = np.sign(np.median(slope[ok]))
+    ok &= (np.sign(slope) == sign) & (np.abs(slope) > 0.3 * np.median(np.abs(slope[ok])))
+    for _ in range(3):
+        if ok.sum() < 12:
+            return None
+        a, b = np.polyfit(s[ok], off[ok], 1)
+        res = off - (a * s + b)
+        mad = 1.4826 * np.median(np.abs(res[ok])) + 1e-3
+        ok &= np.abs(res) < max(3 * mad, 0.4)
+    if ok.sum() < 12 or abs(a) > 0.2:
+        return None
+    a, b = np.polyfit(s[ok], off[ok], 1)
+    d = np.array([1.0, a]) / math.hypot(1.0, a)
+    under = WallLine(0.0, float(corner[1] + b), float(d[0]), float(d[1]))
+    point = wall.intersect(under)
+    if np.hypot(*(point - corner)) > 12.0:
+        return None
+    return point
+
+
+def _underside_line(img, edges, wall: WallLine, apex, outward: float, shape):
+    """The near-horizontal edge of the wall material outward of the exit (its underside).
+
+    Found by a Hough transform of the edges in the band of heights between the apex and
+    the wall, restricted to the material's side of the exit, then refined from vertical
+    profiles. Returns a WallLine or None.
+    """
+    from skimage.transform import hough_line, hough_line_peaks
+
+
+    h, w = shape
+    # columns outward of the apex, beyond where falling particles pass
+    x_apex = float(apex[0])
+    cols = np.arange(w)
+    side = (cols - x_apex) * outward > 0
+    sub = edges.copy()
+    sub[:, ~side] = False
+    thetas = np.deg2rad(np.concatenate([np.arange(-90, -79.9, 0.25), np.arange(80, 90, 0.25)]))
+    hspace, angles, dists = hough_line(sub, theta=thetas)
+    acc, ang, dist = hough_line_peaks(hspace, angles, dists, num_peaks=8, min_distance=5)
+    best = None
+    for votes, theta, rho in zip(acc, ang, dist):
+        ux, uy = -math.sin(theta), math.cos(theta)
+        line = WallLine(rho * math.cos(theta), rho * math.sin(theta), ux, uy)
+        try:
+            corner = wall.intersect(line)
+        except np.linalg.LinAlgError:
+            continue
+        # the underside must meet the wall near the apex end (within the image)
+        if not (0 <= corner[0] < w and 0 <= corner[1] < h):
+            continue
+        if abs(corner[1] - apex[1]) > 0.5 * h:
+            continue
+        score = votes
+        if best is None or score > best[0]:
+            best = (score, line, corner)
+    if best is None:
+        return None
+    _, line, corner = best
+    # refine from vertical profiles outward of the corner
+    xs = corner[0] + outward * np.arange(6.0, 0.45 * w, 1.0)
+    xs = xs[(xs > 2) & (xs < w - 3)]
+    if xs.size < 12:
+        return line
+    y_at = corner[1] + (xs - corner[0]) * (line.uy / line.ux if abs(line.ux) > 1e-9 else 0.0)
+    from clogkit.vision.kernels import sample_points
+
+    ts = np.arange(-4.0, 4.01, 0.25)
+    px = np.repeat(xs, ts.size)
+    py = (y_at[:, None] + ts[None, :]).ravel()
+    v = sample_points(img, np.ascontiguousarray(px), np.ascontiguousarray(py)).reshape(
+        xs.size, ts.size)
+    der = np.gradient(v, ts, axis=1)
+    ok = np.isfinite(der).all(axis=1)
+    if ok.sum() < 12:
+        return line
+    k = np.argmax(np.abs(np.where(np.isfinite(der), der, 0.0)), axis=1)
+    k = np.clip(k, 1, ts.size - 2)
+    rows = np.arange(xs.size)
+    a, b, c = (np.abs(der[rows, k - 1]), np.abs(der[rows, k]), np.abs(der[rows, k + 1]))
+    denom = a - 2 * b + c
+    frac = np.where(denom != 0, 0.5 * (a - c) / np.where(denom != 0, denom, 1), 0.0)
+    off = ts[k] + np.clip(frac, -0.5, 0.5) * 0.25
+    strong = b > 0.3 * np.median(b[ok])
+    ok &= strong
+    for _ in range(4):
+        if ok.sum() < 12:
+            return line
+        p1, p0 = np.polyfit(xs[ok], y_at[ok] + off[ok], 1)
+        res = (y_at + off) - (p1 * xs + p0)
+        mad = 1.4826 * np.median(np.abs(res[ok])) + 1e-3
+        ok &= np.abs(res) < max(3 * mad, 0.4)
+    p1, p0 = np.polyfit(xs[ok], (y_at + off)[ok], 1)
+    d = np.array([1.0, p1]) / math.hypot(1.0, p1)
+    return WallLine(0.0, float(p0), float(d[0]), float(d[1]))
+
+
+def fit_hopper(
+    image: np.ndarray,
+    *,
+    detections: pd.DataFrame | None = None,
+    flow: str = "auto",
+) -> HopperFit:
+    """Find the hopper's walls, exit and flow direction in a (static) image.
+
+    Parameters
+    ----------
+    image : ndarray
+        Grey or RGB image of the hopper (uint8 or float), e.g. :func:`static_image`.
+    detections : pandas.DataFrame, optional
+        Particles visible in ``image`` (``x, y, r``), masked out before line finding.
+    flow : {"auto", "up", "down"}
+        Image direction of the flow; ``"auto"`` takes it from the funnel's shape.
+
+    Returns
+    -------
+    HopperFit
+
+    Raises
+    ------
+    FitError
+        If no pair of converging walls with an exit can be found (no hopper in view).
+    """
+    import cv2
+
+    if flow not in ("auto", "up", "down"):
+        raise ParameterError(f"flow must be auto, up or down, got {flow!r}")
+    img = _grey(image)
+    shape = img.shape
+    smooth = cv2.GaussianBlur(img, (0, 0), 1.0)
+    mask = particle_mask(shape, detections, pad=3.0)
+    u8 = np.clip(smooth * 255, 0, 255).astype(np.uint8)
+    edges = cv2.Canny(u8, 20, 50, L2gradient=True) > 0
+    edges &= ~mask
+    lines = _hough_walls(edges)
+    pos = [(v, ln) for v, ln in lines if ln.ux * ln.uy > 0]  # image slope dy/dx > 0
+    neg = [(v, ln) for v, ln in lines if ln.ux * ln.uy < 0]
+    if not pos or not neg:
+        raise FitError("no hopper in view: two inclined walls were not found")
+    min_votes = 0.06 * min(shape)
+    pos = [p for p in pos if p[0] >= min_votes]
+    neg = [p for p in neg if p[0] >= min_votes]
+    if not pos or not neg:
+        raise FitError("no hopper in view: the inclined edges are too short to be walls")
+    wall_a = _refine_line(smooth, max(pos, key=lambda t: t[0])[1], mask, shape)
+    wall_b = _refine_line(smooth, max(neg, key=lambda t: t[0])[1], mask, shape)
+    apex = wall_a.intersect(wall_b)
+    # centre of the visible part of each wall
+    mids = []
+    for ln in (wall_a, wall_b):
+        lo, hi = _clip_extent(ln, shape)
+        mids.append(ln.point(0.5 * (lo + hi)))
+    mid = 0.5 * (mids[0] + mids[1])
+    shape_flow = "down" if apex[1] > mid[1] else "up"
+    used_flow = shape_flow if flow == "auto" else flow
+    # left/right in the image: slope dy/dx > 0 is the left wall when the exit is below
+    left, right = (wall_a, wall_b) if shape_flow == "down" else (wall_b, wall_a)
+
+    def material_side(ln, other):
+        n = np.array([-ln.uy, ln.ux])
+        other_mid = other.point(0.5 * sum(_clip_extent(other, shape)))
+        return -n if np.dot(other_mid - np.array([ln.x0, ln.y0]), n) > 0 else n
+
+    left_n, right_n = material_side(left, right), material_side(right, left)
+    left = _refine_line_material(smooth, left, left_n, shape)
+    right = _refine_line_material(smooth, right, right_n, shape)
+    apex = left.intersect(right)
+    corners = []
+    for ln, other in ((left, right), (right, left)):
+        lo, hi = _clip_extent(ln, shape)
+        s_apex = float(np.dot(apex - np.array([ln.x0, ln.y0]), [ln.ux, ln.uy]))
+        toward = 1.0 if s_apex > 0.5 * (lo + hi) else -1.0
+        n = material_side(ln, other)
+        outward = -1.0 if ln is left else 1.0
+        under = _underside_line(smooth, edges, ln, apex, outward, shape)
+        corner = None
+        if under is not None:
+            corner = ln.intersect(under)
+        if corner is None:
+            s_c = _corner(smooth, ln, toward, n, shape)
+            corner = ln.point(s_c)
+            refined = _underside_corner(smooth, ln, corner, outward, mask, shape)
+            corner = corner if refined is None else refined
+        corners.append(corner)
+    (xl, yl), (xr, yr) = corners
+    if xr <= xl:
+        raise FitError("no hopper in view: the wall corners are crossed")
+    width = float(math.hypot(xr - xl, yr - yl))
+    if width > 0.6 * shape[1]:
+        raise FitError("no hopper in view: the 'exit' found is most of the image wide")
+    cx, cy = 0.5 * (xl + xr), 0.5 * (yl + yr)
+    # visible funnel height: farthest visible wall point from the exit line
+    heights = []
+    for ln in (left, right):
+        lo, hi = _clip_extent(ln, shape)
+        for sv in (lo, hi):
+            heights.append(abs(ln.point(sv)[1] - cy))
+    funnel = max(max(heights), 1.0)
+    hopper = Hopper(exit_width=width, wall_angle_deg=left.angle_deg,
+                    right_wall_angle_deg=right.angle_deg, funnel_height=funnel)
+    frame = PixelFrame(origin_px=(float(cx), float(cy)), px_per_unit=1.0, flow=used_flow)
+    return HopperFit(hopper=hopper, pixel_frame=frame, left_corner=(float(xl), float(yl)),
+                     right_corner=(float(xr), float(yr)), left_wall=left, right_wall=right,
+                     flow_source="shape" if flow == "auto" else "given")
+
+
+def chamber_flags(detections: pd.DataFrame, fit: HopperFit, *, tolerance: float = 0.5):
+    """Where each detection lies relative to the detected hopper.
+
+    Returns
+    -------
+    in_material : ndarray of bool
+        Centre inside the wall material (not a particle: drop it).
+    wall : ndarray of bool
+        The particle's circle crosses a wall by more than ``tolerance`` px (cut by it).
+    in_hopper : ndarray of bool
+        Centre upstream of the exit line, inside the chamber.
+    """
+    pts = fit.pixel_frame.from_pixels(detections[["x", "y"]].to_numpy())
+    r = detections["r"].to_numpy()
+    hop = fit.hopper
+    left, right = hop.x_limits_at(pts[:, 1])
+    upstream = pts[:, 1] > hop.exit_y
+    inside = (pts[:, 0] > left) & (pts[:, 0] < right)
+    in_material = upstream & ~inside
+    signed = hop.signed_distances(pts)[:, :2]
+    wall = upstream & inside & (signed.min(axis=1) < r - tolerance - 0.02 * r)
+    return in_material, wall, upstream & inside

@@ -1,0 +1,376 @@
+"""Numba kernels of the video analysis (and of the synthetic-frame generator).
+
+Orchestration lives in :mod:`clogkit.vision.detect` and :mod:`clogkit.artificial`; these
+functions only loop over pixels, rays and particles. Pixel ``(row i, column j)`` has its
+centre at image coordinates ``x = j, y = i`` (trackpy's convention).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+
+@numba.njit(cache=True)
+def nearest_disk_map(height, width, xs, ys, rs, reach):
+    """For every pixel, the disk whose boundary is nearest in units of its radius.
+
+    A pixel belongs to the disk with the smallest ``rho = distance / r`` among the disks
+    within ``r + reach`` pixels of it; overlapping (compressed) disks therefore split their
+    overlap along a curved line, as touching droplets do.
+
+    Returns
+    -------
+    owner : int32 (H, W)
+        Index of the owning disk, -1 where no disk is within reach.
+    dist : float32 (H, W)
+        Distance of the pixel centre from the owner's centre, px (inf where no owner).
+    """
+    owner = np.full((height, width), -1, dtype=np.int32)
+    rho_map = np.full((height, width), np.inf, dtype=np.float32)
+    dist = np.full((height, width), np.inf, dtype=np.float32)
+    for k in range(xs.shape[0]):
+        r = rs[k]
+        ext = r + reach
+        i0 = max(int(math.floor(ys[k] - ext)), 0)
+        i1 = min(int(math.ceil(ys[k] + ext)), height - 1)
+        j0 = max(int(math.floor(xs[k] - ext)), 0)
+        j1 = min(int(math.ceil(xs[k] + ext)), width - 1)
+        for i in range(i0, i1 + 1):
+            dy = i - ys[k]
+            for j in range(j0, j1 + 1):
+                dx = j - xs[k]
+                dd = math.sqrt(dx * dx + dy * dy)
+                if dd > ext:
+                    continue
+                rho = dd / r
+                if rho < rho_map[i, j]:
+                    rho_map[i, j] = rho
+                    owner[i, j] = k
+                    dist[i, j] = dd
+    return owner, dist
+
+
+@numba.njit(cache=True, inline="always")
+def _bilinear(img, x, y):
+    h, w = img.shape
+    if x < 0.0 or y < 0.0 or x > w - 1.0 or y > h - 1.0:
+        return np.nan
+    j = int(x)
+    i = int(y)
+    if j >= w - 1:
+        j = w - 2
+    if i >= h - 1:
+        i = h - 2
+    fx = x - j
+    fy = y - i
+    return (
+        img[i, j] * (1 - fx) * (1 - fy)
+        + img[i, j + 1] * fx * (1 - fy)
+        + img[i + 1, j] * (1 - fx) * fy
+        + img[i + 1, j + 1] * fx * fy
+    )
+
+
+@numba.njit(cache=True)
+def ray_edges(img, xc, yc, r_lo, r_hi, n_rays, step, ring):
+    """Edge radius of each particle along ``n_rays`` rays, with sub-pixel precision.
+
+    Along each ray from the centre the image (particles bright) is sampled every ``step``
+    px between ``r_lo[p]`` and ``r_hi[p]``; the edge is the steepest *drop* of intensity
+    (parabola-refined). With ``ring`` true the kernel also reports where the intensity
+    rises again after the dark rim that follows the drop (the outer edge of a rim).
+
+    Returns
+    -------
+    edge : float64 (P, n_rays)
+        Edge distance from the centre, px (nan where the ray left the image or is flat).
+    strength : float64 (P, n_rays)
+        Size of the drop (intensity per px), >= 0.
+    rise : float64 (P, n_rays)
+        Distance of the steepest rise after the rim minimum (ring looks), px, or nan.
+    minimum : float64 (P, n_rays)
+        Distance of the rim minimum after the drop (ring looks), px, or nan.
+    """
+    n = xc.shape[0]
+    edge = np.full((n, n_rays), np.nan)
+    strength = np.zeros((n, n_rays))
+    rise = np.full((n, n_rays), np.nan)
+    minimum = np.full((n, n_rays), np.nan)
+    max_samples = 0
+    for p in range(n):
+        m = int((r_hi[p] - r_lo[p]) / step) + 3
+        if m > max_samples:
+            max_samples = m
+    prof = np.empty(max_samples)
+    der = np.empty(max_samples)
+    for p in range(n):
+        m = int((r_hi[p] - r_lo[p]) / step) + 3
+        for k in range(n_rays):
+            theta = 2.0 * math.pi * k / n_rays
+            c = math.cos(theta)
+            s = math.sin(theta)
+            ok = True
+            for t in range(m):
+                rad = r_lo[p] + (t - 1) * step
+                v = _bilinear(img, xc[p] + rad * c, yc[p] + rad * s)
+                if math.isnan(v):
+                    ok = False
+                    break
+                prof[t] = v
+            if not ok:
+                continue
+            # central differences; der[t] is the slope at sample t
+            best = 0.0
+            ib = -1
+            for t in range(1, m - 1):
+                der[t] = (prof[t + 1] - prof[t - 1]) / (2.0 * step)
+                if der[t] < best:
+                    best = der[t]
+                    ib = t
+            if ib < 2 or ib > m - 3:
+                continue
+            a = der[ib - 1]
+            b = der[ib]
+            cc = der[ib + 1]
+            denom = a - 2.0 * b + cc
+            off = 0.0
+            if denom != 0.0:
+                off = 0.5 * (a - cc) / denom
+                if off > 0.5:
+                    off = 0.5
+                elif off < -0.5:
+                    off = -0.5
+            edge[p, k] = r_lo[p] + (ib - 1 + off) * step
+            strength[p, k] = -best
+            if ring:
+                # the rim minimum after the drop, then the steepest rise after it
+                imin = ib
+                for t in range(ib, m - 1):
+                    if prof[t] < prof[imin]:
+                        imin = t
+                    elif prof[t] > prof[imin] + 0.5 * (-best) * step * 4:
+                        break
+                if imin > 0 and imin < m - 1:
+                    a = prof[imin - 1]
+                    b = prof[imin]
+                    cc = prof[imin + 1]
+                    denom = a - 2.0 * b + cc
+                    off = 0.0
+                    if denom > 0.0:
+                        off = min(max(0.5 * (a - cc) / denom, -0.5), 0.5)
+                    minimum[p, k] = r_lo[p] + (imin - 1 + off) * step
+                rb = 0.0
+                ir = -1
+                for t in range(imin, m - 1):
+                    if der[t] > rb:
+                        rb = der[t]
+                        ir = t
+                if ir > imin and ir < m - 2 and rb > 0.25 * (-best):
+                    a = der[ir - 1]
+                    b = der[ir]
+                    cc = der[ir + 1]
+                    denom = a - 2.0 * b + cc
+                    off = 0.0
+                    if denom != 0.0:
+                        off = 0.5 * (a - cc) / denom
+                        if off > 0.5:
+                            off = 0.5
+                        elif off < -0.5:
+                            off = -0.5
+                    rise[p, k] = r_lo[p] + (ir - 1 + off) * step
+    return edge, strength, rise, minimum
+
+
+@numba.njit(cache=True)
+def _kasa(xs, ys, use, n):
+    # Algebraic circle fit: minimise sum (x^2 + y^2 + a x + b y + c)^2.
+    sx = sy = sxx = syy = sxy = sz = szx = szy = 0.0
+    cnt = 0
+    for i in range(n):
+        if not use[i]:
+            continue
+        x = xs[i]
+        y = ys[i]
+        z = x * x + y * y
+        sx += x
+        sy += y
+        sxx += x * x
+        syy += y * y
+        sxy += x * y
+        sz += z
+        szx += z * x
+        szy += z * y
+        cnt += 1
+    if cnt < 3:
+        return np.nan, np.nan, np.nan
+    # normal equations M [a b c] = -[szx szy sz]
+    m00, m01, m02 = sxx, sxy, sx
+    m11, m12 = syy, sy
+    m22 = float(cnt)
+    r0, r1, r2 = -szx, -szy, -sz
+    det = (
+        m00 * (m11 * m22 - m12 * m12)
+        - m01 * (m01 * m22 - m12 * m02)
+        + m02 * (m01 * m12 - m11 * m02)
+    )
+    if abs(det) < 1e-12:
+        return np.nan, np.nan, np.nan
+    a = (
+        r0 * (m11 * m22 - m12 * m12)
+        - m01 * (r1 * m22 - m12 * r2)
+        + m02 * (r1 * m12 - m11 * r2)
+    ) / det
+    b = (
+        m00 * (r1 * m22 - m12 * r2)
+        - r0 * (m01 * m22 - m12 * m02)
+        + m02 * (m01 * r2 - r1 * m02)
+    ) / det
+    c = (
+        m00 * (m11 * r2 - r1 * m12)
+        - m01 * (m01 * r2 - r1 * m02)
+        + r0 * (m01 * m12 - m11 * m02)
+    ) / det
+    cx = -0.5 * a
+    cy = -0.5 * b
+    rr = cx * cx + cy * cy - c
+    if rr <= 0:
+        return np.nan, np.nan, np.nan
+    return cx, cy, math.sqrt(rr)
+
+
+@numba.njit(cache=True)
+def fit_circles(xc, yc, edge, n_iter, clip):
+    """Robust circle fit to the ray edge points of every particle.
+
+    The edge points ``(xc + e cos θ, yc + e sin θ)`` are fitted by an algebraic
+    (Kåsa) circle; points farther than ``max(clip, 3 × 1.4826 × MAD)`` px from the fitted
+    circle are dropped and the fit repeated ``n_iter`` times (rays that ran into a
+    neighbour or a wall are the outliers).
+
+    Returns
+    -------
+    x, y, r : float64 (P,)
+        Fitted centre and radius (nan where fewer than 3 rays had an edge).
+    inliers : int64 (P,)
+        Rays used by the final fit.
+    rms : float64 (P,)
+        RMS distance of the inliers from the circle, px.
+    """
+    n, n_rays = edge.shape
+    out_x = np.full(n, np.nan)
+    out_y = np.full(n, np.nan)
+    out_r = np.full(n, np.nan)
+    inl = np.zeros(n, dtype=np.int64)
+    rms = np.full(n, np.nan)
+    px = np.empty(n_rays)
+    py = np.empty(n_rays)
+    use = np.empty(n_rays, dtype=np.bool_)
+    res = np.empty(n_rays)
+    for p in range(n):
+        for k in range(n_rays):
+            e = edge[p, k]
+            theta = 2.0 * math.pi * k / n_rays
+            if math.isnan(e):
+                use[k] = False
+                px[k] = 0.0
+                py[k] = 0.0
+            else:
+                use[k] = True
+                px[k] = e * math.cos(theta)
+                py[k] = e * math.sin(theta)
+        cx, cy, r = _kasa(px, py, use, n_rays)
+        if math.isnan(r):
+            continue
+        for _it in range(n_iter):
+            cnt = 0
+            for k in range(n_rays):
+                if not math.isnan(edge[p, k]):
+                    res[cnt] = abs(math.sqrt((px[k] - cx) ** 2 + (py[k] - cy) ** 2) - r)
+                    cnt += 1
+            med = np.median(res[:cnt])
+            mad = np.median(np.abs(res[:cnt] - med))
+            tol = max(clip, med + 3.0 * 1.4826 * mad)
+            for k in range(n_rays):
+                if math.isnan(edge[p, k]):
+                    use[k] = False
+                else:
+                    use[k] = abs(math.sqrt((px[k] - cx) ** 2 + (py[k] - cy) ** 2) - r) <= tol
+            cx2, cy2, r2 = _kasa(px, py, use, n_rays)
+            if math.isnan(r2):
+                break
+            cx, cy, r = cx2, cy2, r2
+        cnt = 0
+        ss = 0.0
+        for k in range(n_rays):
+            if use[k]:
+                d = math.sqrt((px[k] - cx) ** 2 + (py[k] - cy) ** 2) - r
+                ss += d * d
+                cnt += 1
+        out_x[p] = xc[p] + cx
+        out_y[p] = yc[p] + cy
+        out_r[p] = r
+        inl[p] = cnt
+        rms[p] = math.sqrt(ss / cnt) if cnt > 0 else np.nan
+    return out_x, out_y, out_r, inl, rms
+
+
+@numba.njit(cache=True)
+def line_profile_edges(img, x0, y0, ux, uy, nx, ny, s_values, o_lo, o_hi, step):
+    """Sub-pixel edge offsets across a line, at many positions along it.
+
+    At every position ``s`` along the line through ``(x0, y0)`` with unit direction
+    ``(ux, uy)``, the image is sampled across the line along the unit normal ``(nx, ny)``
+    between offsets ``o_lo`` and ``o_hi``; the offset of the largest absolute slope
+    (parabola-refined) and that slope's signed value are returned (nan off the image).
+    """
+    n = s_values.shape[0]
+    m = int((o_hi - o_lo) / step) + 3
+    off = np.full(n, np.nan)
+    slope = np.zeros(n)
+    prof = np.empty(m)
+    der = np.zeros(m)
+    for q in range(n):
+        bx = x0 + s_values[q] * ux
+        by = y0 + s_values[q] * uy
+        ok = True
+        for t in range(m):
+            o = o_lo + (t - 1) * step
+            v = _bilinear(img, bx + o * nx, by + o * ny)
+            if math.isnan(v):
+                ok = False
+                break
+            prof[t] = v
+        if not ok:
+            continue
+        best = 0.0
+        ib = -1
+        for t in range(1, m - 1):
+            der[t] = (prof[t + 1] - prof[t - 1]) / (2.0 * step)
+            if abs(der[t]) > best:
+                best = abs(der[t])
+                ib = t
+        if ib < 2 or ib > m - 3:
+            continue
+        a = abs(der[ib - 1])
+        b = abs(der[ib])
+        c = abs(der[ib + 1])
+        denom = a - 2.0 * b + c
+        o = 0.0
+        if denom != 0.0:
+            o = 0.5 * (a - c) / denom
+            o = min(max(o, -0.5), 0.5)
+        off[q] = o_lo + (ib - 1 + o) * step
+        slope[q] = der[ib]
+    return off, slope
+
+
+@numba.njit(cache=True)
+def sample_points(img, xs, ys):
+    """Bilinear samples of ``img`` at points ``(xs, ys)`` (nan off the image)."""
+    out = np.empty(xs.shape[0])
+    for k in range(xs.shape[0]):
+        out[k] = _bilinear(img, xs[k], ys[k])
+    return out

@@ -1,0 +1,108 @@
+"""Detection on synthetic frames with known truth, and on a real photograph (coins)."""
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from clogkit.artificial import scatter_frame, synthetic_frame
+from clogkit.errors import ParameterError
+from clogkit.vision.detect import Detector, locate, size_summary
+from clogkit.vision.hopper_fit import HopperFit, WallLine, chamber_flags
+
+
+def _true_fit(sf):
+    return HopperFit(hopper=sf.hopper, pixel_frame=sf.pixel_frame, left_corner=(0, 0),
+                     right_corner=(1, 0), left_wall=WallLine(0, 0, 1, 0),
+                     right_wall=WallLine(0, 0, 1, 0))
+
+
+def _score(found, truth, d):
+    t = truth[["x", "y"]].to_numpy()
+    f = found[["x", "y"]].to_numpy()
+    dist, _ = cKDTree(f).query(t, distance_upper_bound=0.25 * d)
+    matched = np.isfinite(dist)
+    inview = truth["in_view"].to_numpy()
+    d2, _ = cKDTree(t).query(f, distance_upper_bound=0.25 * d)
+    unflagged = ~found["edge"].to_numpy()
+    return {
+        "recall": matched[inview].mean(),
+        "precision": np.isfinite(d2)[unflagged].mean(),
+        "centre_error": np.median(dist[matched & inview]) / d,
+        "d_ratio": 2 * found["r"][unflagged].mean() / (2 * truth["r"][inview].mean()),
+        "count_ratio": unflagged.sum() / inview.sum(),
+    }
+
+
+@pytest.mark.parametrize("look", ["emulsion", "hydrogel"])
+@pytest.mark.parametrize(("noise", "blur", "seed"), [(0.02, 0.8, 1), (0.04, 1.5, 2)])
+def test_dense_pile_meets_targets(look, noise, blur, seed):
+    sf = synthetic_frame((512, 512), look=look, diameter=24.0, noise=noise, blur=blur,
+                         illumination=0.15, seed=seed)
+    assert len(sf.truth) > 200  # dense: several hundred touching particles
+    found = Detector(look="ring")(sf.image)
+    # the pipeline drops detections inside the wall material (not particles)
+    in_material, _, _ = chamber_flags(found, _true_fit(sf))
+    found = found[~in_material]
+    s = _score(found, sf.truth, 24.0)
+    assert s["recall"] >= 0.99
+    assert s["precision"] >= 0.99
+    assert s["centre_error"] <= 0.05
+    assert abs(s["d_ratio"] - 1) <= 0.02
+    assert abs(s["count_ratio"] - 1) <= 0.01
+
+
+def test_isolated_particles_sized_as_disks():
+    image, truth = scatter_frame((256, 256), look="emulsion", diameter=30.0, n=15, seed=3)
+    found = locate(image, look="disk")
+    # plain disk look sees the inner edge of the rim: consistent, just smaller
+    assert len(found) == len(truth)
+    dist, _ = cKDTree(found[["x", "y"]].to_numpy()).query(truth[["x", "y"]].to_numpy())
+    assert np.median(dist) < 0.05 * 30
+
+
+def _coins():
+    from skimage import data
+
+    return data.coins()
+
+
+@pytest.mark.parametrize("variant", ["grey", "inverted", "colour"])
+def test_coins_photograph_counted(variant):
+    # skimage's coins photograph: 24 coins (counted by eye), 4 rows of 6
+    img = _coins()
+    if variant == "inverted":
+        img = 255 - img
+    elif variant == "colour":
+        c = img.astype(float) / 255
+        img = (np.stack([0.2 + 0.8 * c, 0.5 * c, 0.9 - 0.7 * c], -1) * 255).astype(np.uint8)
+    found = locate(img)
+    assert len(found) == 24
+    _, d, _ = size_summary(found)
+    assert 35 < d < 55  # coins are ~40-50 px across in that photograph
+
+
+def test_polarity_auto_follows_inversion():
+    img = _coins()
+    assert Detector().calibrate(img).polarity == "bright"
+    assert Detector().calibrate(255 - img).polarity == "dark"
+
+
+def test_frame_edge_particles_flagged():
+    sf = synthetic_frame((256, 256), look="hydrogel", diameter=24.0, seed=4)
+    crop = sf.image[:, 40:]
+    found = Detector(look="ring")(crop)
+    cut = found[(found["x"] - found["r"] < 0)]
+    assert cut["edge"].all()
+    # a cut particle is sized from its visible arc, not shrunk to fit the frame
+    truth = sf.truth.assign(x=sf.truth["x"] - 40)
+    near = truth[(truth["x"] > 0) & (truth["x"] - truth["r"] < 0)]
+    if len(cut) and len(near):
+        dist, idx = cKDTree(near[["x", "y"]].to_numpy()).query(cut[["x", "y"]].to_numpy())
+        ok = dist < 3
+        ratio = cut["r"].to_numpy()[ok] / near["r"].to_numpy()[idx[ok]]
+        assert np.all(np.abs(ratio - 1) < 0.1)
+
+
+def test_blank_image_raises():
+    with pytest.raises(ParameterError):
+        locate(np.full((64, 64), 100, np.uint8))

@@ -1,0 +1,55 @@
+"""Linking, trial splitting and drained/clogged classification with known truth."""
+
+import numpy as np
+import pandas as pd
+
+from clogkit.artificial import synthetic_video
+from clogkit.vision.analyze import AnalyzeOptions, analyze_frames
+from clogkit.vision.track import exit_crossings, link, velocities
+from clogkit.vision.trial import split_trials
+
+
+def test_link_recovers_truth_ids():
+    sv = synthetic_video((256, 256), look="hydrogel", outcomes=("drained",), diameter=20.0,
+                         n=40, seed=1)
+    truth = sv.truth.rename(columns={"particle": "true_id"})
+    tracks = velocities(link(truth[["frame", "x", "y", "r", "true_id"]], 12.0, predict=False))
+    # link accuracy: consecutive sightings of one true particle keep one track id
+    t = tracks.sort_values(["true_id", "frame"])
+    same_true = t["true_id"].to_numpy()[1:] == t["true_id"].to_numpy()[:-1]
+    same_track = t["particle"].to_numpy()[1:] == t["particle"].to_numpy()[:-1]
+    assert (same_track[same_true]).mean() > 0.99
+    assert {"vx", "vy"} <= set(tracks.columns)
+    crossings = exit_crossings(tracks, sv.pixel_frame)
+    assert len(crossings) >= 0.9 * sv.trials["n_initial"].iloc[0]
+
+
+def test_split_three_refills():
+    counts = np.concatenate([np.linspace(100, 0, 40), np.zeros(5), np.full(3, 100),
+                             np.linspace(100, 60, 30), np.full(20, 60), np.full(2, 100),
+                             np.linspace(100, 10, 30)]).round().astype(int)
+    segments = split_trials(counts)
+    assert len(segments) == 3
+    assert segments[1][0] == 45 and segments[2][0] == 98
+
+
+def test_drained_video_end_to_end():
+    sv = synthetic_video((320, 320), look="hydrogel", outcomes=("drained",), diameter=24.0,
+                         n=60, seed=4, exit_width=2.4 * 24)
+    res = analyze_frames(sv.frames, fps=10.0, options=AnalyzeOptions())
+    assert len(res.trials) == 1
+    tr = res.trials[0]
+    assert tr.outcome == "drained"
+    assert abs(tr.end_frame - sv.trials["drain_frame"].iloc[0]) <= 2
+    assert abs(res.d_px / 24.0 - 1) < 0.03
+
+
+def test_three_drained_trials_split():
+    sv = synthetic_video((288, 288), look="hydrogel", outcomes=("drained",) * 3,
+                         diameter=24.0, n=40, seed=6, exit_width=2.4 * 24, settle_frames=8)
+    res = analyze_frames(sv.frames, fps=10.0, options=AnalyzeOptions())
+    assert [t.outcome for t in res.trials] == ["drained"] * 3
+    truth_ends = sv.trials["drain_frame"].to_numpy()
+    found_ends = np.array([t.end_frame for t in res.trials])
+    assert np.all(np.abs(found_ends - truth_ends) <= 2)
+    assert isinstance(pd.DataFrame([t.to_dict() for t in res.trials]), pd.DataFrame)
