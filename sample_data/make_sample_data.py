@@ -35,10 +35,9 @@ from clogkit.io.atomic import atomic_write_json, atomic_write_text
 from clogkit.sim.model import SimParams
 from clogkit.sim.render import (
     RenderOptions,
+    frame_times,
     render_frames,
     render_run,
-    subsample_trajectory,
-    trim_trajectory,
     truth_path,
     view_for,
 )
@@ -56,6 +55,9 @@ CHAMBER = ("hydrogel_chamber_three_trials", "hydrogel", 0.01, 1.6, 120, (11, 12,
 FRAMES_PER_TRIAL = 60
 PX_PER_D = 16.0
 REFILL_FRAMES = 3  # empty-hopper frames between consecutive trials
+#: Young's moduli (Pa) and diameter (m) of the five sample beads.
+BEAD_MODULI = (110e3, 125e3, 140e3, 155e3, 170e3)
+BEAD_DIAMETER = 13.1e-3
 
 
 def simulate(g, w_over_d, n, seed):
@@ -64,8 +66,14 @@ def simulate(g, w_over_d, n, seed):
 
 
 def options(style, seed):
-    return RenderOptions(style=style, px_per_d=PX_PER_D, fps=10.0, seed=seed, tail_frames=6,
-                         max_frames=FRAMES_PER_TRIAL)
+    return RenderOptions(
+        style=style,
+        px_per_d=PX_PER_D,
+        fps=10.0,
+        seed=seed,
+        tail_frames=15,
+        max_frames=FRAMES_PER_TRIAL,
+    )
 
 
 def drop_frame_truth(video: Path) -> dict:
@@ -97,22 +105,32 @@ def chamber_video(out: Path) -> list[dict]:
     runs = [simulate(g, w_over_d, n, seed) for seed in seeds]
     opts = options(style, seeds[0])
     frames, trials = [], []
-    prepared = [
-        subsample_trajectory(trim_trajectory(run.trajectory, run.hopper, opts.tail_frames),
-                             opts.max_frames)
-        for run in runs
-    ]
     # One fixed camera for the three fills, as in the lab.
-    view = view_for(prepared[0], runs[0].hopper, opts)
-    for k, (run, traj) in enumerate(zip(runs, prepared)):
+    view = view_for(runs[0].trajectory, runs[0].hopper, opts)
+    for k, run in enumerate(runs):
+        traj = run.trajectory
+        times = frame_times(
+            traj, run.hopper, tail_frames=opts.tail_frames, max_frames=opts.max_frames
+        )
         start = len(frames)
-        frames.extend(image for image, _ in render_frames(traj, run.hopper, opts, view=view))
+        frames.extend(
+            image for image, _ in render_frames(traj, run.hopper, opts, view=view, times=times)
+        )
         row = run.trial_row
-        trials.append({"trial_index": k, "first_frame": start, "last_frame": len(frames) - 1,
-                       "outcome": row["outcome"], "clogged": row["clogged"],
-                       "arch_size": row["arch_size"], "n_initial": row["n_initial"],
-                       "n_remaining": row["n_remaining"], "w_over_d": row["w_over_d"],
-                       "seed": row["seed"]})
+        trials.append(
+            {
+                "trial_index": k,
+                "first_frame": start,
+                "last_frame": len(frames) - 1,
+                "outcome": row["outcome"],
+                "clogged": row["clogged"],
+                "arch_size": row["arch_size"],
+                "n_initial": row["n_initial"],
+                "n_remaining": row["n_remaining"],
+                "w_over_d": row["w_over_d"],
+                "seed": row["seed"],
+            }
+        )
         if k < len(runs) - 1:
             # The lab empties the hopper and refills it: a few frames of an empty chamber.
             nothing = traj.iloc[:1].assign(y=-1e6)
@@ -120,8 +138,10 @@ def chamber_video(out: Path) -> list[dict]:
             frames.extend([blank] * REFILL_FRAMES)
     video = out / "videos" / f"{stem}.mp4"
     write_video(video, frames, fps=opts.fps)
-    atomic_write_json(truth_path(video), {"trials": trials, "style": style,
-                                          "px_per_d": PX_PER_D, "n_frames": len(frames)})
+    atomic_write_json(
+        truth_path(video),
+        {"trials": trials, "style": style, "px_per_d": PX_PER_D, "n_frames": len(frames)},
+    )
     print(f"{video}: {len(trials)} trials, {len(frames)} frames")
     return trials
 
@@ -133,25 +153,40 @@ def rheometer(out: Path) -> None:
     folder.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(2024)
     layouts = ["trios-lims", "trios-text", "anton-paar", "generic", "trios-text"]
-    suffixes = {"trios-lims": ".txt", "trios-text": ".txt", "anton-paar": ".csv",
-                "generic": ".csv"}
-    # Five beads of the paper's hydrogel: E scattered as the paper's 140 ± 30 kPa.
-    for k, layout in enumerate(layouts, start=1):
-        E = float(rng.normal(140e3, 30e3))
-        diameter = float(rng.normal(13.1e-3, 0.3e-3))
-        curve = synthetic.hertz_curve(E=E, nu=0.27, diameter=diameter, max_travel=1.2e-3,
-                                      n_points=600, contact_gap=diameter + 0.2e-3,
-                                      baseline=0.004, noise=5e-3, seed=100 + k)
+    suffixes = {
+        "trios-lims": ".txt",
+        "trios-text": ".txt",
+        "anton-paar": ".csv",
+        "generic": ".csv",
+    }
+    # Five beads of the paper's hydrogel (d = 13.1 mm): E spread as the paper's
+    # 140 ± 30 kPa (these five: mean 140, sample sd 23.7 kPa), 5 mN force noise.
+    for k, (layout, E) in enumerate(zip(layouts, BEAD_MODULI), start=1):
+        curve = synthetic.hertz_curve(
+            E=E,
+            nu=0.27,
+            diameter=BEAD_DIAMETER,
+            max_travel=1.2e-3,
+            n_points=600,
+            contact_gap=BEAD_DIAMETER + 0.2e-3,
+            baseline=0.004,
+            noise=5e-3,
+            seed=100 + k,
+        )
         synthetic.write_export(curve, folder / f"hertz_bead{k}{suffixes[layout]}", layout=layout)
     for k in range(1, 5):
-        table = synthetic.strain_table(nu=float(rng.normal(0.27, 0.03)), noise=0.002,
-                                       seed=200 + k)
+        table = synthetic.strain_table(nu=float(rng.normal(0.27, 0.03)), noise=0.002, seed=200 + k)
         path = folder / f"poisson_cube{k}.csv"
         atomic_write_text(path, table.to_csv(index=False))
     for k in range(1, 4):
-        record = synthetic.friction_record(mu=abs(float(rng.normal(0.006, 0.004))),
-                                           radius=0.02, normal_force=1.0, static_mu=0.03,
-                                           torque_noise=2e-6, seed=300 + k)
+        record = synthetic.friction_record(
+            mu=abs(float(rng.normal(0.006, 0.004))),
+            radius=0.02,
+            normal_force=1.0,
+            static_mu=0.03,
+            torque_noise=2e-6,
+            seed=300 + k,
+        )
         synthetic.write_export(record, folder / f"friction_pair{k}.txt", layout="trios-text")
     print(f"{folder}: 5 compression, 4 Poisson, 3 friction files")
 
@@ -159,10 +194,23 @@ def rheometer(out: Path) -> None:
 def metadata(out: Path, rows: list[dict]) -> None:
     tilt = {"emulsion": None, "hydrogel": 90.0}
     meta = pd.DataFrame(
-        [{"file": r["file"], "material": r["material"], "tilt_deg": tilt[r["material"]],
-          "chamber": r["file"].split("_")[0] + "-A"} for r in rows]
-        + [{"file": f"{CHAMBER[0]}.mp4", "material": "hydrogel", "tilt_deg": 90.0,
-            "chamber": "hydrogel-B"}]
+        [
+            {
+                "file": r["file"],
+                "material": r["material"],
+                "tilt_deg": tilt[r["material"]],
+                "chamber": r["file"].split("_")[0] + "-A",
+            }
+            for r in rows
+        ]
+        + [
+            {
+                "file": f"{CHAMBER[0]}.mp4",
+                "material": "hydrogel",
+                "tilt_deg": 90.0,
+                "chamber": "hydrogel-B",
+            }
+        ]
     )
     atomic_write_text(out / "metadata.csv", meta.to_csv(index=False))
 

@@ -211,27 +211,43 @@ def _finish(
     return out
 
 
-def trim_trajectory(
-    trajectory: pd.DataFrame, hopper: Hopper, tail_frames: int | None
-) -> pd.DataFrame:
-    """Drop the samples more than ``tail_frames`` after the hopper's count last changed."""
-    if tail_frames is None or len(trajectory) == 0:
-        return trajectory
-    inside = hopper.contains(trajectory[["x", "y"]].to_numpy())
-    counts = pd.Series(inside).groupby(trajectory["t"].to_numpy()).sum()
-    changes = np.flatnonzero(np.diff(counts.to_numpy()) != 0)
-    last_change = int(changes[-1]) + 1 if len(changes) else 0
-    keep_until = counts.index[min(len(counts) - 1, last_change + tail_frames)]
-    return trajectory[trajectory["t"] <= keep_until]
+def frame_times(
+    trajectory: pd.DataFrame,
+    hopper: Hopper,
+    *,
+    tail_frames: int | None = 10,
+    max_frames: int | None = None,
+) -> np.ndarray:
+    """The trajectory times to draw as video frames.
 
-
-def subsample_trajectory(trajectory: pd.DataFrame, max_frames: int | None) -> pd.DataFrame:
-    """Keep at most ``max_frames`` time samples, evenly spaced, first and last included."""
+    The flowing part (until the hopper's particle count last changes) is drawn at evenly
+    spaced samples, at most ``max_frames - tail_frames`` of them when ``max_frames`` is
+    given; then ``tail_frames`` more frames at the same spacing show the final state (a
+    clogged pile at rest, or an empty hopper after draining: times past the end of the
+    trajectory draw an empty chamber). ``tail_frames=None`` keeps every sample as it is.
+    """
     times = np.unique(trajectory["t"].to_numpy())
-    if max_frames is None or len(times) <= max_frames:
-        return trajectory
-    keep = times[np.unique(np.rint(np.linspace(0, len(times) - 1, max_frames)).astype(int))]
-    return trajectory[trajectory["t"].isin(keep)]
+    if tail_frames is None or len(times) == 0:
+        if max_frames is not None and len(times) > max_frames:
+            pick = np.unique(np.rint(np.linspace(0, len(times) - 1, max_frames)).astype(int))
+            return times[pick]
+        return times
+    inside = hopper.contains(trajectory[["x", "y"]].to_numpy())
+    counts = pd.Series(inside).groupby(trajectory["t"].to_numpy()).sum().to_numpy()
+    changes = np.flatnonzero(np.diff(counts) != 0)
+    last_change = int(changes[-1]) + 1 if len(changes) else 0
+    n_active = last_change + 1
+    if max_frames is not None:
+        n_active = min(n_active, max(2, max_frames - tail_frames))
+    picks = np.unique(np.rint(np.linspace(0, last_change, n_active)).astype(int))
+    active = times[picks]
+    sample_dt = float(np.median(np.diff(times))) if len(times) > 1 else 1.0
+    spacing = sample_dt * (last_change / max(1, len(picks) - 1)) if len(picks) > 1 else sample_dt
+    tail = times[last_change] + spacing * np.arange(1, tail_frames + 1)
+    # Snap tail times that fall inside the trajectory onto real samples.
+    inside_run = tail <= times[-1]
+    snapped = times[np.clip(np.searchsorted(times, tail[inside_run]), 0, len(times) - 1)]
+    return np.concatenate([active, snapped, tail[~inside_run]])
 
 
 def view_for(
@@ -250,6 +266,7 @@ def render_frames(
     *,
     mean_radius: float = 1.0,
     view: tuple[PixelFrame, tuple[int, int]] | None = None,
+    times: np.ndarray | None = None,
 ) -> Iterator[tuple[np.ndarray, pd.DataFrame]]:
     """Yield ``(frame, truth)`` for every time sample of a trajectory.
 
@@ -265,6 +282,9 @@ def render_frames(
     view : (PixelFrame, (width, height)), optional
         A fixed camera (e.g. from :func:`view_for` on another run, for several trials
         in one video); default: :func:`view_for` this trajectory.
+    times : array, optional
+        Times to draw (default: every sample); a time with no rows draws an empty chamber
+        (see :func:`frame_times`).
 
     Yields
     ------
@@ -282,7 +302,12 @@ def render_frames(
     light = _illumination(size, options.illumination)
     rng = np.random.default_rng(options.seed)
     scale = frame_map.px_per_unit
-    for index, (_, snap) in enumerate(trajectory.groupby("t", sort=True)):
+    groups = {t: rows for t, rows in trajectory.groupby("t", sort=True)}
+    if times is None:
+        times = np.array(sorted(groups))
+    nothing = trajectory.iloc[:0]
+    for index, t in enumerate(times):
+        snap = groups.get(t, nothing)
         px = frame_map.to_pixels(snap[["x", "y"]].to_numpy())
         radius = snap["r"].to_numpy() * scale
         visible = (
@@ -375,15 +400,21 @@ def render_run(
             "the run has no trajectory (simulate with --trajectory to render it)",
         )
     mean_radius = float(run.params.radius_mean)
-    trajectory = subsample_trajectory(
-        trim_trajectory(run.trajectory, run.hopper, options.tail_frames), options.max_frames
+    trajectory = run.trajectory
+    times = frame_times(
+        trajectory, run.hopper, tail_frames=options.tail_frames, max_frames=options.max_frames
     )
     frame_map, size = view_for(trajectory, run.hopper, options, mean_radius=mean_radius)
     truths: list[pd.DataFrame] = []
 
     def frames():
         for image, truth in render_frames(
-            trajectory, run.hopper, options, mean_radius=mean_radius, view=(frame_map, size)
+            trajectory,
+            run.hopper,
+            options,
+            mean_radius=mean_radius,
+            view=(frame_map, size),
+            times=times,
         ):
             truths.append(truth)
             yield image
@@ -396,6 +427,7 @@ def render_run(
 
     scale = frame_map.px_per_unit
     row = run.trial_row
+    settled = clog_frame(truths, run.hopper, frame_map)
     d_px = float(row["d"]) * scale
     first = truths[0]
     last = truths[-1]
@@ -419,7 +451,8 @@ def render_run(
         "w_over_d": float(row["w"]) / float(row["d"]),
         "hopper_angle_deg": float(row["hopper_angle_deg"]),
         "length_unit": "px",
-        "clog_frame": clog_frame(truths, run.hopper, frame_map) if row["clogged"] else None,
+        "clog_frame": settled if row["clogged"] else None,
+        "end_frame": settled,
         "n_frames": len(truths),
         "fps": options.fps,
         "flow": options.image_flow,
@@ -473,6 +506,7 @@ def truth_detections(truth: dict) -> pd.DataFrame:
 __all__ = [
     "STYLES",
     "RenderOptions",
+    "frame_times",
     "parse_size",
     "pixel_frame",
     "render_frames",
