@@ -28,7 +28,6 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
 from clogkit.io.atomic import atomic_write_json, atomic_write_text
@@ -58,6 +57,10 @@ REFILL_FRAMES = 3  # empty-hopper frames between consecutive trials
 #: Young's moduli (Pa) and diameter (m) of the five sample beads.
 BEAD_MODULI = (110e3, 125e3, 140e3, 155e3, 170e3)
 BEAD_DIAMETER = 13.1e-3
+#: Poisson ratios of the four sample cubes (mean 0.27, sd 0.026) and friction
+#: coefficients of the three sliding pairs (mean 0.006, sd 0.004), as in the paper.
+CUBE_POISSON = (0.24, 0.26, 0.28, 0.30)
+PAIR_FRICTION = (0.002, 0.006, 0.010)
 
 
 def simulate(g, w_over_d, n, seed):
@@ -151,7 +154,6 @@ def rheometer(out: Path) -> None:
 
     folder = out / "rheometer"
     folder.mkdir(parents=True, exist_ok=True)
-    rng = np.random.default_rng(2024)
     layouts = ["trios-lims", "trios-text", "anton-paar", "generic", "trios-text"]
     suffixes = {
         "trios-lims": ".txt",
@@ -174,13 +176,13 @@ def rheometer(out: Path) -> None:
             seed=100 + k,
         )
         synthetic.write_export(curve, folder / f"hertz_bead{k}{suffixes[layout]}", layout=layout)
-    for k in range(1, 5):
-        table = synthetic.strain_table(nu=float(rng.normal(0.27, 0.03)), noise=0.002, seed=200 + k)
+    for k, nu in enumerate(CUBE_POISSON, start=1):
+        table = synthetic.strain_table(nu=nu, noise=0.002, seed=200 + k)
         path = folder / f"poisson_cube{k}.csv"
         atomic_write_text(path, table.to_csv(index=False))
-    for k in range(1, 4):
+    for k, mu in enumerate(PAIR_FRICTION, start=1):
         record = synthetic.friction_record(
-            mu=abs(float(rng.normal(0.006, 0.004))),
+            mu=mu,
             radius=0.02,
             normal_force=1.0,
             static_mu=0.03,

@@ -1,0 +1,243 @@
+"""The main job on the bundled sample data, start to finish (``clogkit demo``).
+
+1. Analyse the sample videos (``sample_data/videos``) → trials table.
+2. P_clog with sigmoid fits: the sample trials, and the paper's emulsion Table I.
+3. Hertz fits of the sample compression files → E (mean ± sd); Poisson ratio from the
+   cube strain tables; friction from the torque records.
+4. Softness δ/d of the hydrogel from the fitted E and ν, at the paper's tilts.
+5. The collapse plot: hydrogel centres (paper Fig. 3b fits) at the δ/d computed here,
+   against the bubble model's centres (paper Fig. 3c fits) at the paper's δ/d = 2g/F0.
+
+Every table is written atomically with provenance; every figure is a PNG.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from clogkit.errors import ClogkitError, InputError
+from clogkit.tables import coerce, read_table, write_table
+
+#: Paper's hydrogel: bead diameter and density, and the tilts of its Fig. 3(b).
+BEAD_DIAMETER = 13.1e-3
+BEAD_DENSITY = 1000.0
+PAPER_TILTS = (90.0, 43.0, 20.0, 10.0)
+FRICTION_RADIUS = 20e-3
+
+
+def default_sample_dir() -> Path:
+    """``sample_data/`` of the source tree clogkit is installed from (editable install)."""
+    here = Path(__file__).resolve()
+    for parent in here.parents:
+        candidate = parent / "sample_data"
+        if (candidate / "videos").is_dir():
+            return candidate
+    raise InputError("sample_data", "the bundled sample data was not found next to the "
+                     "clogkit sources; pass --sample-data PATH "
+                     "(or run python sample_data/make_sample_data.py)")
+
+
+@dataclass
+class DemoResult:
+    """What the demo wrote and found."""
+
+    out_dir: Path
+    files: dict[str, Path] = field(default_factory=dict)
+    summary: list[str] = field(default_factory=list)
+    failures: list[str] = field(default_factory=list)
+
+
+def _savefig(ax, path: Path) -> Path:
+    from clogkit.io.atomic import atomic_path
+
+    fig = ax.figure
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, bbox_inches="tight")
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    return path
+
+
+def _analyse_videos(sample: Path, out: Path, result: DemoResult, workers: int) -> pd.DataFrame:
+    from clogkit.vision.analyze import AnalyzeOptions, run_batch
+
+    rows = []
+    options = AnalyzeOptions()
+    for source, trial_rows, error in run_batch([sample / "videos"], out / "videos",
+                                               options=options,
+                                               metadata_path=sample / "metadata.csv",
+                                               workers=workers, progress=True):
+        if error is not None:
+            result.failures.append(f"{source}: {' '.join(str(error).split())}")
+            continue
+        rows.extend(trial_rows)
+    if not rows:
+        raise ClogkitError("no sample video could be analysed: " + "; ".join(result.failures))
+    trials = coerce(pd.DataFrame(rows), "trials")
+    path = write_table(trials, out / "trials.csv", kind="trials",
+                       parameters={"options": options.to_dict(), "sample_data": str(sample)})
+    result.files["trials table"] = path
+    counts = trials["outcome"].value_counts().to_dict()
+    result.summary.append(
+        f"videos: {len(trials)} trials from {trials['source'].nunique()} files "
+        + ", ".join(f"{n} {k}" for k, n in sorted(counts.items()))
+    )
+    return trials
+
+
+def _pclog(sample: Path, trials: pd.DataFrame, out: Path, result: DemoResult) -> None:
+    from clogkit.analysis.pclog import fit_pclog, pclog_from_counts, pclog_table
+    from clogkit.analysis.plots import plot_pclog
+
+    table1 = read_table(sample / "paper_table1_emulsion_pclog.csv")
+    paper = pclog_from_counts(table1.assign(series="emulsion, paper Table I"), by=["series"])
+    points = [paper]
+    finished = trials[trials["outcome"].isin(["clogged", "drained"])]
+    if len(finished):
+        videos = pclog_table(finished.assign(series="sample videos, " + finished["material"]),
+                             by=["series"], bins="exact")
+        points.append(videos)
+    pclog = pd.concat(points, ignore_index=True)
+    fits, failures = fit_pclog(pclog, by=["series"], method="ls")
+    for condition, message in failures:
+        result.summary.append(f"P_clog fit of {condition.get('series')}: not fitted ({message})")
+    result.files["P_clog table"] = write_table(pclog, out / "pclog.csv", kind="pclog")
+    if len(fits):
+        result.files["sigmoid fits"] = write_table(fits, out / "fits.csv", kind="fits")
+        for _, fit in fits.iterrows():
+            result.summary.append(
+                f"P_clog fit ({fit['series']}): a = {fit['a']:.3f} "
+                f"[{fit['a_lo']:.3f}, {fit['a_hi']:.3f}], b = {fit['b']:.3f} "
+                f"[{fit['b_lo']:.3f}, {fit['b_hi']:.3f}] (least squares, paper: a = 1.37)"
+            )
+    ax = plot_pclog(pclog, fits if len(fits) else None, by=["series"])
+    ax.set_title("P_clog: sample videos and the paper's Table I")
+    result.files["P_clog figure"] = _savefig(ax, out / "pclog.png")
+
+
+def _rheometer(sample: Path, out: Path, result: DemoResult) -> tuple[float, float]:
+    import matplotlib.pyplot as plt
+
+    from clogkit.io.rheometer import read_rheometer, read_strain_table
+    from clogkit.rheo.friction import fit_friction_table
+    from clogkit.rheo.hertz import fit_hertz_table
+    from clogkit.rheo.plots import plot_hertz_fit
+    from clogkit.rheo.poisson import fit_poisson_table
+    from clogkit.rheo.repeats import summarize
+
+    folder = sample / "rheometer"
+    poisson = [fit_poisson_table(read_strain_table(p), source=str(p))
+               for p in sorted(folder.glob("poisson_cube*.csv"))]
+    nu = summarize(f.nu for f in poisson)
+    hertz = [fit_hertz_table(read_rheometer(p, require=("normal_force",)), nu=nu.mean,
+                             diameter=BEAD_DIAMETER, source=str(p))
+             for p in sorted(folder.glob("hertz_bead*"))]
+    E = summarize(f.E for f in hertz)
+    friction = [fit_friction_table(read_rheometer(p, require=("torque", "normal_force")),
+                                   radius=FRICTION_RADIUS, source=str(p))
+                for p in sorted(folder.glob("friction_pair*"))]
+    mu = summarize(f.mu for f in friction)
+    table = pd.DataFrame(
+        [{"file": Path(f.source).name, "quantity": "E_Pa", "value": f.E, "error": f.E_err}
+         for f in hertz]
+        + [{"file": Path(f.source).name, "quantity": "nu", "value": f.nu,
+            "error": f.nu_err} for f in poisson]
+        + [{"file": Path(f.source).name, "quantity": "mu", "value": f.mu, "error": f.mu_sd}
+           for f in friction]
+    )
+    result.files["rheometer fits"] = write_table(
+        table, out / "rheometer.csv",
+        parameters={"nu_used_for_hertz": nu.mean, "diameter_m": BEAD_DIAMETER,
+                    "friction_radius_m": FRICTION_RADIUS})
+    fig, axes = plt.subplots(2, 1, figsize=(5.5, 5.0), sharex=True,
+                             gridspec_kw={"height_ratios": [3, 1]})
+    plot_hertz_fit(hertz[len(hertz) // 2], axes[0], residual_ax=axes[1])
+    axes[0].set_title(f"Hertz fit, {Path(hertz[len(hertz) // 2].source).name}: "
+                      f"E = {hertz[len(hertz) // 2].E / 1e3:.1f} kPa")
+    result.files["rheometer figure"] = _savefig(axes[0], out / "rheometer.png")
+    result.summary.append(
+        f"rheometer: E = {E.mean / 1e3:.0f} ± {E.sd / 1e3:.0f} kPa (n = {E.n}), "
+        f"nu = {nu.mean:.3f} ± {nu.sd:.3f} (n = {nu.n}), mu = {mu.mean:.4f} ± {mu.sd:.4f} "
+        f"(n = {mu.n}); paper: 140 ± 30 kPa, 0.27 ± 0.03, 0.006 ± 0.004"
+    )
+    return E.mean, nu.mean
+
+
+def _softness_and_collapse(sample: Path, out: Path, result: DemoResult, E: float, nu: float):
+    from clogkit.analysis.plots import plot_collapse
+    from clogkit.analysis.softness import hertz_delta_over_d, with_delta_over_d
+
+    tilts = np.array(PAPER_TILTS)
+    delta = hertz_delta_over_d(E, nu, BEAD_DIAMETER, BEAD_DENSITY, tilt_deg=tilts)
+    softness = pd.DataFrame({"tilt_deg": tilts, "delta_over_d": delta, "E_Pa": E, "nu": nu,
+                             "d_m": BEAD_DIAMETER, "rho_kg_m3": BEAD_DENSITY})
+    result.files["softness table"] = write_table(softness, out / "softness.csv")
+    result.summary.append(
+        "softness (Hertz, fitted E and nu): delta/d = "
+        + ", ".join(f"{d:.4f} at {t:g} deg" for t, d in zip(tilts, delta))
+        + " (paper: 0.006 at 90 deg, 0.002 at 10 deg)"
+    )
+    hydrogel = read_table(sample / "paper_hydrogel_fits.csv")
+    hydrogel = hydrogel.drop(columns=["delta_over_d"]).merge(
+        softness[["tilt_deg", "delta_over_d"]], on="tilt_deg", how="left")
+    simulations = with_delta_over_d(read_table(sample / "paper_simulation_fits.csv"),
+                                    kind="simulation", convention="paper")
+    ax = plot_collapse(hydrogel, simulations,
+                       experiment_label="hydrogel (paper fits, δ/d from this demo's E, ν)",
+                       simulation_label="bubble model (paper fits)",
+                       note="simulations at the paper's convention δ/d = 2g/F0")
+    result.files["collapse figure"] = _savefig(ax, out / "collapse.png")
+    points = pd.concat([hydrogel.assign(kind="experiment"),
+                        simulations.assign(kind="simulation")], ignore_index=True)
+    result.files["collapse points"] = write_table(points, out / "collapse.csv")
+
+
+def run_demo(
+    out_dir: str | os.PathLike = "clogkit_demo",
+    *,
+    sample_dir: str | os.PathLike | None = None,
+    workers: int = 1,
+    echo: Callable[[str], None] | None = None,
+) -> DemoResult:
+    """Run the whole pipeline on the sample data; return what was written.
+
+    Parameters
+    ----------
+    out_dir : path
+        Output folder (created).
+    sample_dir : path, optional
+        The sample data (default: ``sample_data/`` of the source tree).
+    workers : int
+        Worker processes for the video analysis (1: in this process).
+    echo : callable, optional
+        Called with a line of progress text at each stage.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    say = echo or (lambda line: None)
+    sample = Path(sample_dir) if sample_dir is not None else default_sample_dir()
+    if not (sample / "videos").is_dir():
+        raise InputError(sample, "not a clogkit sample-data folder (no videos/ inside)")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    result = DemoResult(out_dir=out)
+    start = time.monotonic()
+    say("1/4 analysing the sample videos ...")
+    trials = _analyse_videos(sample, out, result, workers)
+    say("2/4 clogging probabilities and sigmoid fits ...")
+    _pclog(sample, trials, out, result)
+    say("3/4 rheometer fits ...")
+    E, nu = _rheometer(sample, out, result)
+    say("4/4 softness and the collapse plot ...")
+    _softness_and_collapse(sample, out, result, E, nu)
+    result.summary.append(f"done in {time.monotonic() - start:.0f} s")
+    return result
