@@ -103,7 +103,7 @@ def _pclog(sample: Path, trials: pd.DataFrame, out: Path, result: DemoResult) ->
     finished = trials[trials["outcome"].isin(["clogged", "drained"])]
     if len(finished):
         videos = pclog_table(finished.assign(series="sample videos, " + finished["material"]),
-                             by=["series"], bins="exact")
+                             by=["series"], bins="auto")
         points.append(videos)
     pclog = pd.concat(points, ignore_index=True)
     fits, failures = fit_pclog(pclog, by=["series"], method="ls")

@@ -317,7 +317,7 @@ def run_simulation(params: SimParams, *, progress: bool = False) -> SimResult:
     >>> res.trial_row["outcome"], res.trial_row["n_remaining"]
     ('drained', 0)
     """
-    from tqdm.auto import tqdm
+    from tqdm import tqdm
 
     hopper = params.hopper()
     rng = np.random.default_rng(params.seed)

@@ -282,7 +282,7 @@ def run_sweep(
     -------
     SweepReport
     """
-    from tqdm.auto import tqdm
+    from tqdm import tqdm
 
     from clogkit.io.atomic import provenance
     from clogkit.parallel import run_tasks
