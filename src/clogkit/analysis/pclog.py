@@ -400,6 +400,26 @@ def _with_probabilities(df: pd.DataFrame, columns: list[str], *, ci: str, level:
     return out
 
 
+#: Columns of a fits table that describe the fit (the rest name the series).
+FIT_COLUMNS = (
+    "a",
+    "a_lo",
+    "a_hi",
+    "b",
+    "b_lo",
+    "b_hi",
+    "method",
+    "ci_method",
+    "ci_level",
+    "n_points",
+    "n_trials",
+    "converged",
+    "message",
+)
+#: The fit columns ``clogkit pclog --json`` prints for each series.
+JSON_FIT_COLUMNS = FIT_COLUMNS[:-2]
+
+
 def fit_pclog(
     points: pd.DataFrame,
     *,
@@ -459,22 +479,7 @@ def fit_pclog(
             failures.append((condition, str(exc)))
             continue
         rows.append({**condition, **fit.to_dict()})
-    fit_columns = [
-        "a",
-        "a_lo",
-        "a_hi",
-        "b",
-        "b_lo",
-        "b_hi",
-        "method",
-        "ci_method",
-        "ci_level",
-        "n_points",
-        "n_trials",
-        "converged",
-        "message",
-    ]
-    fits = pd.DataFrame(rows, columns=[*columns, *fit_columns])
+    fits = pd.DataFrame(rows, columns=[*columns, *FIT_COLUMNS])
     if not fits.empty:
         tables.validate(fits, "fits")
     return fits, failures

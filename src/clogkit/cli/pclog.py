@@ -158,7 +158,14 @@ def command(
     import matplotlib.pyplot as plt
 
     from clogkit import tables
-    from clogkit.analysis.pclog import fit_pclog, pclog_table, series_label, skipped_outcomes
+    from clogkit.analysis.pclog import (
+        FIT_COLUMNS,
+        JSON_FIT_COLUMNS,
+        fit_pclog,
+        pclog_table,
+        series_label,
+        skipped_outcomes,
+    )
     from clogkit.analysis.plots import plot_pclog
     from clogkit.cli.plot import save_figure
     from clogkit.errors import FitError
@@ -237,47 +244,11 @@ def command(
     if fits is None:
         raise FitError("no series could be fitted (" + "; ".join(r for _, _, r in failures) + ")")
 
-    series_columns = [
-        c
-        for c in fits.columns
-        if c
-        not in (
-            "a",
-            "a_lo",
-            "a_hi",
-            "b",
-            "b_lo",
-            "b_hi",
-            "method",
-            "ci_method",
-            "ci_level",
-            "n_points",
-            "n_trials",
-            "converged",
-            "message",
-        )
-    ]
+    series_columns = [c for c in fits.columns if c not in FIT_COLUMNS]
     for _, row in fits.iterrows():
         if as_json:
             record = {c: row[c] for c in series_columns}
-            record.update(
-                {
-                    c: row[c]
-                    for c in (
-                        "a",
-                        "a_lo",
-                        "a_hi",
-                        "b",
-                        "b_lo",
-                        "b_hi",
-                        "method",
-                        "ci_method",
-                        "ci_level",
-                        "n_points",
-                        "n_trials",
-                    )
-                }
-            )
+            record.update({c: row[c] for c in JSON_FIT_COLUMNS})
             click.echo(json.dumps(to_jsonable(record)))
         else:
             label = series_label({c: row[c] for c in by}) or "all trials"
