@@ -137,3 +137,26 @@ def test_same_seed_same_video_and_options_change_it():
 def test_bad_options(kwargs):
     with pytest.raises(ParameterError):
         RenderOptions(**kwargs)
+
+
+def test_walls_are_drawn_at_their_true_positions():
+    """Walls are area-weighted: a pixel row's summed openness is the chamber's width there."""
+    from clogkit.sim.render import view_for
+
+    run = fake_run(1)
+    options = RenderOptions(style="emulsion", noise_sd=0, blur_sigma=0, illumination=0,
+                            px_per_d=20, flow="down")
+    frame_map, _ = view_for(run.trajectory, run.hopper, options)
+    empty = run.trajectory.iloc[:0]
+    image, _ = next(render_frames(empty, run.hopper, options, times=[0.0],
+                                  view=view_for(run.trajectory, run.hopper, options)))
+    scale = frame_map.px_per_unit
+    exit_y_px = frame_map.origin_px[1]
+    cot = 1.0 / np.tan(np.radians(run.hopper.wall_angle_deg))
+    for k in (2, 3, 7):
+        row_index = int(np.floor(exit_y_px)) - k
+        height_px = exit_y_px - row_index  # row centre above the exit line, px
+        openness = (image[row_index].astype(float) - 45.0) / (128.0 - 45.0)
+        expected = run.hopper.exit_width * scale + 2.0 * height_px * cot
+        # 4x4 subsampling and 8-bit grey levels: within 0.15 px (the old bug was 1.5 px).
+        assert openness.sum() == pytest.approx(expected, abs=0.15)

@@ -70,3 +70,15 @@ def test_provenance_records_version_and_parameters():
     from clogkit import __version__
 
     assert meta["clogkit_version"] == __version__
+
+
+def test_stale_partials_of_a_killed_write_are_removed(tmp_path):
+    from clogkit.io.atomic import remove_stale_partials
+
+    (tmp_path / ".trials.0123456789ab.partial.csv").write_text("half a row")
+    (tmp_path / ".trials.csv.meta.89abcdef0123.partial.json").write_text("{")
+    (tmp_path / "trials.csv").write_text("a\n1\n")
+    (tmp_path / ".hidden_user_file").write_text("keep me")
+    removed = remove_stale_partials(tmp_path)
+    assert len(removed) == 2
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".hidden_user_file", "trials.csv"]

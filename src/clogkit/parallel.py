@@ -63,7 +63,8 @@ def dask_client(*, workers: int | None = None, scheduler: str | None = None):
         threads_per_worker=1,
         processes=True,
         host="127.0.0.1",
-        dashboard_address=None,
+        # A free port on loopback: two sweeps at once must not fight over 8787.
+        dashboard_address="127.0.0.1:0",
         silence_logs=logging.ERROR,
     )
     client = Client(cluster)

@@ -31,6 +31,8 @@ SUBCOMMANDS = [
     "plot",
     "detect",
     "analyze",
+    "demo",
+    "validate",
 ]
 
 EXIT_USER_ERROR = 2

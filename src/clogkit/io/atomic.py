@@ -57,6 +57,24 @@ def atomic_path(path: str | os.PathLike, *, suffix: str | None = None) -> Iterat
         raise
 
 
+def remove_stale_partials(folder: str | os.PathLike) -> list[Path]:
+    """Delete temporary files that :func:`atomic_path` left in ``folder`` when its process
+    was killed mid-write (``.<stem>.<12 hex>.partial<ext>``); return what was removed.
+
+    Only call this where no other process is writing into ``folder``.
+    """
+    import re
+
+    pattern = re.compile(r"^\..+\.[0-9a-f]{12}\.partial(\.[^.]+)?$")
+    removed = []
+    for path in Path(folder).iterdir():
+        if path.is_file() and pattern.match(path.name):
+            with contextlib.suppress(FileNotFoundError):
+                path.unlink()
+                removed.append(path)
+    return removed
+
+
 def atomic_write_text(path: str | os.PathLike, text: str, *, encoding: str = "utf-8") -> Path:
     """Write ``text`` to ``path`` atomically and return the path."""
     with atomic_path(path) as tmp:

@@ -161,27 +161,47 @@ def pixel_frame(
     )
 
 
-def _background(
-    hopper: Hopper, frame: PixelFrame, size: tuple[int, int], options: RenderOptions
-) -> np.ndarray:
-    width, height = size
-    jj, ii = np.meshgrid(np.arange(width) + 0.0, np.arange(height) + 0.0)
-    pts = frame.from_pixels(np.column_stack([jj.ravel(), ii.ravel()]))
+def _open_mask(hopper: Hopper, frame: PixelFrame, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+    """Whether image points (xs, ys) lie in the open chamber (or below the exit line)."""
+    pts = frame.from_pixels(np.column_stack([xs.ravel(), ys.ravel()]))
     inside = hopper.contains(pts) | (pts[:, 1] <= hopper.exit_y)
     # Above the funnel top, the chamber continues as the box, if any, else stays open.
-    inside |= pts[:, 1] >= hopper.exit_y + hopper.funnel_height
+    above = pts[:, 1] >= hopper.exit_y + hopper.funnel_height
+    inside |= above
     if hopper.box_height > 0:
         left, right = hopper.x_limits_at(hopper.exit_y + hopper.funnel_height)
-        above = pts[:, 1] >= hopper.exit_y + hopper.funnel_height
         inside &= ~above | ((pts[:, 0] > left) & (pts[:, 0] < right))
-    inside = inside.reshape(height, width)
+    return inside
+
+
+def _background(
+    hopper: Hopper,
+    frame: PixelFrame,
+    size: tuple[int, int],
+    options: RenderOptions,
+    *,
+    subsamples: int = 4,
+) -> np.ndarray:
+    """The empty chamber, each pixel the area-weighted mix of wall and open chamber.
+
+    Pixel (row i, column j) covers [j - 1/2, j + 1/2] x [i - 1/2, i + 1/2] (centres on
+    integers, as the particles are drawn); it is sampled on a ``subsamples`` x
+    ``subsamples`` grid so wall edges and exit corners are anti-aliased and sit where the
+    geometry says, not on the nearest pixel centre.
+    """
+    width, height = size
+    offsets = (np.arange(subsamples) + 0.5) / subsamples - 0.5
+    cover = np.zeros((height, width), dtype=np.float32)
+    jj, ii = np.meshgrid(np.arange(width, dtype=float), np.arange(height, dtype=float))
+    for dy in offsets:
+        for dx in offsets:
+            cover += _open_mask(hopper, frame, jj + dx, ii + dy).reshape(height, width)
+    cover /= subsamples * subsamples
     if options.style == "emulsion":
-        canvas = np.where(inside, 128.0, 45.0).astype(np.float32)
-    else:
-        open_colour = np.array([228.0, 230.0, 222.0], dtype=np.float32)
-        wall_colour = np.array([150.0, 162.0, 175.0], dtype=np.float32)
-        canvas = np.where(inside[..., None], open_colour, wall_colour).astype(np.float32)
-    return canvas
+        return (45.0 + (128.0 - 45.0) * cover).astype(np.float32)
+    open_colour = np.array([228.0, 230.0, 222.0], dtype=np.float32)
+    wall_colour = np.array([150.0, 162.0, 175.0], dtype=np.float32)
+    return (wall_colour + (open_colour - wall_colour) * cover[..., None]).astype(np.float32)
 
 
 def _illumination(size: tuple[int, int], amplitude: float) -> np.ndarray:

@@ -30,7 +30,12 @@ import pandas as pd
 
 from clogkit import tables
 from clogkit.errors import InputError, ParameterError
-from clogkit.io.atomic import atomic_write_json, atomic_write_text, to_jsonable
+from clogkit.io.atomic import (
+    atomic_write_json,
+    atomic_write_text,
+    remove_stale_partials,
+    to_jsonable,
+)
 
 TRIALS_FILE = "trials.csv"
 SPEC_FILE = "sweep.json"
@@ -290,6 +295,8 @@ def run_sweep(
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     _check_spec(out_dir, spec)
+    # A sweep killed mid-write leaves its temporary file behind (never a partial table).
+    remove_stale_partials(out_dir)
     done = load_done(out_dir)
     done_keys = set()
     if len(done):

@@ -1,0 +1,368 @@
+"""End-to-end validation of the video analysis on clogkit's own rendered videos.
+
+:func:`validate` simulates short bubble-model trials (both outcomes, arches of one and
+of several particles), renders each with :func:`clogkit.sim.render.render_run` in the
+lab's looks, analyses the video with the code path of ``clogkit analyze``
+(:func:`clogkit.vision.analyze.analyze_video`) and compares, per trial, the measured row
+with the truth written beside the video (``FILE.truth.json``): outcome, arch size, N,
+d, w/d, wall angle, and, on a few frames, detection recall, precision and centre error
+against the true per-frame particles.
+
+Targets (:data:`TARGETS`) are the issue's: outcome right on every trial, arch size exact
+on at least 95 % of clogged trials, N within 1 %, mean d within 2 %, w/d within ±0.03,
+wall angle within 0.5°, recall and precision at least 99 % for particles fully in view,
+median centre error at most 0.05 d.
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from clogkit.errors import ParameterError
+
+#: (style, g/F0, w/d, droplets, seed) of the quick validation (both looks and outcomes).
+QUICK_CASES = (
+    ("emulsion", 0.1, 0.6, 100, 3),
+    ("emulsion", 0.1, 2.0, 100, 4),
+    ("hydrogel", 0.01, 1.3, 100, 1),
+    ("hydrogel", 0.01, 3.0, 100, 2),
+)
+#: Extra cases of the full validation: arches of one at g/F0 = 0.1 near the clogging
+#: centre, several-particle arches at g/F0 = 0.01, more seeds of each look.
+FULL_EXTRA = (
+    ("emulsion", 0.1, 0.8, 120, 5),
+    ("hydrogel", 0.1, 0.6, 120, 6),
+    ("emulsion", 0.01, 1.5, 120, 7),
+    ("hydrogel", 0.01, 1.6, 120, 8),
+    ("emulsion", 0.01, 3.0, 120, 9),
+    ("hydrogel", 0.1, 2.0, 120, 10),
+    ("emulsion", 0.01, 1.3, 120, 11),
+    ("hydrogel", 0.01, 1.2, 120, 12),
+)
+
+#: Name → (description, limit) of every target.
+TARGETS = {
+    "outcome": ("outcome right on every trial", 1.0),
+    "arch": ("arch size exact on >= 95% of clogged trials", 0.95),
+    "n": ("|N/N_true - 1| <= 0.01", 0.01),
+    "d": ("|d/d_true - 1| <= 0.02", 0.02),
+    "w_over_d": ("|w/d - w/d_true| <= 0.03", 0.03),
+    "angle": ("|angle - angle_true| <= 0.5 deg", 0.5),
+    "recall": ("detection recall >= 0.99", 0.99),
+    "precision": ("detection precision >= 0.99", 0.99),
+    "centre_error": ("median centre error <= 0.05 d", 0.05),
+}
+
+PX_PER_D = 16.0
+#: Margin (in d) that puts the drawn exit line half-way between two pixel rows: the
+#: renderer paints the chamber by testing pixel centres, so an exit line through pixel
+#: centres would be drawn half a pixel wider on each side (see docs/validation.md).
+MARGIN_D = (3 * PX_PER_D + 0.5) / (2 * PX_PER_D)
+
+
+@dataclass(frozen=True)
+class ValidationReport:
+    """Result of :func:`validate`.
+
+    Attributes
+    ----------
+    table : pandas.DataFrame
+        One row per trial, truth and measured side by side (``*_true``, ``*_meas``), the
+        per-trial errors and detection scores.
+    summary : dict
+        Per target: ``{"value": aggregate, "limit": ..., "passed": bool, "what": ...}``.
+    passed : bool
+    failed : list of str
+        Names of the targets missed.
+    """
+
+    table: pd.DataFrame
+    summary: dict
+    passed: bool
+    failed: list = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        """Plain values (the table as records)."""
+        return {"table": self.table.to_dict("records"), "summary": self.summary,
+                "passed": self.passed, "failed": list(self.failed)}
+
+
+def cases(*, runs: int | None = None, styles=("emulsion", "hydrogel"), quick: bool = False):
+    """The trial cases to validate: ``[(style, g, w_over_d, n, seed), ...]``."""
+    for s in styles:
+        if s not in ("emulsion", "hydrogel"):
+            raise ParameterError(f"style must be emulsion or hydrogel, got {s!r}")
+    pool = list(QUICK_CASES) + ([] if quick else list(FULL_EXTRA))
+    pool = [c for c in pool if c[0] in styles]
+    if runs is None:
+        return pool
+    if runs < 1:
+        raise ParameterError(f"runs must be at least 1, got {runs}")
+    out = []
+    k = 0
+    while len(out) < runs:
+        style, g, wd, n, seed = pool[k % len(pool)]
+        out.append((style, g, wd, n, seed + 100 * (k // len(pool))))
+        k += 1
+    return out
+
+
+def detection_scores(found: pd.DataFrame, truth: pd.DataFrame, d: float) -> dict:
+    """Recall, precision and median centre error (in d) of one frame's detections.
+
+    ``truth`` has ``x, y, r, in_view``; recall counts the particles fully in view,
+    precision the detections not flagged ``edge`` whose centre lies within 0.5 d of any
+    true particle (visible or cut by the frame).
+    """
+    from scipy.spatial import cKDTree
+
+    view = truth[truth["in_view"].to_numpy(dtype=bool)]
+    if len(view) == 0 and len(found) == 0:
+        return {"n_true": 0, "n_found": 0, "recall": np.nan, "precision": np.nan,
+                "centre_error": np.nan}
+    if len(found) == 0:
+        return {"n_true": len(view), "n_found": 0, "recall": 0.0, "precision": np.nan,
+                "centre_error": np.nan}
+    fxy = found[["x", "y"]].to_numpy(dtype=float)
+    # one-to-one matching: each true particle to its nearest detection within 0.5 d
+    dist, _ = cKDTree(fxy).query(view[["x", "y"]].to_numpy(dtype=float),
+                                 distance_upper_bound=0.5 * d)
+    matched = np.isfinite(dist)
+    unflagged = found
+    if "edge" in found.columns:
+        unflagged = found[~found["edge"].to_numpy(dtype=bool)]
+    if len(truth) and len(unflagged):
+        d2, _ = cKDTree(truth[["x", "y"]].to_numpy(dtype=float)).query(
+            unflagged[["x", "y"]].to_numpy(dtype=float), distance_upper_bound=0.5 * d)
+        precision = float(np.isfinite(d2).mean())
+    else:
+        precision = np.nan if len(unflagged) == 0 else 0.0
+    return {
+        "n_true": len(view),
+        "n_found": len(unflagged),
+        "recall": float(matched.mean()) if len(view) else np.nan,
+        "precision": precision,
+        "centre_error": float(np.median(dist[matched]) / d) if matched.any() else np.nan,
+    }
+
+
+def _simulate_and_render(case, folder: Path, *, frames: int):
+    from clogkit.sim.model import SimParams
+    from clogkit.sim.render import RenderOptions, render_run
+    from clogkit.sim.run import run_simulation
+
+    style, g, wd, n, seed = case
+    params = SimParams(g=g, w_over_d=wd, n=n, seed=seed, trajectory_every=20, stop="arch")
+    run = run_simulation(params)
+    name = f"{style}_g{g:g}_w{wd:g}_n{n}_s{seed}"
+    video = folder / f"{name}.avi"
+    options = RenderOptions(style=style, px_per_d=PX_PER_D, seed=seed, max_frames=frames,
+                            tail_frames=15, margin_d=MARGIN_D)
+    truth = render_run(run, video, options)
+    return name, video, truth
+
+
+def compare_trial(truth: dict, result, rows: list[dict], *, score_frames=3) -> dict:
+    """One validation row: truth and measured values, errors and detection scores."""
+    from clogkit.sim.render import truth_detections
+
+    t = truth["trial"]
+    row = {
+        "trial": Path(t["source"]).stem,
+        "style": t["material"],
+        "outcome_true": t["outcome"],
+        "arch_true": int(t["arch_size"]) if t["clogged"] else 0,
+        "n_true": int(t["n_initial"]),
+        "d_true": float(t["d"]),
+        "w_over_d_true": float(t["w_over_d"]),
+        "angle_true": float(t["hopper_angle_deg"]),
+    }
+    if result is None or not rows:
+        return {**row, "n_trials": 0, "outcome_meas": "error", "arch_meas": np.nan,
+                "n_meas": np.nan, "d_meas": np.nan, "w_over_d_meas": np.nan,
+                "angle_meas": np.nan, "recall": np.nan, "precision": np.nan,
+                "centre_error": np.nan}
+    main = max(rows, key=lambda r: r["n_initial"])
+    arch = main["arch_size"]
+    row.update({
+        "n_trials": len(rows),
+        "outcome_meas": main["outcome"] if len(rows) == 1 else f"{len(rows)} trials",
+        "arch_meas": float(arch) if arch is not None and arch is not pd.NA else np.nan,
+        "n_meas": float(main["n_initial"]),
+        "d_meas": float(main["d"]),
+        "w_over_d_meas": float(main["w_over_d"]),
+        "angle_meas": float(main["hopper_angle_deg"]),
+    })
+    td = truth_detections(truth)
+    n_frames = int(t["n_frames"])
+    picks = np.unique(np.linspace(0, n_frames - 1, score_frames).round().astype(int))
+    found = result.detections
+    scores = []
+    for f in picks:
+        s = detection_scores(found[found["frame"] == f], td[td["frame"] == f], t["d"])
+        if s["n_true"] > 0:
+            scores.append(s)
+    if scores:
+        total = sum(s["n_true"] for s in scores)
+        row["recall"] = float(sum(s["recall"] * s["n_true"] for s in scores) / total)
+        prec = [s for s in scores if np.isfinite(s["precision"])]
+        n_f = sum(s["n_found"] for s in prec)
+        row["precision"] = (float(sum(s["precision"] * s["n_found"] for s in prec) / n_f)
+                            if n_f else np.nan)
+        errors = [s["centre_error"] for s in scores if np.isfinite(s["centre_error"])]
+        row["centre_error"] = float(np.median(errors)) if errors else np.nan
+    else:
+        row.update({"recall": np.nan, "precision": np.nan, "centre_error": np.nan})
+    return row
+
+
+def summarise(table: pd.DataFrame) -> tuple[dict, list[str]]:
+    """Per-target aggregate, limit and verdict over the trials of ``table``."""
+    def ok(x):
+        return bool(np.isfinite(x))
+
+    out = {}
+    outcome_ok = (table["outcome_meas"] == table["outcome_true"]).to_numpy()
+    out["outcome"] = float(outcome_ok.mean()) if len(table) else np.nan
+    clogged = table["outcome_true"] == "clogged"
+    arch_ok = (table.loc[clogged, "arch_meas"] == table.loc[clogged, "arch_true"]).to_numpy()
+    out["arch"] = float(arch_ok.mean()) if clogged.any() else 1.0
+    out["n"] = float(np.max(np.abs(table["n_meas"] / table["n_true"] - 1)))
+    out["d"] = float(np.max(np.abs(table["d_meas"] / table["d_true"] - 1)))
+    out["w_over_d"] = float(np.max(np.abs(table["w_over_d_meas"] - table["w_over_d_true"])))
+    out["angle"] = float(np.max(np.abs(table["angle_meas"] - table["angle_true"])))
+    out["recall"] = float(table["recall"].min())
+    out["precision"] = float(table["precision"].min())
+    out["centre_error"] = float(table["centre_error"].max())
+    # any trial that could not be measured fails every target
+    measured = ["n_meas", "d_meas", "w_over_d_meas", "angle_meas", "recall", "precision",
+                "centre_error"]
+    if table[measured].isna().any().any():
+        for k in ("n", "d", "w_over_d", "angle", "recall", "precision", "centre_error"):
+            out[k] = np.nan
+    summary, failed = {}, []
+    for name, (what, limit) in TARGETS.items():
+        value = out[name]
+        if name in ("outcome", "arch", "recall", "precision"):
+            passed = ok(value) and value >= limit
+        else:
+            passed = ok(value) and value <= limit
+        summary[name] = {"value": value, "limit": limit, "passed": passed, "what": what}
+        if not passed:
+            failed.append(name)
+    return summary, failed
+
+
+def validate(*, runs: int | None = None, styles=("emulsion", "hydrogel"), quick: bool = False,
+             out_dir=None, seed: int = 0, progress=None) -> ValidationReport:
+    """Simulate, render, analyse and compare; see the module doc.
+
+    Parameters
+    ----------
+    runs : int, optional
+        Number of trials (default: 4 with ``quick``, 12 otherwise); cases repeat with new
+        seeds when more are asked for than listed.
+    styles : tuple of str
+        Looks to render (``"emulsion"``, ``"hydrogel"``).
+    quick : bool
+        The 4-trial, short-video validation (under a minute).
+    out_dir : path, optional
+        Keep the videos, truths and ``validation.csv`` there (default: a temporary folder).
+    seed : int
+        Added to every case's simulation and noise seed.
+    progress : callable, optional
+        Called as ``progress(done, total, name)`` after each trial.
+
+    Returns
+    -------
+    ValidationReport
+    """
+    from clogkit.errors import ClogkitError
+    from clogkit.io.video import open_video
+    from clogkit.vision.analyze import AnalyzeOptions, analyze_video
+
+    todo = [(s, g, wd, n, sd + seed) for s, g, wd, n, sd in
+            cases(runs=runs, styles=tuple(styles), quick=quick)]
+    frames = 30 if quick else 40
+    tmp = None
+    if out_dir is None:
+        tmp = tempfile.TemporaryDirectory(prefix="clogkit-validate-")
+        folder = Path(tmp.name)
+    else:
+        folder = Path(out_dir)
+        folder.mkdir(parents=True, exist_ok=True)
+    rows = []
+    try:
+        for k, case in enumerate(todo):
+            name, video, truth = _simulate_and_render(case, folder, frames=frames)
+            options = AnalyzeOptions()
+            result, trial_rows_ = None, []
+            note = ""
+            try:
+                with open_video(video) as fr:
+                    _, result, trial_rows_ = analyze_video(fr, video, options=options,
+                                                           trial_prefix=name)
+            except ClogkitError as exc:
+                note = " ".join(str(exc).split())
+            row = compare_trial(truth, result, trial_rows_)
+            row["g_over_f0"] = case[1]
+            row["note"] = note
+            rows.append(row)
+            if progress is not None:
+                progress(k + 1, len(todo), name)
+        table = pd.DataFrame(rows)
+        summary, failed = summarise(table)
+        if out_dir is not None:
+            from clogkit.tables import write_table
+
+            write_table(table, folder / "validation.csv",
+                        parameters={"cases": [list(c) for c in todo], "quick": quick,
+                                    "seed": seed, "summary": summary})
+    finally:
+        if tmp is not None:
+            tmp.cleanup()
+    return ValidationReport(table=table, summary=summary, passed=not failed, failed=failed)
+
+
+def format_table(report: ValidationReport) -> str:
+    """The per-trial table and the PASS/FAIL lines, as printed by ``clogkit validate``."""
+    t = report.table
+    lines = []
+    head = (f"{'trial':<34} {'outcome true/meas':<22} {'arch':>5} {'N true/meas':>12} "
+            f"{'d err':>7} {'w/d true/meas':>14} {'angle':>7} {'recall':>7} {'prec':>6} "
+            f"{'c.err':>6}")
+    lines.append(head)
+    lines.append("-" * len(head))
+
+    def f(x, spec):
+        return "nan" if x is None or (isinstance(x, float) and not math.isfinite(x)) else \
+            format(x, spec)
+
+    for _, r in t.iterrows():
+        arch = f"{r['arch_true']}/{f(r['arch_meas'], '.0f')}"
+        n = f"{r['n_true']}/{f(r['n_meas'], '.0f')}"
+        d_err = r["d_meas"] / r["d_true"] - 1 if np.isfinite(r["d_meas"]) else np.nan
+        wd = f"{r['w_over_d_true']:.3f}/{f(r['w_over_d_meas'], '.3f')}"
+        lines.append(
+            f"{r['trial']:<34} {r['outcome_true'] + '/' + str(r['outcome_meas']):<22} "
+            f"{arch:>5} {n:>12} {f(d_err, '+.3f'):>7} {wd:>14} "
+            f"{f(r['angle_meas'], '.2f'):>7} {f(r['recall'], '.3f'):>7} "
+            f"{f(r['precision'], '.3f'):>6} {f(r['centre_error'], '.3f'):>6}")
+        if r.get("note"):
+            lines.append(f"    note: {r['note']}")
+    lines.append("")
+    for name, s in report.summary.items():
+        verdict = "ok  " if s["passed"] else "FAIL"
+        lines.append(f"{verdict} {name:<13} {f(s['value'], '.4g'):>8}  ({s['what']})")
+    lines.append("PASS" if report.passed else f"FAIL: {', '.join(report.failed)}")
+    return "\n".join(lines)
+
+
+__all__ = ["QUICK_CASES", "TARGETS", "ValidationReport", "cases", "compare_trial",
+           "detection_scores", "format_table", "summarise", "validate"]
