@@ -12,6 +12,8 @@ the tests have data with a known truth:
   the true trial row(s); the per-frame truth is left out to keep the files small.
 * ``metadata.csv``: per-video condition columns (material, tilt, chamber) for
   ``clogkit analyze --metadata``.
+* ``sim_run/``: one clogged bubble-model run (300 droplets, g/F0 = 0.01, w/d = 1.6) as
+  ``clogkit simulate --out`` writes it, for ``clogkit plot speeds|forces``.
 * ``rheometer/``: sphere compressions (Hertz), cube strain tables (Poisson) and torque
   records (friction) for the paper's hydrogel (E = 140 kPa, ν = 0.27, μ = 0.006), written
   in the instrument layouts clogkit reads (TRIOS LIMS, TRIOS text, Anton Paar, generic
@@ -54,6 +56,8 @@ CHAMBER = ("hydrogel_chamber_three_trials", "hydrogel", 0.01, 1.6, 120, (11, 12,
 FRAMES_PER_TRIAL = 60
 PX_PER_D = 16.0
 REFILL_FRAMES = 3  # empty-hopper frames between consecutive trials
+#: The bubble-model run kept whole (final state, contacts, speeds) in sim_run/.
+SIM_RUN = {"g": 0.01, "w_over_d": 1.6, "n": 300, "seed": 0}
 #: Young's moduli (Pa) and diameter (m) of the five sample beads.
 BEAD_MODULI = (110e3, 125e3, 140e3, 155e3, 170e3)
 BEAD_DIAMETER = 13.1e-3
@@ -149,6 +153,18 @@ def chamber_video(out: Path) -> list[dict]:
     return trials
 
 
+def simulation_run(out: Path) -> None:
+    """One clogged bubble-model run, written as `clogkit simulate --out` writes it, for
+    `clogkit plot speeds|forces` (the paper's Fig. 5 and Fig. 1 d-e styles)."""
+    params = SimParams(g=SIM_RUN["g"], w_over_d=SIM_RUN["w_over_d"], n=SIM_RUN["n"],
+                       seed=SIM_RUN["seed"])
+    run = run_simulation(params)
+    run.write(out / "sim_run")
+    row = run.trial_row
+    print(f"{out / 'sim_run'}: {row['outcome']}, {row['n_remaining']} left, "
+          f"arch {row['arch_size']}")
+
+
 def rheometer(out: Path) -> None:
     from clogkit.rheo import synthetic
 
@@ -227,6 +243,7 @@ def main(argv=None) -> int:
     chamber_video(out)
     metadata(out, rows)
     rheometer(out)
+    simulation_run(out)
     return 0
 
 

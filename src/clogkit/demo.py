@@ -157,7 +157,7 @@ def _rheometer(sample: Path, out: Path, result: DemoResult) -> tuple[float, floa
         table, out / "rheometer.csv",
         parameters={"nu_used_for_hertz": nu.mean, "diameter_m": BEAD_DIAMETER,
                     "friction_radius_m": FRICTION_RADIUS})
-    fig, axes = plt.subplots(2, 1, figsize=(5.5, 5.0), sharex=True,
+    _, axes = plt.subplots(2, 1, figsize=(5.5, 5.0), sharex=True,
                              gridspec_kw={"height_ratios": [3, 1]})
     plot_hertz_fit(hertz[len(hertz) // 2], axes[0], residual_ax=axes[1])
     axes[0].set_title(f"Hertz fit, {Path(hertz[len(hertz) // 2].source).name}: "
