@@ -106,3 +106,35 @@ def test_frame_edge_particles_flagged():
 def test_blank_image_raises():
     with pytest.raises(ParameterError):
         locate(np.full((64, 64), 100, np.uint8))
+
+
+def _painted_beads(seed):
+    # the renderer's hydrogel look (clogkit.sim.render_kernels.paint_hydrogel: thin dark
+    # rim, specular highlight, translucent overlaps) on a dense pile with known truth
+    import cv2
+
+    from clogkit.sim.render_kernels import paint_hydrogel
+
+    sf = synthetic_frame((320, 320), look="emulsion", diameter=16.0, seed=seed)
+    t = sf.truth
+    canvas = np.empty((320, 320, 3), np.float32)
+    canvas[:] = (228.0, 230.0, 222.0)
+    paint_hydrogel(canvas, t["x"].to_numpy(float), t["y"].to_numpy(float),
+                   t["r"].to_numpy(float), np.array([70.0, 175.0, 80.0]),
+                   np.array([25.0, 100.0, 40.0]), 0.6, 40.0, 1.0)
+    canvas = cv2.GaussianBlur(canvas, (0, 0), 0.6)
+    canvas += np.random.default_rng(seed).normal(0, 3.0, canvas.shape).astype(np.float32)
+    return np.clip(canvas, 0, 255).astype(np.uint8), t
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_bead_look_on_rendered_hydrogel(seed):
+    image, truth = _painted_beads(seed)
+    found = Detector(look="bead")(image)
+    s = _score(found, truth, 16.0)
+    assert Detector(look="bead").calibrate(image).polarity == "dark"
+    # measured 0.92-1.00 (targets 0.99 not yet met on this look: see video_analysis.md)
+    assert s["recall"] >= 0.9
+    assert s["precision"] >= 0.9
+    assert s["centre_error"] <= 0.05
+    assert abs(s["d_ratio"] - 1) <= 0.05

@@ -45,6 +45,10 @@ DETECTION_COLUMNS = ("frame", "x", "y", "r", "score", "contrast", "rms", "edge")
 
 N_RAYS = 32
 
+#: Particle looks: plain disks, ringed disks (outer edge), ringed disks sized from the
+#: rim's inner edge (grey emulsion videos), translucent coloured beads (hydrogel videos).
+LOOKS = ("disk", "ring", "core", "bead")
+
 #: Smallest median edge drop of a core-look particle, normalised intensity per px.
 MIN_CORE_CONTRAST = 0.15
 
@@ -277,6 +281,7 @@ def refine(
     n_rays: int = N_RAYS,
     passes: int = 2,
     width: float | None = None,
+    span: tuple[float, float] = (0.45, 1.55),
 ) -> dict[str, np.ndarray]:
     """Refine centres and radii by ray edges and a robust circle fit.
 
@@ -290,6 +295,9 @@ def refine(
         Expected radius (of the inner edge, for ``ring``), px.
     ring : bool
         Also measure where the intensity rises after the rim (``rise`` rays).
+    span : (float, float)
+        First-pass search range along each ray, in units of ``radius`` (the second pass
+        searches 0.7–1.3 of the first pass's radius).
 
     Returns
     -------
@@ -300,7 +308,7 @@ def refine(
     x = np.ascontiguousarray(x, dtype=np.float64)
     y = np.ascontiguousarray(y, dtype=np.float64)
     r0 = np.broadcast_to(np.asarray(radius, dtype=np.float64), x.shape).copy()
-    lo, hi = 0.45, 1.55
+    lo, hi = span
     out = {}
     for k in range(passes):
         step = float(np.clip(np.median(r0) / 16.0, 0.25, 1.0)) if len(r0) else 0.5
@@ -617,10 +625,12 @@ def calibrate(
     """
     if polarity not in ("auto", "bright", "dark"):
         raise ParameterError(f"polarity must be auto, bright or dark, got {polarity!r}")
-    if look not in ("disk", "ring", "core"):
-        raise ParameterError(f"look must be disk, ring or core, got {look!r}")
+    if look not in LOOKS:
+        raise ParameterError(f"look must be one of {', '.join(LOOKS)}, got {look!r}")
     if look == "core":
         return calibrate_core(image, diameter=diameter, polarity=polarity, n_rays=n_rays)
+    if look == "bead":
+        return calibrate_bead(image, diameter=diameter, polarity=polarity, n_rays=n_rays)
     if diameter is not None and not diameter > 2:
         raise ParameterError(f"diameter must be > 2 px, got {diameter!r}")
     img = np.asarray(image)
@@ -689,6 +699,8 @@ class Detector:
         channel = to_channel(image, self.settings)
         if self.settings.look == "core":
             return _detect_core(channel, self.settings, frame, n_rays=self.n_rays)
+        if self.settings.look == "bead":
+            return _detect_bead(channel, self.settings, frame, n_rays=self.n_rays)
         return _detect_channel(channel, self.settings, frame, n_rays=self.n_rays)
 
 
@@ -930,6 +942,138 @@ def _detect_core(channel, settings: DetectorSettings, frame: int, *, n_rays=N_RA
         "x": ref["x"][ok],
         "y": ref["y"][ok],
         "r": ref["r"][ok] * settings.outer_fraction,
+        "score": ref["inliers"][ok] / n_rays,
+        "contrast": ref["contrast"][ok],
+        "rms": ref["rms"][ok],
+    })
+    df = _dedupe(df)
+    h, w = channel.shape
+    xr, yr, rr = df["x"].to_numpy(), df["y"].to_numpy(), df["r"].to_numpy()
+    df["edge"] = (xr - rr < -0.5) | (yr - rr < -0.5) | (xr + rr > w - 0.5) | (yr + rr > h - 0.5)
+    return df.sort_values(["y", "x"]).reset_index(drop=True)[list(DETECTION_COLUMNS)]
+
+
+# ---------------------------------------------------------------------------------------
+# bead look: translucent coloured beads (hydrogel videos, clogkit's renderer)
+# ---------------------------------------------------------------------------------------
+def bead_votes(smooth: np.ndarray, radius: float, *, min_gradient: float = 0.0) -> np.ndarray:
+    """Gradient-directed circular Hough votes at radii 0.7–1.3 ``radius``, per px of rim.
+
+    ``smooth`` is the particles-bright channel, lightly smoothed. The value at a
+    particle's centre is about the mean edge slope along its boundary (intensity per px).
+    A translucent bead darkens whatever lies under it, so its whole boundary is an edge
+    whose inside is the bead's side, even across overlapping neighbours: every bead, on
+    top or underneath, collects its own votes.
+    """
+    import cv2
+
+    from clogkit.vision.kernels import gradient_votes
+
+    gx = cv2.Sobel(smooth, cv2.CV_32F, 1, 0, ksize=3, borderType=cv2.BORDER_REPLICATE) / 8.0
+    gy = cv2.Sobel(smooth, cv2.CV_32F, 0, 1, ksize=3, borderType=cv2.BORDER_REPLICATE) / 8.0
+    step = 0.5
+    acc = gradient_votes(gx, gy, float(min_gradient), 0.65 * radius, 1.3 * radius, step,
+                         True)
+    acc = cv2.GaussianBlur(acc, (0, 0), max(0.08 * radius, 0.7))
+    # one edge px casts ~1/step votes near the centre (then spread by the blur)
+    return acc * (step / (2.0 * math.pi * radius))
+
+
+def _bead_probe(channel: np.ndarray, radius: float, *, threshold: float = 0.0,
+                min_contrast: float = MIN_CORE_CONTRAST, n_rays: int = N_RAYS):
+    smooth = _smooth_for_rays(channel, radius)
+    acc = bead_votes(smooth, radius, min_gradient=0.25 * min_contrast)
+    xs, ys, vals = _peaks(acc, 0.9 * radius, threshold)
+    # the vote peaks are within a pixel or two of the centres: search near the radius only
+    ref = refine(smooth, xs, ys, radius, ring=False, n_rays=n_rays, span=(0.7, 1.3))
+    ok = _validate(ref, xs, ys, radius, min_contrast, n_rays, channel.shape, rms_frac=0.12)
+    ref["peak"] = vals
+    return ref, ok
+
+
+def _bead_quality(ref, ok, radius) -> float:
+    with np.errstate(invalid="ignore"):
+        good = ok & (ref["inliers"] >= 0.75 * len(ref["edge"][0] if len(ref["edge"]) else 1))
+    if not good.any():
+        return 0.0
+    pts = np.column_stack([ref["x"][good], ref["y"][good]])
+    keep = _unique_points(pts, 0.6 * radius)
+    return float(np.sum(ref["contrast"][good][keep] * ref["r"][good][keep] ** 2))
+
+
+def calibrate_bead(image: np.ndarray, *, diameter: float | None = None,
+                   polarity: str = "auto", n_rays: int = N_RAYS) -> DetectorSettings:
+    """Settings for translucent beads (``look="bead"``), decided on one frame.
+
+    The channel is the colour frame's first principal component oriented so that beads
+    are bright (they darken the background: ``polarity="dark"``); candidates are the peaks
+    of :func:`bead_votes`; each is sized by the ray edges and circle fit of the disk look.
+    Without ``diameter`` the radius is the scale whose well-fitted circles explain the
+    most edge contrast times area, then iterated to the median fitted radius.
+    """
+    img = np.asarray(image)
+    projection = colour_projection(img) if img.ndim == 3 and img.shape[2] >= 3 else None
+    raw = _raw_channel(img, projection)
+    if float(raw.std()) < 1e-4:
+        raise ParameterError("the image is blank (no contrast)")
+    if diameter is not None and not diameter > 2:
+        raise ParameterError(f"diameter must be > 2 px, got {diameter!r}")
+    lo, hi = np.percentile(raw, [1.0, 99.0])
+    gain = 1.0 / max(hi - lo, 1e-6)
+    tries = ("bright", "dark") if polarity == "auto" else (polarity,)
+    best = None
+    for pol in tries:
+        settings = DetectorSettings(diameter=0.0, polarity=pol, look="bead",
+                                    projection=projection, offset=float(lo), gain=float(gain))
+        channel = to_channel_from_raw(raw, settings)
+        h, w = channel.shape
+        if diameter is None:
+            guesses = np.geomspace(3.0, max(min(h, w) / 8.0, 4.0), 16)
+            scores = [_bead_quality(*_bead_probe(channel, g, n_rays=n_rays), g)
+                      for g in guesses]
+            if max(scores) <= 0:
+                continue
+            radius = float(guesses[int(np.argmax(scores))])
+        else:
+            radius = 0.5 * float(diameter)
+        ref = ok = None
+        for _ in range(5):
+            ref, ok = _bead_probe(channel, radius, n_rays=n_rays)
+            if not ok.any():
+                break
+            new = float(np.median(ref["r"][ok]))
+            done = abs(new - radius) < 0.005 * radius
+            if diameter is None:
+                radius = new
+            if done or diameter is not None:
+                break
+        if ref is None or not ok.any():
+            continue
+        quality = _bead_quality(ref, ok, radius)
+        if best is None or quality > best[0]:
+            best = (quality, settings, radius, ref, ok)
+    if best is None or best[0] <= 0:
+        raise ParameterError("no particles found in the image")
+    _, settings, radius, ref, ok = best
+    uniq = np.flatnonzero(ok)[_unique_points(
+        np.column_stack([ref["x"][ok], ref["y"][ok]]), 0.6 * radius)]
+    return replace(
+        settings,
+        diameter=float(2.0 * radius),
+        peak_threshold=float(0.15 * np.median(ref["peak"][uniq])),
+        min_contrast=float(0.3 * np.median(ref["contrast"][uniq])),
+    )
+
+
+def _detect_bead(channel, settings: DetectorSettings, frame: int, *, n_rays=N_RAYS):
+    radius = settings.diameter / 2.0
+    ref, ok = _bead_probe(channel, radius, threshold=settings.peak_threshold,
+                          min_contrast=settings.min_contrast, n_rays=n_rays)
+    df = pd.DataFrame({
+        "frame": np.full(int(ok.sum()), int(frame), dtype=np.int64),
+        "x": ref["x"][ok],
+        "y": ref["y"][ok],
+        "r": ref["r"][ok],
         "score": ref["inliers"][ok] / n_rays,
         "contrast": ref["contrast"][ok],
         "rms": ref["rms"][ok],

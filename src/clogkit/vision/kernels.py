@@ -374,3 +374,56 @@ def sample_points(img, xs, ys):
     for k in range(xs.shape[0]):
         out[k] = _bilinear(img, xs[k], ys[k])
     return out
+
+
+@numba.njit(cache=True)
+def gradient_votes(gx, gy, threshold, r_lo, r_hi, step, both):
+    """Circular Hough accumulator voting along the gradient (particles bright).
+
+    Every pixel whose gradient magnitude exceeds ``threshold`` votes, with its gradient
+    magnitude as weight, for centres at distances ``r_lo .. r_hi`` (every ``step`` px)
+    along its gradient, i.e. toward the brighter side (the particle's inside). Each disk's
+    edge therefore piles its votes on its own centre, wherever its neighbours are; gaps
+    between particles, whose edges point away from them, get none. With ``both`` true
+    every pixel also votes against its gradient: the inner side of a dark outline (a
+    bead's rim against a touching neighbour's rim) points outward, away from its centre.
+
+    Returns
+    -------
+    acc : float32 (H, W)
+        Votes (bilinear splats), not normalised.
+    """
+    h, w = gx.shape
+    acc = np.zeros((h, w), dtype=np.float32)
+    m = int((r_hi - r_lo) / step) + 1
+    for i in range(h):
+        for j in range(w):
+            ax = gx[i, j]
+            ay = gy[i, j]
+            g = math.sqrt(ax * ax + ay * ay)
+            if g <= threshold:
+                continue
+            for sign in range(2 if both else 1):
+                ux = ax / g if sign == 0 else -ax / g
+                uy = ay / g if sign == 0 else -ay / g
+                _splat_ray(acc, j, i, ux, uy, g, r_lo, step, m)
+    return acc
+
+
+@numba.njit(cache=True, inline="always")
+def _splat_ray(acc, j, i, ux, uy, g, r_lo, step, m):
+    h, w = acc.shape
+    for t in range(m):
+        s = r_lo + t * step
+        x = j + s * ux
+        y = i + s * uy
+        if x < 0.0 or y < 0.0 or x >= w - 1.0 or y >= h - 1.0:
+            break
+        jj = int(x)
+        ii = int(y)
+        fx = x - jj
+        fy = y - ii
+        acc[ii, jj] += g * (1 - fx) * (1 - fy)
+        acc[ii, jj + 1] += g * fx * (1 - fy)
+        acc[ii + 1, jj] += g * (1 - fx) * fy
+        acc[ii + 1, jj + 1] += g * fx * fy
