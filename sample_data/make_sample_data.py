@@ -156,13 +156,15 @@ def chamber_video(out: Path) -> list[dict]:
 def simulation_run(out: Path) -> None:
     """One clogged bubble-model run, written as `clogkit simulate --out` writes it, for
     `clogkit plot speeds|forces` (the paper's Fig. 5 and Fig. 1 d-e styles)."""
-    params = SimParams(g=SIM_RUN["g"], w_over_d=SIM_RUN["w_over_d"], n=SIM_RUN["n"],
-                       seed=SIM_RUN["seed"])
+    params = SimParams(
+        g=SIM_RUN["g"], w_over_d=SIM_RUN["w_over_d"], n=SIM_RUN["n"], seed=SIM_RUN["seed"]
+    )
     run = run_simulation(params)
     run.write(out / "sim_run")
     row = run.trial_row
-    print(f"{out / 'sim_run'}: {row['outcome']}, {row['n_remaining']} left, "
-          f"arch {row['arch_size']}")
+    print(
+        f"{out / 'sim_run'}: {row['outcome']}, {row['n_remaining']} left, arch {row['arch_size']}"
+    )
 
 
 def rheometer(out: Path) -> None:

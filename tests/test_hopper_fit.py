@@ -5,7 +5,12 @@ import pytest
 
 from clogkit.artificial import draw_frame, make_hopper, synthetic_video
 from clogkit.errors import FitError
-from clogkit.vision.hopper_fit import fit_hopper, static_image
+from clogkit.vision.hopper_fit import (
+    exit_clear_frames,
+    fit_hopper,
+    masked_static_image,
+    static_image,
+)
 
 D = 30.0  # particle diameter of a 1024² frame with ~800 particles (the w/d tolerance)
 
@@ -51,3 +56,61 @@ def test_no_hopper_raises():
     img = (rng.normal(120, 5, (200, 200))).clip(0, 255).astype(np.uint8)
     with pytest.raises(FitError):
         fit_hopper(img)
+
+
+@pytest.mark.parametrize(("style", "exit_row"), [("emulsion", 48.0), ("hydrogel", 300.5)])
+def test_exit_on_and_between_pixel_rows(style, exit_row):
+    """The renderer's anti-aliased walls: w to 0.1 px wherever the exit line falls."""
+    import pandas as pd
+
+    from clogkit.hopper import Hopper, PixelFrame
+    from clogkit.sim.render import RenderOptions, render_frames
+
+    hopper = Hopper(exit_width=2.0, wall_angle_deg=34.0, funnel_height=4.0, box_height=2.0)
+    flow = "up" if style == "emulsion" else "down"
+    frame = PixelFrame(origin_px=(200.3, exit_row), px_per_unit=16.0, flow=flow)
+    empty = pd.DataFrame({c: pd.Series(dtype=float) for c in ("t", "particle", "x", "y", "r")})
+    options = RenderOptions(style=style, seed=1)
+    image, _ = next(render_frames(empty, hopper, options, view=(frame, (400, 352)),
+                                  times=np.array([0.0])))
+    fit = fit_hopper(image)
+    assert abs(fit.exit_width - 32.0) < 0.1
+    assert np.allclose(fit.pixel_frame.origin_px, frame.origin_px, atol=0.1)
+    assert abs(fit.hopper.mean_angle_deg - 34.0) < 0.1
+
+
+def test_masked_background_removes_a_resting_particle():
+    """A particle resting in most frames: the masked median shows the background there."""
+    import pandas as pd
+
+    rng = np.random.default_rng(3)
+    yy, xx = np.mgrid[:64, :64]
+    frames, rows = [], []
+    for f in range(9):
+        cx = 20.0 if f < 6 else 44.0  # rests at x=20 for 6 of 9 frames, then moves on
+        img = np.full((64, 64), 90.0) + rng.normal(0, 2, (64, 64))
+        img[(xx - cx) ** 2 + (yy - 32) ** 2 <= 36] = 220.0
+        frames.append(img.astype(np.float32))
+        rows.append({"frame": f, "x": cx, "y": 32.0, "r": 6.0})
+    found = pd.DataFrame(rows)
+    plain = static_image(frames)
+    masked = masked_static_image(frames, found)
+    assert plain[32, 20] > 200  # the plain median keeps the resting particle
+    assert abs(masked[32, 20] - 90.0) < 6 and abs(masked[32, 44] - 90.0) < 6
+    only_late = masked_static_image(frames, None, indices=[6, 7, 8])
+    assert abs(only_late[32, 20] - 90.0) < 6
+
+
+def test_exit_clear_frames_picks_frames_without_particles_at_the_corners():
+    import pandas as pd
+
+    hopper, frame = make_hopper((256, 256), exit_width=30.0, flow="down")
+    img = draw_frame(np.array([-99.0]), np.array([-99.0]), np.array([3.0]), (256, 256),
+                     look="emulsion", hopper=hopper, pixel_frame=frame, noise=0.02)
+    fit = fit_hopper(img)
+    cx, cy = fit.left_corner
+    found = pd.DataFrame({"frame": [0, 1, 2, 3], "x": [cx + 5, cx + 60, 10.0, 10.0],
+                          "y": [cy - 5, cy - 60, 10.0, 10.0], "r": [8.0] * 4})
+    # frame 0: a particle at the corner; frame 1: one near it; frames 2-4: far or none
+    assert exit_clear_frames(found, fit, 5, reach=20.0).tolist() == [2, 3, 4]
+    assert exit_clear_frames(found, fit, 5, reach=20.0, wide=20.0).tolist() == [1, 2, 3, 4]

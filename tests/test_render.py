@@ -144,12 +144,20 @@ def test_walls_are_drawn_at_their_true_positions():
     from clogkit.sim.render import view_for
 
     run = fake_run(1)
-    options = RenderOptions(style="emulsion", noise_sd=0, blur_sigma=0, illumination=0,
-                            px_per_d=20, flow="down")
+    options = RenderOptions(
+        style="emulsion", noise_sd=0, blur_sigma=0, illumination=0, px_per_d=20, flow="down"
+    )
     frame_map, _ = view_for(run.trajectory, run.hopper, options)
     empty = run.trajectory.iloc[:0]
-    image, _ = next(render_frames(empty, run.hopper, options, times=[0.0],
-                                  view=view_for(run.trajectory, run.hopper, options)))
+    image, _ = next(
+        render_frames(
+            empty,
+            run.hopper,
+            options,
+            times=[0.0],
+            view=view_for(run.trajectory, run.hopper, options),
+        )
+    )
     scale = frame_map.px_per_unit
     exit_y_px = frame_map.origin_px[1]
     cot = 1.0 / np.tan(np.radians(run.hopper.wall_angle_deg))
@@ -160,3 +168,38 @@ def test_walls_are_drawn_at_their_true_positions():
         expected = run.hopper.exit_width * scale + 2.0 * height_px * cot
         # 4x4 subsampling and 8-bit grey levels: within 0.15 px (the old bug was 1.5 px).
         assert openness.sum() == pytest.approx(expected, abs=0.15)
+
+
+def test_tail_frames_show_the_final_state():
+    """A clogged run stopped at the clog ends on the pile at rest; a drained one on an
+    empty hopper."""
+    from clogkit.hopper import Hopper
+    from clogkit.sim.render import frame_times
+
+    hopper = Hopper(exit_width=1.2, wall_angle_deg=34.0, funnel_height=6.0)
+
+    def trajectory(final_count):
+        rows = []
+        for k, t in enumerate(np.arange(0.0, 2.01, 0.1)):
+            for p in range(max(final_count, 20 - k)):
+                rows.append(
+                    {
+                        "t": t,
+                        "particle": p,
+                        "x": 0.0,
+                        "y": 0.5 + 0.25 * p,
+                        "vx": 0.0,
+                        "vy": -0.1,
+                        "r": 0.5,
+                    }
+                )
+        return pd.DataFrame(rows)
+
+    clogged = trajectory(5)  # the count stops at 5 at t = 1.5; the run ends at t = 2
+    times = frame_times(clogged, hopper, tail_frames=15, max_frames=30, clogged=True)
+    assert set(times[-15:]) <= set(clogged["t"])  # real samples: the pile is drawn
+    counts = clogged.groupby("t").size()
+    assert all(counts[t] == 5 for t in times[-15:])
+    drained = trajectory(0)[lambda df: df["t"] < 2.0 - 1e-9]  # none left after the end
+    times = frame_times(drained, hopper, tail_frames=15, max_frames=30, clogged=False)
+    assert any(t > drained["t"].max() for t in times[-15:])  # empty-chamber frames

@@ -34,22 +34,50 @@ def test_split_three_refills():
 
 
 def test_drained_video_end_to_end():
-    sv = synthetic_video((320, 320), look="hydrogel", outcomes=("drained",), diameter=24.0,
-                         n=60, seed=4, exit_width=2.4 * 24)
+    sv = synthetic_video((256, 256), look="hydrogel", outcomes=("drained",), diameter=20.0,
+                         n=30, seed=4, exit_width=2.4 * 20)
     res = analyze_frames(sv.frames, fps=10.0, options=AnalyzeOptions())
     assert len(res.trials) == 1
     tr = res.trials[0]
     assert tr.outcome == "drained"
     assert abs(tr.end_frame - sv.trials["drain_frame"].iloc[0]) <= 2
-    assert abs(res.d_px / 24.0 - 1) < 0.03
+    assert abs(res.d_px / 20.0 - 1) < 0.03
 
 
 def test_three_drained_trials_split():
-    sv = synthetic_video((288, 288), look="hydrogel", outcomes=("drained",) * 3,
-                         diameter=24.0, n=40, seed=6, exit_width=2.4 * 24, settle_frames=8)
+    sv = synthetic_video((224, 224), look="hydrogel", outcomes=("drained",) * 3,
+                         diameter=20.0, n=20, seed=6, exit_width=2.4 * 20, settle_frames=8)
     res = analyze_frames(sv.frames, fps=10.0, options=AnalyzeOptions())
     assert [t.outcome for t in res.trials] == ["drained"] * 3
     truth_ends = sv.trials["drain_frame"].to_numpy()
     found_ends = np.array([t.end_frame for t in res.trials])
     assert np.all(np.abs(found_ends - truth_ends) <= 2)
     assert isinstance(pd.DataFrame([t.to_dict() for t in res.trials]), pd.DataFrame)
+
+
+def test_split_ignores_flicker_near_the_exit():
+    rng = np.random.default_rng(2)
+    drain = np.concatenate([np.linspace(120, 0, 50), np.zeros(10)])
+    # dropouts of up to 8 particles in single frames (a dense pile at the exit)
+    flicker = rng.integers(0, 9, size=drain.size) * (rng.random(drain.size) < 0.3)
+    counts = np.clip(np.round(drain - flicker), 0, None).astype(int)
+    segments = split_trials(counts)
+    assert len(segments) == 1 and segments[0][0] <= 2 and segments[0][1] == len(counts) - 1
+    # a refill (a large, sharp, lasting rise) still splits
+    two = np.concatenate([counts, np.full(3, 118), counts[3:]])
+    segments = split_trials(two)
+    assert len(segments) == 2 and segments[1][0] == len(counts)
+
+
+def test_clogged_video_final_state_and_arch():
+    sv = synthetic_video((256, 256), look="emulsion", outcomes=("clogged",), diameter=20.0,
+                         n=20, seed=5, exit_width=1.4 * 20.0, settle_frames=12)
+    res = analyze_frames(sv.frames, fps=10.0, options=AnalyzeOptions())
+    truth = sv.trials.iloc[0]
+    assert len(res.trials) == 1
+    tr = res.trials[0]
+    assert tr.outcome == "clogged"
+    assert tr.arch_size == truth["arch_size"]
+    assert tr.n_initial == truth["n_initial"]
+    assert tr.n_remaining == truth["n_remaining"]
+    assert abs(tr.clog_frame - truth["clog_frame"]) <= 2

@@ -60,10 +60,9 @@ TARGETS = {
 }
 
 PX_PER_D = 16.0
-#: Margin (in d) that puts the drawn exit line half-way between two pixel rows: the
-#: renderer paints the chamber by testing pixel centres, so an exit line through pixel
-#: centres would be drawn half a pixel wider on each side (see docs/validation.md).
-MARGIN_D = (3 * PX_PER_D + 0.5) / (2 * PX_PER_D)
+#: Static frames that end every rendered video (the clogged pile at rest, or the empty
+#: hopper after draining).
+TAIL_FRAMES = 15
 
 
 @dataclass(frozen=True)
@@ -163,7 +162,7 @@ def _simulate_and_render(case, folder: Path, *, frames: int):
     name = f"{style}_g{g:g}_w{wd:g}_n{n}_s{seed}"
     video = folder / f"{name}.avi"
     options = RenderOptions(style=style, px_per_d=PX_PER_D, seed=seed, max_frames=frames,
-                            tail_frames=15, margin_d=MARGIN_D)
+                            tail_frames=TAIL_FRAMES)
     truth = render_run(run, video, options)
     return name, video, truth
 

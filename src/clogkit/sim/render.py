@@ -237,14 +237,18 @@ def frame_times(
     *,
     tail_frames: int | None = 10,
     max_frames: int | None = None,
+    clogged: bool | None = None,
 ) -> np.ndarray:
     """The trajectory times to draw as video frames.
 
     The flowing part (until the hopper's particle count last changes) is drawn at evenly
     spaced samples, at most ``max_frames - tail_frames`` of them when ``max_frames`` is
     given; then ``tail_frames`` more frames at the same spacing show the final state (a
-    clogged pile at rest, or an empty hopper after draining: times past the end of the
-    trajectory draw an empty chamber). ``tail_frames=None`` keeps every sample as it is.
+    clogged pile at rest, held at the last sample if the run stopped at the clog; or an
+    empty hopper after draining: times past the end of a drained trajectory draw an empty
+    chamber). ``tail_frames=None`` keeps every sample as it is. ``clogged`` is the run's
+    outcome (a drained run's last sample still shows its last droplet); None infers it
+    from whether particles are in the hopper at the last sample.
     """
     times = np.unique(trajectory["t"].to_numpy())
     if tail_frames is None or len(times) == 0:
@@ -264,6 +268,11 @@ def frame_times(
     sample_dt = float(np.median(np.diff(times))) if len(times) > 1 else 1.0
     spacing = sample_dt * (last_change / max(1, len(picks) - 1)) if len(picks) > 1 else sample_dt
     tail = times[last_change] + spacing * np.arange(1, tail_frames + 1)
+    hold_final = counts[-1] > 0 if clogged is None else clogged
+    if hold_final:
+        # Particles remain (a clog): a run stopped at the clog keeps showing that pile at
+        # rest, as a camera would, rather than an empty chamber.
+        tail = np.minimum(tail, times[-1])
     # Snap tail times that fall inside the trajectory onto real samples.
     inside_run = tail <= times[-1]
     snapped = times[np.clip(np.searchsorted(times, tail[inside_run]), 0, len(times) - 1)]

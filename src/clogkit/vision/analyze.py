@@ -4,12 +4,15 @@ Pipeline of :func:`analyze_frames`:
 
 1. calibrate a :class:`~clogkit.vision.detect.Detector` on the first frame (the second
    try is the middle frame), detect every frame;
-2. the static image (median over up to 31 frames) and the particles still in it give
-   the hopper (:func:`~clogkit.vision.hopper_fit.fit_hopper`); detections inside the
-   wall material are dropped, those cut by a wall or the frame are flagged;
+2. a background with every frame's detected particles masked out
+   (:func:`~clogkit.vision.hopper_fit.masked_static_image`) gives the hopper
+   (:func:`~clogkit.vision.hopper_fit.fit_hopper`), refitted on the frames whose exit
+   corners are free of particles (:func:`~clogkit.vision.hopper_fit.exit_clear_frames`);
+   detections inside the wall material are dropped, those cut by a wall or the frame
+   are flagged;
 3. detections are linked (:func:`~clogkit.vision.track.link`) with velocities;
-4. the count of particles in the hopper per frame is split into trials and each is
-   classified (:mod:`clogkit.vision.trial`).
+4. the count of particles in the hopper per frame is split into trials at refills and
+   each is classified from its final state (:mod:`clogkit.vision.trial`).
 
 A still image is one frame: count, d, w, angles and the arch (if one spans the exit),
 with outcome ``ambiguous`` and ``clogged`` empty.
@@ -126,6 +129,41 @@ def _calibrated_detector(frames, options: AnalyzeOptions, path, *, look: str = "
     raise InputError(path, f"no particles found ({last_error})")
 
 
+def _refit_on_clear_frames(frames, detections, fit, detector, options, dtype):
+    """The hopper refitted on the frames whose exit corners no particle is near.
+
+    A pile resting on the exit covers its corners in most frames, and particles the
+    detector misses there survive the masked median; the frames in which no detection
+    is within two diameters of a corner (the pile still high up, or the hopper drained)
+    show the corners free. Keeps ``fit`` when there is no such frame, the refit fails,
+    or it finds a different hopper (exit moved or resized by a diameter or more, a wall
+    turned by 2° or more).
+    """
+    from clogkit.vision.hopper_fit import exit_clear_frames, fit_hopper, masked_static_image
+
+    d = 2.0 * float(np.median(detections["r"]))
+    clear = exit_clear_frames(detections, fit, len(frames), reach=2.0 * d)
+    if len(clear) == 0 or len(clear) == len(frames):
+        return fit
+    static = masked_static_image(frames, detections, indices=clear)
+    static_u8 = np.clip(static, 0, 255).astype(np.uint8) if dtype == np.uint8 else static
+    try:
+        static_dets = detector(static_u8, frame=-1)
+    except ClogkitError:
+        static_dets = None
+    try:
+        refit = fit_hopper(static_u8, detections=static_dets, flow=options.flow)
+    except FitError:
+        return fit
+    # the same hopper, only sharper: else (few clear frames, other lines) keep the first
+    moved = np.hypot(*np.subtract(refit.pixel_frame.origin_px, fit.pixel_frame.origin_px))
+    turned = max(abs(refit.hopper.left_angle_deg - fit.hopper.left_angle_deg),
+                 abs(refit.hopper.right_angle_deg - fit.hopper.right_angle_deg))
+    same = (moved < d and turned < 2.0 and refit.pixel_frame.flow == fit.pixel_frame.flow
+            and abs(refit.exit_width - fit.exit_width) < d)
+    return refit if same else fit
+
+
 def analyze_frames(frames, *, fps: float | None = None, options: AnalyzeOptions | None = None,
                    path: str | os.PathLike = "<frames>", progress: bool = False) -> VideoAnalysis:
     """Run the whole analysis on a frame sequence (see the module doc).
@@ -148,7 +186,7 @@ def analyze_frames(frames, *, fps: float | None = None, options: AnalyzeOptions 
     from tqdm import tqdm
 
     from clogkit.vision.detect import size_summary
-    from clogkit.vision.hopper_fit import chamber_flags, fit_hopper, static_image
+    from clogkit.vision.hopper_fit import chamber_flags, fit_hopper, masked_static_image
     from clogkit.vision.track import link, velocities
     from clogkit.vision.trial import analyse_trials, hopper_counts
 
@@ -160,7 +198,7 @@ def analyze_frames(frames, *, fps: float | None = None, options: AnalyzeOptions 
     material = _material(options.material, first.ndim == 3)
     # grey back-lit droplets: sized on the inner edge of the rim (measured on the
     # renderer's videos: recall 0.95 and d within 1 % where the ring look found nothing)
-    look = "core" if material == "emulsion" else "ring"
+    look = "core" if material == "emulsion" else "bead"
     detector = _calibrated_detector(frames, options, path, look=look)
     parts = []
     for i in tqdm(range(n), disable=not progress, desc=Path(str(path)).name, leave=False):
@@ -170,7 +208,7 @@ def analyze_frames(frames, *, fps: float | None = None, options: AnalyzeOptions 
         raise InputError(path, "no particles found in any frame")
     # the hopper from the static parts of the video
     if n > 1:
-        static = static_image(frames)
+        static = masked_static_image(frames, detections)
         static_u8 = np.clip(static, 0, 255).astype(np.uint8) if first.dtype == np.uint8 else static
         try:
             static_dets = detector(static_u8, frame=-1)
@@ -183,6 +221,8 @@ def analyze_frames(frames, *, fps: float | None = None, options: AnalyzeOptions 
     except FitError as exc:
         reason = str(exc) if "no hopper" in str(exc) else f"no hopper in view ({exc})"
         raise InputError(path, reason) from None
+    if n > 1:
+        fit = _refit_on_clear_frames(frames, detections, fit, detector, options, first.dtype)
     in_material, wall, in_hopper = chamber_flags(detections, fit)
     detections = detections[~in_material].reset_index(drop=True)
     detections["wall"] = wall[~in_material]

@@ -1,7 +1,8 @@
 """Hopper geometry from the video itself: the two walls, the exit and the flow direction.
 
-Method: on a *static* image (the median of frames spread over the video, so moving
-particles fade out) with the particles that remain masked out, Canny edges vote in a
+Method: on a *static* image (the median of frames spread over the video with every
+frame's detected particles masked out, :func:`masked_static_image`, so neither moving
+nor resting particles remain) with any particles still found in it masked, Canny edges vote in a
 Hough transform for straight lines inclined 12–78° to the horizontal. The strongest line
 of each slope sign is a wall; each is refined to sub-pixel precision from the steepest
 intensity change across it at every pixel along it (a robust straight-line fit).
@@ -107,6 +108,88 @@ def static_image(frames, *, max_frames: int = 31) -> np.ndarray:
     idx = np.unique(np.linspace(0, n - 1, min(n, max_frames)).round().astype(int))
     stack = np.stack([np.asarray(frames[int(i)], dtype=np.float32) for i in idx])
     return np.median(stack, axis=0)
+
+
+def masked_static_image(frames, detections: pd.DataFrame | None, *, max_frames: int = 31,
+                        pad: float = 3.0, indices=None) -> np.ndarray:
+    """Per-pixel median over frames of only the pixels no detected particle covers.
+
+    A clogged pile stays over the exit corners in most frames, so the plain median
+    (:func:`static_image`) still shows it there; masking each frame's detected particles
+    (disks of radius + ``pad`` px) first leaves, at every pixel, the frames in which it
+    shows the empty chamber (the first frames show the pile high up in the box, the
+    last frames of a drained trial the empty hopper). Pixels covered in every sampled
+    frame keep the plain median.
+
+    Parameters
+    ----------
+    frames : sequence of ndarray
+    detections : pandas.DataFrame or None
+        ``frame, x, y, r`` of the video's detections (px); None: the plain median.
+    max_frames : int
+        Frames sampled evenly over the sequence.
+    pad : float
+        Extra radius of each masked disk, px (blur and detection error).
+    indices : sequence of int, optional
+        Frames to use (default: all); at most ``max_frames`` of them, evenly spread.
+
+    Returns
+    -------
+    ndarray
+        float32, the frames' shape.
+    """
+    pool = np.arange(len(frames)) if indices is None else np.unique(np.asarray(indices, int))
+    n = len(pool)
+    if n == 0:
+        raise ParameterError("no frames")
+    idx = pool[np.unique(np.linspace(0, n - 1, min(n, max_frames)).round().astype(int))]
+    stack = np.stack([np.asarray(frames[int(i)], dtype=np.float32) for i in idx])
+    plain = np.median(stack, axis=0)
+    if detections is None or len(detections) == 0:
+        return plain
+    by_frame = dict(tuple(detections.groupby("frame")))
+    for k, i in enumerate(idx):
+        rows = by_frame.get(int(i))
+        if rows is None:
+            continue
+        covered = particle_mask(stack.shape[1:3], rows, pad=pad)
+        stack[k][covered] = np.nan
+    with np.errstate(all="ignore"):
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN pixels: plain median
+            masked = np.nanmedian(stack, axis=0)
+    return np.where(np.isfinite(masked), masked, plain).astype(np.float32)
+
+
+def exit_clear_frames(detections: pd.DataFrame, fit: HopperFit, n_frames: int, *,
+                      reach: float, wide: float | None = None) -> np.ndarray:
+    """The frames whose exit corners are freest of detected particles.
+
+    Frames in which no detection comes within ``reach`` px of either corner, and of
+    those the ones with the fewest detections within ``wide`` px (default
+    ``3 * reach``): in them the corners and the walls near them show the empty chamber
+    (the pile still high up, or the hopper drained), so a background of them alone is
+    not biased by particles the detector missed or only partly masked.
+    """
+    wide = 3.0 * reach if wide is None else float(wide)
+    frames = np.arange(n_frames)
+    if len(detections) == 0:
+        return frames
+    corners = np.array([fit.left_corner, fit.right_corner])
+    xy = detections[["x", "y"]].to_numpy(dtype=float)
+    r = detections["r"].to_numpy(dtype=float)
+    dist = np.min(np.hypot(xy[:, None, 0] - corners[None, :, 0],
+                           xy[:, None, 1] - corners[None, :, 1]), axis=1) - r
+    f = detections["frame"].to_numpy().astype(np.int64)
+    ok = (f >= 0) & (f < n_frames)
+    close = np.bincount(f[ok & (dist < reach)], minlength=n_frames)[:n_frames]
+    near = np.bincount(f[ok & (dist < wide)], minlength=n_frames)[:n_frames]
+    clear = frames[close == 0]
+    if clear.size == 0:
+        return clear
+    return clear[near[clear] == near[clear].min()]
 
 
 def _grey(image: np.ndarray) -> np.ndarray:
@@ -416,19 +499,27 @@ def _underside_line(img, edges, wall: WallLine, apex, outward: float, shape):
     py = (y_at[:, None] + ts[None, :]).ravel()
     v = sample_points(img, np.ascontiguousarray(px), np.ascontiguousarray(py)).reshape(
         xs.size, ts.size)
-    der = np.gradient(v, ts, axis=1)
-    ok = np.isfinite(der).all(axis=1)
+    # the edge is where each column's profile crosses half-way between its two levels
+    # (linear interpolation between samples; the peak of a derivative would snap to
+    # pixel rows, a quarter pixel off when the edge lies on a row of pixel centres)
+    ok = np.isfinite(v).all(axis=1)
     if ok.sum() < 12:
         return line
-    k = np.argmax(np.abs(np.where(np.isfinite(der), der, 0.0)), axis=1)
-    k = np.clip(k, 1, ts.size - 2)
+    vv = np.where(np.isfinite(v), v, 0.0)
+    k = 4
+    lo_level = np.median(vv[:, :k], axis=1)
+    hi_level = np.median(vv[:, -k:], axis=1)
+    step = hi_level - lo_level
+    ok &= np.abs(step) > 0.5 * np.median(np.abs(step[ok]))
+    mid = 0.5 * (lo_level + hi_level)
+    above = (vv - mid[:, None]) * np.sign(step)[:, None] > 0
+    first = np.argmax(above, axis=1)
+    ok &= above.any(axis=1) & (first > 0)
     rows = np.arange(xs.size)
-    a, b, c = (np.abs(der[rows, k - 1]), np.abs(der[rows, k]), np.abs(der[rows, k + 1]))
-    denom = a - 2 * b + c
-    frac = np.where(denom != 0, 0.5 * (a - c) / np.where(denom != 0, denom, 1), 0.0)
-    off = ts[k] + np.clip(frac, -0.5, 0.5) * 0.25
-    strong = b > 0.3 * np.median(b[ok])
-    ok &= strong
+    f = np.clip(first, 1, ts.size - 1)
+    v0, v1 = vv[rows, f - 1], vv[rows, f]
+    frac = np.where(v1 != v0, (mid - v0) / np.where(v1 != v0, v1 - v0, 1.0), 0.0)
+    off = ts[f - 1] + np.clip(frac, 0.0, 1.0) * (ts[1] - ts[0])
     for _ in range(4):
         if ok.sum() < 12:
             return line

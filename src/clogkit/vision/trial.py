@@ -5,17 +5,21 @@ chamber: "in the hopper"):
 
 - ``counts[f]``: particles in the hopper in frame f (median of 3 frames against
   single-frame detection dropouts).
-- **Trials** are split where the count jumps *up* (the lab refills the hopper): a rise
-  of at least ``max(5, 5 %)`` of the peak count. A trial starts where the count reaches
-  its plateau after the rise and ends the frame before the next rise begins.
-- **Drained**: the count reaches 0; ``end_frame`` is the first empty frame.
-- **Clogged**: particles remain, the count stays constant and nothing moves (90th
-  percentile of the displacement of tracked particles below ``0.1 d``) for
-  ``still_frames``; ``clog_frame`` is the frame the count last dropped (the last
-  particle left), the arch is searched on the last frame of the still stretch.
-- Otherwise **unfinished** if particles were still leaving in the last ``still_frames``
-  (the video ended while flowing), else **ambiguous** (e.g. no outflow but motion, or a
-  fluctuating count); neither is guessed.
+- **Trials** are split where the count jumps *up* sharply (the lab refills the hopper):
+  a rise of at least ``max(5, 20 %)`` of the peak count within ``rise_frames`` frames,
+  held for 3 frames, so detection flicker near the exit never splits a trial. A trial
+  starts where the count reaches its plateau after the rise and ends the frame before
+  the next rise begins.
+- The outcome is read from the trial's **final state**, its last ``still_frames``
+  frames (a rendered or recorded trial ends on the pile at rest or on the empty hopper):
+  **drained** if the hopper is empty there (``end_frame``: first frame of the final
+  empty stretch), or holds only one or two detections (at most 2 % of the initial
+  count) that form no arch (a particle crossing the exit line, a stray detection);
+  **clogged** if particles remain, their count holds and the particles
+  near the exit are still (90th percentile speed below ``0.05 d`` per frame;
+  ``clog_frame``: the frame after the count was last above its final level);
+  otherwise **unfinished** if the count still falls (the video ended while flowing),
+  else **ambiguous**; neither is guessed.
 
 The arch is :func:`clogkit.arch.find_arch` on that frame's detections and the detected
 walls, in the hopper frame.
@@ -30,8 +34,10 @@ import pandas as pd
 
 from clogkit.arch import find_arch
 
-#: Relative contact slack for arches found on detections (detection radii err by ~2 %).
-ARCH_CONTACT_TOLERANCE = 0.08
+#: Relative contact slack for arches found on detections: detected radii err by a few
+#: per cent and soft particles in an arch are pressed together, so contacts are
+#: judged with 15 % slack.
+ARCH_CONTACT_TOLERANCE = 0.15
 
 
 @dataclass(frozen=True)
@@ -105,27 +111,40 @@ def _smooth(counts: np.ndarray) -> np.ndarray:
 
 
 def split_trials(counts: np.ndarray, *, rise_min: float | None = None,
+                 rise_frames: int = 5, hold_frames: int = 3,
                  plateau_window: int = 10) -> list[tuple[int, int]]:
-    """Split a video's count series into trials at refills; ``[(start, last), ...]``."""
+    """Split a video's count series into trials at refills; ``[(start, last), ...]``.
+
+    A refill is a rise of the (3-frame median) count by at least ``rise_min`` (default
+    ``max(5, 20 %)`` of the peak count) above the lowest count of the preceding
+    ``rise_frames`` frames, still that high ``hold_frames`` frames later: large, sharp
+    and lasting, unlike the flicker of detections near the exit.
+    """
     c = _smooth(np.asarray(counts))
     n = len(c)
     if n == 0:
         return []
     peak = int(c.max())
-    rise = max(5.0, 0.05 * peak) if rise_min is None else float(rise_min)
+    rise = max(5.0, 0.2 * peak) if rise_min is None else float(rise_min)
     segments = []
     seg_start = 0
-    low = c[0]
-    low_at = 0
     t = 1
     while t < n:
-        if c[t] <= low:  # the last frame at the minimum: the refill starts after it
-            low, low_at = c[t], t
-        if c[t] - low >= rise:
+        lo_from = max(seg_start, t - rise_frames)
+        window = c[lo_from:t]
+        if window.size == 0:
+            t += 1
+            continue
+        low = window.min()
+        later = c[t:min(n, t + hold_frames)]
+        if c[t] - low >= rise and later.min() - low >= rise:
             # the refill started just after the last frame at the minimum
+            low_at = lo_from + int(np.flatnonzero(window == low)[-1])
             segments.append((seg_start, low_at))
             seg_start = low_at + 1
-            low, low_at = c[t], t
+            # skip the rest of the rise
+            while t + 1 < n and c[t + 1] >= c[t]:
+                t += 1
         t += 1
     segments.append((seg_start, n - 1))
     out = []
@@ -140,18 +159,26 @@ def split_trials(counts: np.ndarray, *, rise_min: float | None = None,
     return out
 
 
-def _positions(tracks: pd.DataFrame, frame: int) -> pd.DataFrame:
-    return tracks[tracks["frame"] == frame].set_index("particle")[["x", "y"]]
+def _tail_speed(tracks: pd.DataFrame, f0: int, f1: int, *, hopper, pixel_frame,
+                d: float, near: float = 3.0) -> float:
+    """90th percentile of the speed (px/frame) of the particles near the exit, f0..f1.
 
-
-def _still(tracks: pd.DataFrame, f0: int, f1: int, d: float, max_move: float) -> bool:
-    a = _positions(tracks, f0)
-    b = _positions(tracks, f1)
-    common = a.index.intersection(b.index)
-    if len(common) < max(1, 0.5 * min(len(a), len(b))):
-        return False
-    move = np.hypot(*(b.loc[common].to_numpy() - a.loc[common].to_numpy()).T)
-    return bool(np.percentile(move, 90) < max_move * d)
+    "Near the exit": in the hopper, centre within ``near`` diameters of the exit centre
+    (where a still-flowing trial moves fastest); all in-hopper particles if none are.
+    NaN when no tracked particle is in the hopper then.
+    """
+    sel = tracks[(tracks["frame"] >= f0) & (tracks["frame"] <= f1)]
+    if "in_hopper" in sel.columns:
+        sel = sel[sel["in_hopper"].to_numpy(dtype=bool)]
+    speed = np.hypot(sel["vx"].to_numpy(dtype=float), sel["vy"].to_numpy(dtype=float))
+    ok = np.isfinite(speed)
+    if not ok.any():
+        return float("nan")
+    hxy = pixel_frame.from_pixels(sel[["x", "y"]].to_numpy(dtype=float))
+    dist = np.hypot(hxy[:, 0] - hopper.exit_x, hxy[:, 1] - hopper.exit_y)
+    close = ok & (dist < near * d + 0.5 * hopper.exit_width)
+    use = close if close.any() else ok
+    return float(np.percentile(speed[use], 90))
 
 
 def classify_trial(
@@ -164,70 +191,98 @@ def classify_trial(
     hopper,
     pixel_frame,
     still_frames: int = 10,
-    max_move: float = 0.1,
+    max_move: float = 0.05,
     count_tolerance: int | None = None,
     contact_tolerance: float = ARCH_CONTACT_TOLERANCE,
 ) -> TrialResult:
-    """Outcome of the trial occupying frames ``start..last`` (see the module doc).
+    """Outcome of the trial occupying frames ``start..last`` from its final state.
+
+    The final state is the last ``still_frames`` frames of the segment (at least 3):
+
+    - hopper empty there (median count 0): **drained**, ``end_frame`` the first frame of
+      the final empty stretch;
+    - particles remain, the count holds (spread at most ``count_tolerance``) and the
+      particles near the exit are still (90th percentile speed below ``max_move`` d per
+      frame): **clogged**, ``clog_frame`` the frame after the count was last above its final
+      level (the last particle had left), the arch searched on the last frame;
+    - otherwise **unfinished** when the count still falls over the tail (the video ended
+      while flowing), else **ambiguous**.
 
     Parameters
     ----------
     counts : ndarray
         Raw particles-in-hopper count per frame of the video.
     tracks : pandas.DataFrame
-        Linked detections of the video with ``frame, x, y, r, particle, in_hopper``.
+        Linked detections of the video with ``frame, x, y, r, vx, vy, particle,
+        in_hopper`` (px; velocities in px per frame).
     d : float
         Mean particle diameter, px.
     hopper, pixel_frame :
         The detected geometry (:class:`clogkit.vision.hopper_fit.HopperFit` parts).
     still_frames : int
-        Frames without outflow or motion that make a clog.
+        Length of the final state looked at, frames.
     max_move : float
-        Largest 90th-percentile displacement over ``still_frames``, in diameters.
+        Largest 90th-percentile speed near the exit of a clog, diameters per frame.
     count_tolerance : int, optional
-        Allowed spread of the count over a still stretch (default: 0.5 % of the initial
-        count, at least 0).
+        Allowed spread of the (3-frame median) count over the final state (default: 2 %
+        of the final count, at least 1: detection flicker in dense piles).
+    contact_tolerance : float
+        Relative contact slack of the arch search on detections.
     """
-    c = _smooth(np.asarray(counts))
-    seg = c[start:last + 1]
-    n_initial = int(seg[:3].max()) if len(seg) else 0
-    tol = max(1, int(0.005 * n_initial)) if count_tolerance is None else int(count_tolerance)
+    raw = np.asarray(counts)[start:last + 1]
+    seg = _smooth(raw)
+    # dropouts only lower a frame's count: the initial count is the largest of the
+    # first frames
+    n_initial = int(raw[:3].max()) if len(raw) else 0
     base = {"start_frame": int(start), "last_frame": int(last), "n_initial": n_initial,
-            "counts": np.asarray(counts)[start:last + 1].copy()}
-    empty = np.flatnonzero(seg == 0)
-    # candidate clog: first frame after which the count stays put for still_frames
-    for t in range(len(seg) - still_frames):
-        if empty.size and t >= empty[0]:
-            break
-        window = seg[t:t + still_frames + 1]
-        if seg[t] == 0 or window.max() - window.min() > tol:
-            continue
-        if not _still(tracks, start + t, start + t + still_frames, d, max_move):
-            continue
-        # extend the still stretch as long as the count holds
-        end = t + still_frames
-        while end + 1 < len(seg) and abs(seg[end + 1] - seg[t]) <= tol:
-            end += 1
-        drops = np.flatnonzero(np.diff(seg[:t + 1]) < 0)
-        clog_frame = start + (int(drops[-1]) + 1 if drops.size else 0)
-        arch_frame = start + end
-        arch, note = _arch_on_frame(tracks, arch_frame, hopper, pixel_frame, contact_tolerance)
-        return TrialResult(outcome="clogged", end_frame=clog_frame, clog_frame=clog_frame,
-                           n_remaining=int(seg[t]), arch=arch, arch_frame=arch_frame,
-                           note=note, **base)
-    if empty.size:
-        return TrialResult(outcome="drained", end_frame=start + int(empty[0]), clog_frame=None,
-                           n_remaining=0, **base)
-    tail = seg[-(still_frames + 1):]
-    if len(tail) > 1 and tail[0] - tail[-1] > tol:
+            "counts": raw.copy()}
+    n_tail = min(len(seg), max(3, int(still_frames)))
+    tail = seg[-n_tail:]
+    level = int(np.median(tail)) if len(tail) else 0
+    if level == 0:
+        nonzero = np.flatnonzero(seg > 0)
+        end = int(nonzero[-1]) + 1 if nonzero.size else 0
+        return TrialResult(outcome="drained", end_frame=start + min(end, len(seg) - 1),
+                           clog_frame=None, n_remaining=0, **base)
+    stray = max(1, int(0.02 * n_initial))
+    if level <= stray:
+        arch, _ = _arch_on_frame(tracks, int(last), hopper, pixel_frame, contact_tolerance)
+        if not arch:
+            # a detection or two left without an arch cannot hold: a particle leaving
+            # across the exit line, or a stray detection; the hopper was seen empty at
+            # the first frame without any (else when the count fell to this level)
+            above = np.flatnonzero(seg > level)
+            fell = int(above[-1]) + 1 if above.size else 0
+            zero = np.flatnonzero(raw[fell:] == 0)
+            end = fell + int(zero[0]) if zero.size else fell
+            return TrialResult(outcome="drained", end_frame=start + min(end, len(seg) - 1),
+                               clog_frame=None, n_remaining=0,
+                               note=f"{level} detection(s) without an arch left at the end, "
+                                    "taken as leaving or stray", **base)
+    tol = max(1, int(0.02 * level)) if count_tolerance is None else int(count_tolerance)
+    holds = int(tail.max() - tail.min()) <= tol
+    speed = _tail_speed(tracks, start + len(seg) - n_tail, last, hopper=hopper,
+                        pixel_frame=pixel_frame, d=d)
+    still = bool(np.isfinite(speed) and speed < max_move * d)
+    if holds and still and n_tail >= 3:
+        # the clog: the frame after the count was last above the final level (missed
+        # detections only lower a count, so a higher one is a particle still to leave)
+        away = np.flatnonzero(seg > level)
+        clog_at = int(away[-1]) + 1 if away.size else 0
+        arch, note = _arch_on_frame(tracks, int(last), hopper, pixel_frame, contact_tolerance)
+        return TrialResult(outcome="clogged", end_frame=start + clog_at,
+                           clog_frame=start + clog_at, n_remaining=level, arch=arch,
+                           arch_frame=int(last), note=note, **base)
+    if tail[0] - tail[-1] > tol:
         return TrialResult(outcome="unfinished", end_frame=int(last), clog_frame=None,
                            n_remaining=int(seg[-1]),
                            note="the video ends while particles are still leaving", **base)
     arch, _ = _arch_on_frame(tracks, int(last), hopper, pixel_frame, contact_tolerance)
+    why = ("particles near the exit still move" if holds else
+           "the count fluctuates") if n_tail >= 3 else "too short to tell"
     return TrialResult(outcome="ambiguous", end_frame=int(last), clog_frame=None,
                        n_remaining=int(seg[-1]), arch=arch, arch_frame=int(last),
-                       note=f"no outflow at the end, but no {still_frames}-frame still stretch "
-                            "either (motion, or too short to tell)", **base)
+                       note=f"particles remain at the end but {why}", **base)
 
 
 def _arch_on_frame(tracks, frame, hopper, pixel_frame, contact_tolerance):
@@ -259,7 +314,7 @@ def arch_of(detections: pd.DataFrame, hopper, pixel_frame, *,
 
 
 def analyse_trials(counts, tracks, *, d, hopper, pixel_frame, still_frames=10,
-                   max_move=0.1) -> list[TrialResult]:
+                   max_move=0.05) -> list[TrialResult]:
     """Split the video's count series into trials and classify each."""
     results = []
     for start, last in split_trials(counts):
