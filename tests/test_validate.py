@@ -51,12 +51,6 @@ def test_cases_and_bad_style():
         cases(styles=("paint",))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 4 open: hydrogel detection (recall 0.36-0.53, d off by 4-7 %) and, on one "
-    "emulsion video, d +2 % / recall 0.95 (see docs/validation.md); strict, so this fails "
-    "loudly once it passes",
-)
 def test_quick_validation_passes():
     from clogkit.validate import format_table
 

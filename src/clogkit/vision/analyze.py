@@ -113,6 +113,42 @@ def _material(material: str, is_color: bool) -> str:
     return material
 
 
+#: A colour look whose circles leave this much more room between nearest neighbours
+#: (median centre distance over the sum of radii) than the ring look's has sized an inner
+#: edge (see :func:`_colour_detector`).
+LOOK_GAP_MARGIN = 0.15
+
+
+def _colour_detector(frame, diameter):
+    """The calibrated bead-look detector, or the ring look's where beads are mis-sized.
+
+    The bead look (translucent beads whose whole boundary is an edge) finds beads in
+    overlapping piles where the ring look misses half; but on beads with a wide dark rim
+    (``clogkit.artificial``'s hydrogel look) its steepest edge is the rim's inner edge.
+    The data tell which: neighbours in a pile touch or overlap, so the median of
+    (nearest-neighbour centre distance) / (sum of the two radii) is about 1 or below for
+    circles on the outer edge, and about 1 + 2 rim / d for circles on the inner edge. The
+    ring look adds the rim measured from touching neighbours, so its ratio is about 1 in
+    a pile; the bead look is kept unless its ratio exceeds the ring look's by more than
+    ``LOOK_GAP_MARGIN`` (a rim-wide gap between every pair of neighbours).
+    """
+    from clogkit.vision.detect import Detector, contact_ratio
+
+    bead = Detector(diameter=diameter, look="bead")
+    bead.calibrate(frame)
+    try:
+        ring = Detector(diameter=diameter, look="ring")
+        ring.calibrate(frame)
+    except ParameterError:
+        return bead
+    bead_gap = contact_ratio(bead(frame))
+    ring_gap = contact_ratio(ring(frame))
+    if np.isfinite(bead_gap) and np.isfinite(ring_gap) and (
+            bead_gap > ring_gap + LOOK_GAP_MARGIN):
+        return ring
+    return bead
+
+
 def _calibrated_detector(frames, options: AnalyzeOptions, path, *, look: str = "ring"):
     from clogkit.vision.detect import Detector
 
@@ -120,8 +156,10 @@ def _calibrated_detector(frames, options: AnalyzeOptions, path, *, look: str = "
     tries = sorted({0, n // 2, n - 1})
     last_error = None
     for i in tries:
-        det = Detector(diameter=options.diameter, look=look)
         try:
+            if look == "colour":
+                return _colour_detector(np.asarray(frames[i]), options.diameter)
+            det = Detector(diameter=options.diameter, look=look)
             det.calibrate(frames[i])
             return det
         except ParameterError as exc:
@@ -197,8 +235,9 @@ def analyze_frames(frames, *, fps: float | None = None, options: AnalyzeOptions 
     first = np.asarray(frames[0])
     material = _material(options.material, first.ndim == 3)
     # grey back-lit droplets: sized on the inner edge of the rim (measured on the
-    # renderer's videos: recall 0.95 and d within 1 % where the ring look found nothing)
-    look = "core" if material == "emulsion" else "bead"
+    # renderer's videos: recall 0.95 and d within 1 % where the ring look found nothing);
+    # colour videos: bead or ring look, chosen from the data (_colour_detector)
+    look = "core" if material == "emulsion" else "colour"
     detector = _calibrated_detector(frames, options, path, look=look)
     parts = []
     for i in tqdm(range(n), disable=not progress, desc=Path(str(path)).name, leave=False):

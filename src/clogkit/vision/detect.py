@@ -52,6 +52,19 @@ LOOKS = ("disk", "ring", "core", "bead")
 #: Smallest median edge drop of a core-look particle, normalised intensity per px.
 MIN_CORE_CONTRAST = 0.15
 
+#: Largest inner-edge circle residual of a detected core-look droplet, in units of the
+#: inner radius (at least 0.4 px).
+CORE_RMS_FRACTION = 0.12
+
+#: Closest centre distance of two bead-look detections, in units of the larger radius.
+BEAD_MIN_SEPARATION = 1.0
+
+#: Largest circle-fit residual of a bead-look detection, in units of its radius. Beads
+#: in an overlapping pile have rays that pick a neighbour's rim (residual up to ~0.15 r);
+#: phantom circles across two overlapping beads, which also fit that loosely, are removed
+#: by the separation rule (``BEAD_MIN_SEPARATION``) instead.
+BEAD_RMS_FRACTION = 0.18
+
 
 @dataclass(frozen=True)
 class DetectorSettings:
@@ -405,22 +418,33 @@ def _unique_points(pts: np.ndarray, radius: float) -> np.ndarray:
     return keep
 
 
-def _dedupe(df: pd.DataFrame) -> pd.DataFrame:
+def _dedupe(df: pd.DataFrame, *, reach: float = 0.6, by_evidence: bool = False) -> pd.DataFrame:
+    """Drop detections within ``reach`` radii (of the larger one) of a better one.
+
+    Better: more rays on the circle, then more contrast; with ``by_evidence``, the larger
+    product of the two (the edge evidence), which a phantom circle fitted across parts of
+    two overlapping beads has less of than the bead it overlaps.
+    """
     from scipy.spatial import cKDTree
 
     if len(df) < 2:
         return df
-    order = np.lexsort((-df["contrast"].to_numpy(), -df["score"].to_numpy()))
+    if by_evidence:
+        order = np.argsort(-(df["score"].to_numpy() * df["contrast"].to_numpy()),
+                           kind="stable")
+    else:
+        order = np.lexsort((-df["contrast"].to_numpy(), -df["score"].to_numpy()))
     df = df.iloc[order].reset_index(drop=True)
     pts = df[["x", "y"]].to_numpy()
     r = df["r"].to_numpy()
+    r_max = float(np.nanmax(r))
     tree = cKDTree(pts)
     keep = np.ones(len(df), dtype=bool)
     for i in range(len(df)):
         if not keep[i]:
             continue
-        for j in tree.query_ball_point(pts[i], 0.6 * r[i]):
-            if j > i and keep[j]:
+        for j in tree.query_ball_point(pts[i], reach * max(r[i], r_max)):
+            if j > i and keep[j] and math.dist(pts[i], pts[j]) < reach * max(r[i], r[j]):
                 keep[j] = False
     return df[keep]
 
@@ -736,6 +760,23 @@ def locate(
     return det(image, frame=frame)
 
 
+def contact_ratio(detections: pd.DataFrame) -> float:
+    """Median of (nearest-neighbour centre distance) / (sum of the two radii).
+
+    About 1 (or below, for overlapping beads) when the circles lie on the particles'
+    outer edges in a pile; larger by about 2 rim / d when they lie on an inner edge.
+    NaN with fewer than 3 detections.
+    """
+    from scipy.spatial import cKDTree
+
+    if len(detections) < 3:
+        return float("nan")
+    xy = detections[["x", "y"]].to_numpy(dtype=float)
+    r = detections["r"].to_numpy(dtype=float)
+    dist, idx = cKDTree(xy).query(xy, k=2)
+    return float(np.median(dist[:, 1] / (r + r[idx[:, 1]])))
+
+
 def size_summary(detections: pd.DataFrame, *, exclude: tuple[str, ...] = ("edge", "wall")):
     """Mean diameter, its standard deviation and the count of unflagged detections.
 
@@ -764,7 +805,7 @@ def check_image(image: np.ndarray, path) -> None:
 # ring look measured from the inner rim edge (lab videos, clogkit's renderer)
 # ---------------------------------------------------------------------------------------
 def _core_probe(channel: np.ndarray, inner: float, *, threshold: float = 0.0,
-                n_rays: int = N_RAYS):
+                n_rays: int = N_RAYS, rms_frac: float = 0.08):
     """Candidates at the scale of a particle's bright interior, refined on its inner edge.
 
     ``channel`` is oriented so that the rim is dark (the interior is brighter than its
@@ -781,7 +822,7 @@ def _core_probe(channel: np.ndarray, inner: float, *, threshold: float = 0.0,
     with np.errstate(invalid="ignore"):
         ok = np.isfinite(r)
         ok &= ref["inliers"] >= 0.55 * n_rays
-        ok &= ref["rms"] <= np.maximum(0.08 * r, 0.4)
+        ok &= ref["rms"] <= np.maximum(rms_frac * r, 0.4)
         ok &= (r > 0.6 * inner) & (r < 1.6 * inner)
         ok &= np.hypot(ref["x"] - x0, ref["y"] - y0) < 0.6 * inner
         ok &= (ref["x"] >= -0.5) & (ref["x"] <= channel.shape[1] - 0.5)
@@ -816,7 +857,11 @@ def outer_fraction(channel: np.ndarray, x, y, inner, *, interior: float, interio
     step = float(np.clip(np.median(inner) / 16.0, 0.2, 0.5))
     from clogkit.vision.kernels import sample_points
 
-    _, _, rise, _ = ray_edges(smooth, x, y, 0.75 * inner, 2.2 * inner, n_rays, step, True)
+    # the rise is located on the unsmoothed channel: the rim is a band only ~2 px wide,
+    # and smoothing it pushes the steepest points of its two edges apart (measured on the
+    # renderer's droplets: the rise at 1.018 r with the ray smoothing, 1.005 r without)
+    channel = np.ascontiguousarray(channel, dtype=np.float32)
+    _, _, rise, _ = ray_edges(channel, x, y, 0.75 * inner, 2.2 * inner, n_rays, step, True)
     theta = 2.0 * np.pi * np.arange(n_rays) / n_rays
     beyond = np.where(np.isfinite(rise), rise, 0.0) + 0.25 * inner[:, None]
     bx = (x[:, None] + beyond * np.cos(theta)[None, :]).ravel()
@@ -907,7 +952,7 @@ def calibrate_core(image: np.ndarray, *, diameter: float | None = None,
     level = ref["interior"][ok]
     med = float(np.median(level))
     spread = 1.4826 * float(np.median(np.abs(level - med)))
-    tol = max(4.0 * spread, 0.08)
+    tol = max(4.0 * spread, 0.15)
     good = ok & (np.abs(ref["interior"] - med) <= tol)
     uniq = np.flatnonzero(good)[_unique_points(
         np.column_stack([ref["x"][good], ref["y"][good]]), 0.5 * inner)]
@@ -934,7 +979,11 @@ def calibrate_core(image: np.ndarray, *, diameter: float | None = None,
 
 def _detect_core(channel, settings: DetectorSettings, frame: int, *, n_rays=N_RAYS):
     inner = settings.inner_radius
-    _, ref, ok = _core_probe(channel, inner, threshold=settings.peak_threshold, n_rays=n_rays)
+    # calibration (scale search) keeps the tight residual limit, so that clusters never
+    # pass for particles; detection accepts droplets pressed against the lid or a
+    # neighbour, whose inner edge fits a circle less well
+    _, ref, ok = _core_probe(channel, inner, threshold=settings.peak_threshold, n_rays=n_rays,
+                             rms_frac=CORE_RMS_FRACTION)
     ok &= ref["contrast"] >= settings.min_contrast
     ok &= np.abs(ref["interior"] - settings.interior_level) <= settings.interior_tol
     df = pd.DataFrame({
@@ -986,7 +1035,8 @@ def _bead_probe(channel: np.ndarray, radius: float, *, threshold: float = 0.0,
     xs, ys, vals = _peaks(acc, 0.9 * radius, threshold)
     # the vote peaks are within a pixel or two of the centres: search near the radius only
     ref = refine(smooth, xs, ys, radius, ring=False, n_rays=n_rays, span=(0.7, 1.3))
-    ok = _validate(ref, xs, ys, radius, min_contrast, n_rays, channel.shape, rms_frac=0.12)
+    ok = _validate(ref, xs, ys, radius, min_contrast, n_rays, channel.shape,
+                   rms_frac=BEAD_RMS_FRACTION)
     ref["peak"] = vals
     return ref, ok
 
@@ -1078,7 +1128,11 @@ def _detect_bead(channel, settings: DetectorSettings, frame: int, *, n_rays=N_RA
         "contrast": ref["contrast"][ok],
         "rms": ref["rms"][ok],
     })
-    df = _dedupe(df)
+    # a circle whose centre lies inside another's (closer than the larger radius) is
+    # not a second bead: beads pressed together overlap far less (the renderer's
+    # densest piles: centres at least 1.5 radii apart); it is a phantom fitted across
+    # the overlap of two beads, with less edge evidence than the bead it sits in
+    df = _dedupe(df, reach=BEAD_MIN_SEPARATION, by_evidence=True)
     h, w = channel.shape
     xr, yr, rr = df["x"].to_numpy(), df["y"].to_numpy(), df["r"].to_numpy()
     df["edge"] = (xr - rr < -0.5) | (yr - rr < -0.5) | (xr + rr > w - 0.5) | (yr + rr > h - 0.5)

@@ -39,6 +39,10 @@ from clogkit.arch import find_arch
 #: judged with 15 % slack.
 ARCH_CONTACT_TOLERANCE = 0.15
 
+#: Largest spread of the (3-frame median) count over a clog's final state, as a fraction
+#: of the count (at least 2): false and missed detections in a dense resting pile.
+FLICKER_FRACTION = 0.05
+
 
 @dataclass(frozen=True)
 class TrialResult:
@@ -201,7 +205,9 @@ def classify_trial(
 
     - hopper empty there (median count 0): **drained**, ``end_frame`` the first frame of
       the final empty stretch;
-    - particles remain, the count holds (spread at most ``count_tolerance``) and the
+    - particles remain, the count holds (the medians of the two halves of the final
+      state differ by at most ``count_tolerance``, and single frames flicker by at most
+      ``FLICKER_FRACTION`` of the count, at least 2) and the
       particles near the exit are still (90th percentile speed below ``max_move`` d per
       frame): **clogged**, ``clog_frame`` the frame after the count was last above its final
       level (the last particle had left), the arch searched on the last frame;
@@ -224,7 +230,8 @@ def classify_trial(
     max_move : float
         Largest 90th-percentile speed near the exit of a clog, diameters per frame.
     count_tolerance : int, optional
-        Allowed spread of the (3-frame median) count over the final state (default: 2 %
+        Allowed change of the median count between the two halves of the final state
+        (default: 2 %
         of the final count, at least 1: detection flicker in dense piles).
     contact_tolerance : float
         Relative contact slack of the arch search on detections.
@@ -260,7 +267,13 @@ def classify_trial(
                                note=f"{level} detection(s) without an arch left at the end, "
                                     "taken as leaving or stray", **base)
     tol = max(1, int(0.02 * level)) if count_tolerance is None else int(count_tolerance)
-    holds = int(tail.max() - tail.min()) <= tol
+    # detection flicker in a dense pile moves single frames by a few particles, but the
+    # median count of each half of the final state does not; a trend (particles still
+    # leaving) moves the second half's median below the first's
+    half = max(1, n_tail // 2)
+    trend = float(np.median(raw[-n_tail:][:half]) - np.median(raw[-n_tail:][-half:]))
+    flicker = max(2, int(round(FLICKER_FRACTION * level)))
+    holds = abs(trend) <= tol and int(tail.max() - tail.min()) <= flicker
     speed = _tail_speed(tracks, start + len(seg) - n_tail, last, hopper=hopper,
                         pixel_frame=pixel_frame, d=d)
     still = bool(np.isfinite(speed) and speed < max_move * d)
@@ -273,7 +286,7 @@ def classify_trial(
         return TrialResult(outcome="clogged", end_frame=start + clog_at,
                            clog_frame=start + clog_at, n_remaining=level, arch=arch,
                            arch_frame=int(last), note=note, **base)
-    if tail[0] - tail[-1] > tol:
+    if trend > tol:
         return TrialResult(outcome="unfinished", end_frame=int(last), clog_frame=None,
                            n_remaining=int(seg[-1]),
                            note="the video ends while particles are still leaving", **base)
