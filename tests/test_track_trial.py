@@ -81,3 +81,18 @@ def test_clogged_video_final_state_and_arch():
     assert tr.n_initial == truth["n_initial"]
     assert tr.n_remaining == truth["n_remaining"]
     assert abs(tr.clog_frame - truth["clog_frame"]) <= 2
+
+
+def test_a_trial_ended_by_unclogging_keeps_its_clogged_final_state():
+    """Plateau (a clog) -> the pile vanishes at once (the lab opens the hopper) -> refill:
+    the first trial ends on the plateau, not on the empty frames."""
+    from clogkit.vision.trial import split_trials
+
+    drain = np.linspace(120, 60, 30).round()
+    clog = np.full(15, 60.0)
+    opened = np.zeros(3)
+    refill = np.linspace(120, 0, 40).round()  # second trial drains gradually to empty
+    counts = np.concatenate([drain, clog, opened, refill, np.zeros(10)]).astype(int)
+    (a1, b1), (a2, b2) = split_trials(counts)
+    assert counts[b1] == 60 and b1 >= 30 + 15 - 2  # ends on the clogged pile
+    assert a2 >= 30 + 15 + 3 and b2 == len(counts) - 1  # a drained trial keeps its end

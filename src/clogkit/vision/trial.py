@@ -151,6 +151,7 @@ def split_trials(counts: np.ndarray, *, rise_min: float | None = None,
                 t += 1
         t += 1
     segments.append((seg_start, n - 1))
+    segments = [(a, _end_before_unclog(c, a, b, peak)) for a, b in segments]
     out = []
     for a, b in segments:
         # a trial starts once the count has reached its plateau after filling
@@ -161,6 +162,25 @@ def split_trials(counts: np.ndarray, *, rise_min: float | None = None,
         if b - start >= 1:
             out.append((start, b))
     return out
+
+
+def _end_before_unclog(c: np.ndarray, a: int, b: int, peak: float, *,
+                       drop_frames: int = 2) -> int:
+    """Last frame of a trial that the lab ended by unclogging the hopper.
+
+    To restart after a clog the lab opens the hopper and the pile vanishes within a
+    frame or two, which no outflow through the exit does (a draining hopper loses its
+    last particles a few at a time). A collapse from a substantial count (at least
+    ``max(5, 20 %)`` of the peak) to at most 2 % of the peak within ``drop_frames``
+    frames ends the trial just before it, so its final state is the clogged pile.
+    """
+    substantial = np.flatnonzero(c[a:b + 1] >= max(5.0, 0.2 * peak))
+    if substantial.size == 0:
+        return b
+    k = a + int(substantial[-1])
+    if k < b and c[min(b, k + drop_frames)] <= max(1.0, 0.02 * peak):
+        return k
+    return b
 
 
 def _tail_speed(tracks: pd.DataFrame, f0: int, f1: int, *, hopper, pixel_frame,
