@@ -23,7 +23,7 @@ import numpy as np
 import pandas as pd
 
 from clogkit.errors import ClogkitError, InputError
-from clogkit.tables import coerce, read_table, write_table
+from clogkit.tables import read_table, write_table
 
 #: Paper's hydrogel: bead diameter and density, and the tilts of its Fig. 3(b).
 BEAD_DIAMETER = 13.1e-3
@@ -67,24 +67,17 @@ def _savefig(ax, path: Path) -> Path:
 
 
 def _analyse_videos(sample: Path, out: Path, result: DemoResult, workers: int) -> pd.DataFrame:
-    from clogkit.vision.analyze import AnalyzeOptions, run_batch
+    from clogkit.vision.analyze import AnalyzeOptions, analyze_paths
 
-    rows = []
-    options = AnalyzeOptions()
-    for source, trial_rows, error in run_batch([sample / "videos"], out / "videos",
-                                               options=options,
-                                               metadata_path=sample / "metadata.csv",
-                                               workers=workers, progress=True):
-        if error is not None:
-            result.failures.append(f"{source}: {' '.join(str(error).split())}")
-            continue
-        rows.extend(trial_rows)
-    if not rows:
+    trials, failures = analyze_paths([sample / "videos"], out / "videos",
+                                     options=AnalyzeOptions(),
+                                     metadata_path=sample / "metadata.csv", workers=workers,
+                                     progress=True)
+    result.failures.extend(f"{source}: {' '.join(str(error).split())}"
+                           for source, error in failures)
+    if trials is None:
         raise ClogkitError("no sample video could be analysed: " + "; ".join(result.failures))
-    trials = coerce(pd.DataFrame(rows), "trials")
-    path = write_table(trials, out / "trials.csv", kind="trials",
-                       parameters={"options": options.to_dict(), "sample_data": str(sample)})
-    result.files["trials table"] = path
+    result.files["trials table"] = out / "videos" / "trials.csv"
     counts = trials["outcome"].value_counts().to_dict()
     result.summary.append(
         f"videos: {len(trials)} trials from {trials['source'].nunique()} files "

@@ -38,34 +38,28 @@ def command(paths, out_dir, material, scale, flow, metadata_path, diameter, work
     import pandas as pd
 
     from clogkit.io.atomic import to_jsonable
-    from clogkit.tables import coerce, write_table
-    from clogkit.vision.analyze import AnalyzeOptions, parse_scale, run_batch
+    from clogkit.vision.analyze import AnalyzeOptions, analyze_paths, parse_scale
 
     parse_scale(scale)  # fail early on a bad --scale
     options = AnalyzeOptions(material=material, scale=scale, flow=flow, diameter=diameter)
-    rows = []
-    failed = 0
-    for source, result, error in run_batch(paths, out_dir, options=options,
-                                           metadata_path=metadata_path, workers=workers,
-                                           scheduler=scheduler, progress=True):
+
+    def report(source, result, error):
         if error is not None:
-            failed += 1
             reason = " ".join(str(error).split())
             if str(source) not in reason:
                 reason = f"{source}: {reason}"
             click.echo(f"clogkit analyze: error: {reason}", err=True)
-            continue
-        rows.extend(result)
-        if as_json:
+        elif as_json:
             for row in result:
                 click.echo(json.dumps(to_jsonable({k: (None if v is pd.NA else v)
                                                    for k, v in row.items()})))
-    if rows:
-        table = coerce(pd.DataFrame(rows), "trials")
-        write_table(table, Path(out_dir) / "trials.csv", kind="trials",
-                    parameters={"options": options.to_dict(), "metadata": metadata_path})
-        if not as_json:
-            click.echo(f"{len(rows)} trial(s) from {len({r['source'] for r in rows})} file(s) "
-                       f"-> {Path(out_dir) / 'trials.csv'}")
+
+    table, failures = analyze_paths(paths, out_dir, options=options,
+                                    metadata_path=metadata_path, workers=workers,
+                                    scheduler=scheduler, progress=True, on_source=report)
+    if table is not None and not as_json:
+        click.echo(f"{len(table)} trial(s) from {table['source'].nunique()} file(s) "
+                   f"-> {Path(out_dir) / 'trials.csv'}")
+    failed = len(failures)
     if failed:
         raise click.exceptions.Exit(2)

@@ -534,3 +534,46 @@ def run_batch(paths, out_dir, *, options: AnalyzeOptions, metadata_path=None,
             yield Path(item[0]), rows, error
     finally:
         bar.close()
+
+
+def analyze_paths(paths, out_dir, *, options: AnalyzeOptions, metadata_path=None,
+                  workers: int | None = 1, scheduler: str | None = None,
+                  progress: bool = False, on_source=None):
+    """Analyse every source under ``paths`` and write ``out_dir/trials.csv``.
+
+    The whole of ``clogkit analyze`` (the demo uses it too): :func:`run_batch`, then the
+    trial rows of the sources that succeeded as one trials table, written atomically
+    with provenance.
+
+    Parameters
+    ----------
+    on_source : callable, optional
+        ``on_source(source, rows, error)`` after each source (for per-file messages).
+
+    Returns
+    -------
+    table : pandas.DataFrame or None
+        The trials table (None if no source gave a trial).
+    failures : list of (Path, Exception)
+    """
+    import pandas as pd
+
+    from clogkit.tables import coerce, write_table
+
+    rows, failures = [], []
+    for source, result, error in run_batch(paths, out_dir, options=options,
+                                           metadata_path=metadata_path, workers=workers,
+                                           scheduler=scheduler, progress=progress):
+        if on_source is not None:
+            on_source(source, result, error)
+        if error is not None:
+            failures.append((source, error))
+            continue
+        rows.extend(result)
+    if not rows:
+        return None, failures
+    table = coerce(pd.DataFrame(rows), "trials")
+    write_table(table, Path(out_dir) / "trials.csv", kind="trials",
+                parameters={"options": options.to_dict(),
+                            "metadata": None if metadata_path is None else str(metadata_path)})
+    return table, failures
