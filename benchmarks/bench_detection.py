@@ -24,8 +24,9 @@ from scipy.spatial import cKDTree
 def make_frames(n_frames: int, seed: int = 0):
     from clogkit.artificial import draw_frame, synthetic_frame
 
-    sf = synthetic_frame((1024, 1024), look="emulsion", diameter=29.0, seed=seed,
-                         noise=0.03, blur=1.2, fill=0.97)
+    sf = synthetic_frame(
+        (1024, 1024), look="emulsion", diameter=29.0, seed=seed, noise=0.03, blur=1.2, fill=0.97
+    )
     rng = np.random.default_rng(seed)
     truth = sf.truth.reset_index(drop=True)
     frames, truths = [], []
@@ -33,11 +34,32 @@ def make_frames(n_frames: int, seed: int = 0):
         # the pile creeps toward the exit by ~0.1 d per frame, with jitter
         x = truth["x"].to_numpy() + rng.normal(0, 0.3, len(truth))
         y = truth["y"].to_numpy() - 3.0 * f + rng.normal(0, 0.3, len(truth))
-        frames.append(draw_frame(x, y, truth["r"].to_numpy(), (1024, 1024), look="emulsion",
-                                 hopper=sf.hopper, pixel_frame=sf.pixel_frame, noise=0.03,
-                                 blur=1.2, seed=seed + f))
-        truths.append(pd.DataFrame({"frame": f, "true_id": np.arange(len(truth)), "x": x,
-                                    "y": y, "r": truth["r"], "in_view": truth["in_view"]}))
+        frames.append(
+            draw_frame(
+                x,
+                y,
+                truth["r"].to_numpy(),
+                (1024, 1024),
+                look="emulsion",
+                hopper=sf.hopper,
+                pixel_frame=sf.pixel_frame,
+                noise=0.03,
+                blur=1.2,
+                seed=seed + f,
+            )
+        )
+        truths.append(
+            pd.DataFrame(
+                {
+                    "frame": f,
+                    "true_id": np.arange(len(truth)),
+                    "x": x,
+                    "y": y,
+                    "r": truth["r"],
+                    "in_view": truth["in_view"],
+                }
+            )
+        )
     return frames, pd.concat(truths, ignore_index=True), sf
 
 
@@ -54,17 +76,30 @@ def accuracy(found: pd.DataFrame, truth: pd.DataFrame, d: float) -> dict:
         ok = np.isfinite(dist)
         rec.append(ok.mean())
         cerr.append(np.median(dist[ok]) / d)
-        d2, _ = cKDTree(t[["x", "y"]].to_numpy()).query(g[["x", "y"]].to_numpy(),
-                                                        distance_upper_bound=0.25 * d)
-        inside = ((g["x"] > 1.5 * d) & (g["x"] < 1024 - 1.5 * d) & (g["y"] > 1.5 * d)
-                  & (g["y"] < 1024 - 1.5 * d)).to_numpy()
+        d2, _ = cKDTree(t[["x", "y"]].to_numpy()).query(
+            g[["x", "y"]].to_numpy(), distance_upper_bound=0.25 * d
+        )
+        inside = (
+            (g["x"] > 1.5 * d)
+            & (g["x"] < 1024 - 1.5 * d)
+            & (g["y"] > 1.5 * d)
+            & (g["y"] < 1024 - 1.5 * d)
+        ).to_numpy()
         prec.append(np.isfinite(d2)[inside].mean())
         if "particle" in g.columns:
-            m = pd.DataFrame({"true_id": tv["true_id"].to_numpy()[ok],
-                              "particle": g["particle"].to_numpy()[idx[ok]], "frame": f})
+            m = pd.DataFrame(
+                {
+                    "true_id": tv["true_id"].to_numpy()[ok],
+                    "particle": g["particle"].to_numpy()[idx[ok]],
+                    "frame": f,
+                }
+            )
             links.append(m)
-    out = {"recall": float(np.mean(rec)), "precision": float(np.mean(prec)),
-           "centre_err_d": float(np.median(cerr))}
+    out = {
+        "recall": float(np.mean(rec)),
+        "precision": float(np.mean(prec)),
+        "centre_err_d": float(np.median(cerr)),
+    }
     if links:
         m = pd.concat(links).sort_values(["true_id", "frame"])
         same_true = m["true_id"].to_numpy()[1:] == m["true_id"].to_numpy()[:-1]
@@ -93,8 +128,7 @@ def run_trackpy(frames, diameter):
     t0 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        found = tp.batch(frames, size, minmass=None, separation=0.8 * diameter,
-                         processes=1)
+        found = tp.batch(frames, size, minmass=None, separation=0.8 * diameter, processes=1)
         tracks = tp.link(found, 0.6 * diameter, memory=2)
     return tracks, time.perf_counter() - t0
 
@@ -109,8 +143,10 @@ def main():
     cv2.setNumThreads(1)
     frames, truth, _ = make_frames(args.frames)
     d = 2 * truth["r"].mean()
-    print(f"{len(frames)} frames 1024x1024, {len(truth) // len(frames)} particles per frame "
-          f"({int(truth[truth.frame == 0].in_view.sum())} fully in view), d = {d:.1f} px")
+    print(
+        f"{len(frames)} frames 1024x1024, {len(truth) // len(frames)} particles per frame "
+        f"({int(truth[truth.frame == 0].in_view.sum())} fully in view), d = {d:.1f} px"
+    )
     tracks, t_ck, d_est = run_clogkit(frames)
     acc_ck = accuracy(tracks, truth, d)
     sized = tracks[~tracks["edge"]]

@@ -37,12 +37,21 @@ def settled_pile(n: int = 800, g: float = 0.01, seed: int = 0):
     fin = res.final[keep]
     pairs = int((res.contacts["kind"] == "pair").sum())
     walls = int((res.contacts["kind"] == "wall").sum())
-    print(f"pile: run g/F0={g:g}, w/d=0.5, N={n}, seed={seed}: {res.trial_row['outcome']} "
-          f"({res.info['stop_reason']}) after t={res.trial_row['t_end']:.0f}, "
-          f"{len(fin)} droplets left, {2 * pairs / len(fin):.2f} droplet contacts per droplet "
-          f"(+{walls} wall contacts); run took {elapsed:.1f} s")
-    return (fin["x"].to_numpy(), fin["y"].to_numpy(), fin["r"].to_numpy(),
-            fin["vx"].to_numpy(), fin["vy"].to_numpy(), res.hopper, params)
+    print(
+        f"pile: run g/F0={g:g}, w/d=0.5, N={n}, seed={seed}: {res.trial_row['outcome']} "
+        f"({res.info['stop_reason']}) after t={res.trial_row['t_end']:.0f}, "
+        f"{len(fin)} droplets left, {2 * pairs / len(fin):.2f} droplet contacts per droplet "
+        f"(+{walls} wall contacts); run took {elapsed:.1f} s"
+    )
+    return (
+        fin["x"].to_numpy(),
+        fin["y"].to_numpy(),
+        fin["r"].to_numpy(),
+        fin["vx"].to_numpy(),
+        fin["vy"].to_numpy(),
+        res.hopper,
+        params,
+    )
 
 
 def tile(x, y, r, vx, vy, hopper, copies: int):
@@ -53,8 +62,15 @@ def tile(x, y, r, vx, vy, hopper, copies: int):
     shifts = np.arange(copies) * width
     xs = np.concatenate([x + s for s in shifts])
     tiled_segs = np.concatenate([segs + np.array([s, 0.0, s, 0.0]) for s in shifts])
-    return (xs, np.tile(y, copies), np.tile(r, copies), np.tile(vx, copies),
-            np.tile(vy, copies), np.ascontiguousarray(tiled_segs), np.tile(normals, (copies, 1)))
+    return (
+        xs,
+        np.tile(y, copies),
+        np.tile(r, copies),
+        np.tile(vx, copies),
+        np.tile(vy, copies),
+        np.ascontiguousarray(tiled_segs),
+        np.tile(normals, (copies, 1)),
+    )
 
 
 def time_kernel(x, y, r, vx, vy, segs, normals, params, steps: int, repeats: int = 3) -> float:
@@ -68,9 +84,28 @@ def time_kernel(x, y, r, vx, vy, segs, normals, params, steps: int, repeats: int
         log = np.empty((2, 4))
         t0 = time.perf_counter()
         _, done, _, _, _ = kernels.advance(
-            state[0], state[1], r, state[2], state[3], alive, segs, normals,
-            kernels.WALL_CORNER, params.f0, -params.rho * params.g, params.b, params.c,
-            params.time_step, 0.0, True, steps, 0.0, 0.3, steps + 1, 0, log,
+            state[0],
+            state[1],
+            r,
+            state[2],
+            state[3],
+            alive,
+            segs,
+            normals,
+            kernels.WALL_CORNER,
+            params.f0,
+            -params.rho * params.g,
+            params.b,
+            params.c,
+            params.time_step,
+            0.0,
+            True,
+            steps,
+            0.0,
+            0.3,
+            steps + 1,
+            0,
+            log,
         )
         elapsed = time.perf_counter() - t0
         best = max(best, alive.sum() * done / elapsed)
@@ -81,8 +116,13 @@ def time_naive(x, y, r, vx, vy, segs, normals, params, steps: int) -> float:
     """Particle-RK4-steps per second of the naive NumPy version."""
     from clogkit.sim.reference import rk4_step
 
-    model = {"wall_mode": "corner", "f0": params.f0, "gravity": -params.rho * params.g,
-             "b": params.b, "c": params.c}
+    model = {
+        "wall_mode": "corner",
+        "f0": params.f0,
+        "gravity": -params.rho * params.g,
+        "b": params.b,
+        "c": params.c,
+    }
     t0 = time.perf_counter()
     for _ in range(steps):
         x, y, vx, vy = rk4_step(x, y, r, vx, vy, segs, normals, params.time_step, **model)
@@ -112,8 +152,10 @@ def main() -> None:
         n = len(tiled[0])
         rate = time_kernel(*tiled[:5], tiled[5], tiled[6], params, max(200, steps // copies))
         base = base or rate
-        print(f"  N = {n:6d}: {rate / 1e6:6.2f} M particle-RK4-steps/s "
-              f"({1e9 / rate:5.0f} ns per particle-step, {base / rate:4.2f}x the N=800 cost)")
+        print(
+            f"  N = {n:6d}: {rate / 1e6:6.2f} M particle-RK4-steps/s "
+            f"({1e9 / rate:5.0f} ns per particle-step, {base / rate:4.2f}x the N=800 cost)"
+        )
 
 
 if __name__ == "__main__":

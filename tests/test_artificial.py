@@ -54,8 +54,16 @@ def test_arch_impossible_raises():
 
 
 def test_video_truth_drains_and_clogs():
-    sv = synthetic_video((256, 256), look="hydrogel", outcomes=("clogged", "drained"),
-                         arch_sizes=(2,), diameter=20.0, n=40, seed=2, exit_width=26.0)
+    sv = synthetic_video(
+        (256, 256),
+        look="hydrogel",
+        outcomes=("clogged", "drained"),
+        arch_sizes=(2,),
+        diameter=20.0,
+        n=40,
+        seed=2,
+        exit_width=26.0,
+    )
     t = sv.trials
     assert list(t["outcome"]) == ["clogged", "drained"]
     assert t["arch_size"].iloc[0] == 2 and t["n_remaining"].iloc[0] > 0

@@ -12,8 +12,9 @@ from clogkit.sim.run import load_run
 
 
 def test_json_prints_the_trial_row(capsys):
-    status = main(["simulate", "--g", "0.1", "--w-over-d", "4", "--n", "50", "--seed", "3",
-                   "--json"])
+    status = main(
+        ["simulate", "--g", "0.1", "--w-over-d", "4", "--n", "50", "--seed", "3", "--json"]
+    )
     assert status == 0
     out = capsys.readouterr().out.strip().splitlines()
     assert len(out) == 1
@@ -25,13 +26,36 @@ def test_json_prints_the_trial_row(capsys):
 
 def test_out_writes_every_file_and_the_run_loads_back(tmp_path, capsys):
     out = tmp_path / "run"
-    status = main(["simulate", "--g", "0.1", "--w-over-d", "0.5", "--n", "40", "--angle", "40",
-                   "--out", str(out), "--trajectory", "--every", "100", "--max-time", "300"])
+    status = main(
+        [
+            "simulate",
+            "--g",
+            "0.1",
+            "--w-over-d",
+            "0.5",
+            "--n",
+            "40",
+            "--angle",
+            "40",
+            "--out",
+            str(out),
+            "--trajectory",
+            "--every",
+            "100",
+            "--max-time",
+            "300",
+        ]
+    )
     assert status == 0
     text = capsys.readouterr().out
     assert "unfinished" in text and str(out) in text
-    for name in ("trial.json", "final.parquet", "contacts.parquet", "speeds.csv",
-                 "trajectory.parquet"):
+    for name in (
+        "trial.json",
+        "final.parquet",
+        "contacts.parquet",
+        "speeds.csv",
+        "trajectory.parquet",
+    ):
         assert (out / name).is_file()
     meta = json.loads((out / "trial.json").read_text())
     assert meta["trial_row"]["hopper_angle_deg"] == 40.0
@@ -42,15 +66,18 @@ def test_out_writes_every_file_and_the_run_loads_back(tmp_path, capsys):
     assert sorted(run.trajectory["t"].unique()) == pytest.approx(list(range(0, 301, 10)))
 
 
-@pytest.mark.parametrize(("args", "word"), [
-    (["--g", "0", "--w-over-d", "1"], "g"),
-    (["--g", "-1", "--w-over-d", "1"], "g"),
-    (["--g", "0.1", "--w-over-d", "0"], "w_over_d"),
-    (["--g", "0.1", "--w-over-d", "1", "--n", "0"], "n"),
-    (["--g", "0.1", "--w-over-d", "1", "--angle", "90"], "wall_angle"),
-    (["--g", "0.1", "--w-over-d", "1", "--angle", "-5"], "wall_angle"),
-    (["--g", "0.1", "--w-over-d", "1", "--trajectory"], "--out"),
-])
+@pytest.mark.parametrize(
+    ("args", "word"),
+    [
+        (["--g", "0", "--w-over-d", "1"], "g"),
+        (["--g", "-1", "--w-over-d", "1"], "g"),
+        (["--g", "0.1", "--w-over-d", "0"], "w_over_d"),
+        (["--g", "0.1", "--w-over-d", "1", "--n", "0"], "n"),
+        (["--g", "0.1", "--w-over-d", "1", "--angle", "90"], "wall_angle"),
+        (["--g", "0.1", "--w-over-d", "1", "--angle", "-5"], "wall_angle"),
+        (["--g", "0.1", "--w-over-d", "1", "--trajectory"], "--out"),
+    ],
+)
 def test_bad_parameters_are_one_line_errors(args, word, capsys):
     assert main(["simulate", *args]) == 2
     err = capsys.readouterr().err.strip()

@@ -16,8 +16,18 @@ def test_detect_real_photograph_and_bad_file(tmp_path, capsys):
 
     write_image(tmp_path / "coins.png", data.coins())
     (tmp_path / "broken.png").write_bytes(b"this is not an image")
-    rc = main(["detect", str(tmp_path / "coins.png"), str(tmp_path / "broken.png"),
-               "--out", str(tmp_path / "out"), "--json", "--scale", "0.1mm"])
+    rc = main(
+        [
+            "detect",
+            str(tmp_path / "coins.png"),
+            str(tmp_path / "broken.png"),
+            "--out",
+            str(tmp_path / "out"),
+            "--json",
+            "--scale",
+            "0.1mm",
+        ]
+    )
     out, err = capsys.readouterr()
     assert rc == 2
     assert "broken.png" in err
@@ -31,8 +41,15 @@ def test_detect_real_photograph_and_bad_file(tmp_path, capsys):
 
 def test_analyze_folder_with_bad_files(tmp_path, capsys):
     videos = tmp_path / "videos"
-    sv = synthetic_video((288, 288), look="hydrogel", outcomes=("drained",), diameter=24.0,
-                         n=40, seed=3, exit_width=2.4 * 24)
+    sv = synthetic_video(
+        (288, 288),
+        look="hydrogel",
+        outcomes=("drained",),
+        diameter=24.0,
+        n=40,
+        seed=3,
+        exit_width=2.4 * 24,
+    )
     write_video(videos / "good.avi", list(sv.frames), fps=10.0)
     (videos / "corrupt.avi").write_bytes(b"RIFF" + b"\0" * 200)
     image, _ = scatter_frame((200, 200), n=12, seed=1)
@@ -40,8 +57,9 @@ def test_analyze_folder_with_bad_files(tmp_path, capsys):
     write_video(videos / "empty.avi", [np.full((120, 120), 90, np.uint8)] * 4, fps=10.0)
     meta = tmp_path / "meta.csv"
     meta.write_text("source,tilt_deg,chamber\ngood.avi,10,A\n")
-    rc = main(["analyze", str(videos), "--out", str(tmp_path / "out"), "--metadata",
-               str(meta), "--json"])
+    rc = main(
+        ["analyze", str(videos), "--out", str(tmp_path / "out"), "--metadata", str(meta), "--json"]
+    )
     out, err = capsys.readouterr()
     assert rc == 2
     for name in ("corrupt.avi", "nohopper.avi", "empty.avi"):

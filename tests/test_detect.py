@@ -11,9 +11,14 @@ from clogkit.vision.hopper_fit import HopperFit, WallLine, chamber_flags
 
 
 def _true_fit(sf):
-    return HopperFit(hopper=sf.hopper, pixel_frame=sf.pixel_frame, left_corner=(0, 0),
-                     right_corner=(1, 0), left_wall=WallLine(0, 0, 1, 0),
-                     right_wall=WallLine(0, 0, 1, 0))
+    return HopperFit(
+        hopper=sf.hopper,
+        pixel_frame=sf.pixel_frame,
+        left_corner=(0, 0),
+        right_corner=(1, 0),
+        left_wall=WallLine(0, 0, 1, 0),
+        right_wall=WallLine(0, 0, 1, 0),
+    )
 
 
 def _score(found, truth, d):
@@ -36,8 +41,9 @@ def _score(found, truth, d):
 @pytest.mark.parametrize("look", ["emulsion", "hydrogel"])
 @pytest.mark.parametrize(("noise", "blur", "seed"), [(0.02, 0.8, 1), (0.04, 1.5, 2)])
 def test_dense_pile_meets_targets(look, noise, blur, seed):
-    sf = synthetic_frame((512, 512), look=look, diameter=24.0, noise=noise, blur=blur,
-                         illumination=0.15, seed=seed)
+    sf = synthetic_frame(
+        (512, 512), look=look, diameter=24.0, noise=noise, blur=blur, illumination=0.15, seed=seed
+    )
     assert len(sf.truth) > 200  # dense: several hundred touching particles
     found = Detector(look="ring")(sf.image)
     # the pipeline drops detections inside the wall material (not particles)
@@ -119,9 +125,17 @@ def _painted_beads(seed):
     t = sf.truth
     canvas = np.empty((320, 320, 3), np.float32)
     canvas[:] = (228.0, 230.0, 222.0)
-    paint_hydrogel(canvas, t["x"].to_numpy(float), t["y"].to_numpy(float),
-                   t["r"].to_numpy(float), np.array([70.0, 175.0, 80.0]),
-                   np.array([25.0, 100.0, 40.0]), 0.6, 40.0, 1.0)
+    paint_hydrogel(
+        canvas,
+        t["x"].to_numpy(float),
+        t["y"].to_numpy(float),
+        t["r"].to_numpy(float),
+        np.array([70.0, 175.0, 80.0]),
+        np.array([25.0, 100.0, 40.0]),
+        0.6,
+        40.0,
+        1.0,
+    )
     canvas = cv2.GaussianBlur(canvas, (0, 0), 0.6)
     canvas += np.random.default_rng(seed).normal(0, 3.0, canvas.shape).astype(np.float32)
     return np.clip(canvas, 0, 255).astype(np.uint8), t

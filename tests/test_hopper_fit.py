@@ -17,14 +17,28 @@ D = 30.0  # particle diameter of a 1024² frame with ~800 particles (the w/d tol
 
 @pytest.mark.parametrize(
     ("look", "flow", "w", "left", "right"),
-    [("emulsion", "up", 30.0, 34.0, 34.0), ("hydrogel", "down", 45.0, 32.0, 35.0),
-     ("hydrogel", "up", 60.0, 35.0, 33.0), ("emulsion", "down", 25.0, 33.0, 33.0)],
+    [
+        ("emulsion", "up", 30.0, 34.0, 34.0),
+        ("hydrogel", "down", 45.0, 32.0, 35.0),
+        ("hydrogel", "up", 60.0, 35.0, 33.0),
+        ("emulsion", "down", 25.0, 33.0, 33.0),
+    ],
 )
 def test_walls_exit_and_flow_of_empty_hopper(look, flow, w, left, right):
-    hopper, frame = make_hopper((512, 512), exit_width=w, wall_angle_deg=left,
-                                right_wall_angle_deg=right, flow=flow)
-    img = draw_frame(np.array([-99.0]), np.array([-99.0]), np.array([3.0]), (512, 512),
-                     look=look, hopper=hopper, pixel_frame=frame, noise=0.03, blur=1.2)
+    hopper, frame = make_hopper(
+        (512, 512), exit_width=w, wall_angle_deg=left, right_wall_angle_deg=right, flow=flow
+    )
+    img = draw_frame(
+        np.array([-99.0]),
+        np.array([-99.0]),
+        np.array([3.0]),
+        (512, 512),
+        look=look,
+        hopper=hopper,
+        pixel_frame=frame,
+        noise=0.03,
+        blur=1.2,
+    )
     fit = fit_hopper(img)
     assert fit.pixel_frame.flow == flow
     assert abs(fit.hopper.left_angle_deg - left) < 0.5
@@ -35,15 +49,29 @@ def test_walls_exit_and_flow_of_empty_hopper(look, flow, w, left, right):
 
 def test_flow_override():
     hopper, frame = make_hopper((384, 384), exit_width=30.0, flow="down")
-    img = draw_frame(np.array([-99.0]), np.array([-99.0]), np.array([3.0]), (384, 384),
-                     look="hydrogel", hopper=hopper, pixel_frame=frame)
+    img = draw_frame(
+        np.array([-99.0]),
+        np.array([-99.0]),
+        np.array([3.0]),
+        (384, 384),
+        look="hydrogel",
+        hopper=hopper,
+        pixel_frame=frame,
+    )
     assert fit_hopper(img, flow="up").pixel_frame.flow == "up"
     assert fit_hopper(img).flow_source == "shape"
 
 
 def test_static_image_of_draining_video_gives_w_over_d():
-    sv = synthetic_video((384, 384), look="hydrogel", outcomes=("drained",), diameter=D,
-                         n=50, seed=2, exit_width=2.2 * D)
+    sv = synthetic_video(
+        (384, 384),
+        look="hydrogel",
+        outcomes=("drained",),
+        diameter=D,
+        n=50,
+        seed=2,
+        exit_width=2.2 * D,
+    )
     fit = fit_hopper(static_image(sv.frames).astype(np.uint8))
     # measured 0.04: particles still in the median near the exit bias the corners; the
     # paper's ±0.03 is met on clean hopper images (test above), not yet here
@@ -71,8 +99,9 @@ def test_exit_on_and_between_pixel_rows(style, exit_row):
     frame = PixelFrame(origin_px=(200.3, exit_row), px_per_unit=16.0, flow=flow)
     empty = pd.DataFrame({c: pd.Series(dtype=float) for c in ("t", "particle", "x", "y", "r")})
     options = RenderOptions(style=style, seed=1)
-    image, _ = next(render_frames(empty, hopper, options, view=(frame, (400, 352)),
-                                  times=np.array([0.0])))
+    image, _ = next(
+        render_frames(empty, hopper, options, view=(frame, (400, 352)), times=np.array([0.0]))
+    )
     fit = fit_hopper(image)
     assert abs(fit.exit_width - 32.0) < 0.1
     assert np.allclose(fit.pixel_frame.origin_px, frame.origin_px, atol=0.1)
@@ -105,12 +134,26 @@ def test_exit_clear_frames_picks_frames_without_particles_at_the_corners():
     import pandas as pd
 
     hopper, frame = make_hopper((256, 256), exit_width=30.0, flow="down")
-    img = draw_frame(np.array([-99.0]), np.array([-99.0]), np.array([3.0]), (256, 256),
-                     look="emulsion", hopper=hopper, pixel_frame=frame, noise=0.02)
+    img = draw_frame(
+        np.array([-99.0]),
+        np.array([-99.0]),
+        np.array([3.0]),
+        (256, 256),
+        look="emulsion",
+        hopper=hopper,
+        pixel_frame=frame,
+        noise=0.02,
+    )
     fit = fit_hopper(img)
     cx, cy = fit.left_corner
-    found = pd.DataFrame({"frame": [0, 1, 2, 3], "x": [cx + 5, cx + 60, 10.0, 10.0],
-                          "y": [cy - 5, cy - 60, 10.0, 10.0], "r": [8.0] * 4})
+    found = pd.DataFrame(
+        {
+            "frame": [0, 1, 2, 3],
+            "x": [cx + 5, cx + 60, 10.0, 10.0],
+            "y": [cy - 5, cy - 60, 10.0, 10.0],
+            "r": [8.0] * 4,
+        }
+    )
     # frame 0: a particle at the corner; frame 1: one near it; frames 2-4: far or none
     assert exit_clear_frames(found, fit, 5, reach=20.0).tolist() == [2, 3, 4]
     assert exit_clear_frames(found, fit, 5, reach=20.0, wide=20.0).tolist() == [1, 2, 3, 4]

@@ -107,7 +107,7 @@ def test_contacts_table_forces_follow_the_force_laws(clogged_run):
     pairs = contacts[contacts["kind"] == "pair"]
     assert len(pairs) > 50
     d = np.hypot(pairs["x_i"] - pairs["x_j"], pairs["y_i"] - pairs["y_j"]).to_numpy()
-    s = (final.loc[pairs["i"], "r"].to_numpy() + final.loc[pairs["j"], "r"].to_numpy())
+    s = final.loc[pairs["i"], "r"].to_numpy() + final.loc[pairs["j"], "r"].to_numpy()
     assert np.allclose(pairs["force"], 1.0 * (1 - d / s))
     assert np.all(pairs["i"].to_numpy() < pairs["j"].to_numpy())
     walls = contacts[contacts["kind"] == "wall"]
@@ -120,14 +120,20 @@ def test_contacts_table_forces_follow_the_force_laws(clogged_run):
 def test_write_and_load_run_round_trip(tmp_path, drained_run):
     out = drained_run.write(tmp_path / "run")
     names = {p.name for p in out.iterdir()}
-    assert {"trial.json", "final.parquet", "contacts.parquet", "speeds.csv",
-            "trajectory.parquet"} <= names
+    assert {
+        "trial.json",
+        "final.parquet",
+        "contacts.parquet",
+        "speeds.csv",
+        "trajectory.parquet",
+    } <= names
     back = load_run(out)
     assert back.trial_row == drained_run.trial_row
     assert back.params == drained_run.params and back.hopper == drained_run.hopper
     pd.testing.assert_frame_equal(back.final, drained_run.final, check_dtype=False)
-    pd.testing.assert_frame_equal(back.trajectory.reset_index(drop=True),
-                                  drained_run.trajectory, check_dtype=False)
+    pd.testing.assert_frame_equal(
+        back.trajectory.reset_index(drop=True), drained_run.trajectory, check_dtype=False
+    )
     assert tables.read_provenance(out / "final.parquet")["parameters"]["g"] == 0.1
 
 
@@ -137,8 +143,9 @@ def test_arch_early_stop_gives_the_same_outcome_as_the_exact_criterion():
     for w_over_d in (0.8, 0.85):
         for seed in range(5):
             exact = run_simulation(SimParams(g=0.1, w_over_d=w_over_d, n=100, seed=seed))
-            early = run_simulation(SimParams(g=0.1, w_over_d=w_over_d, n=100, seed=seed,
-                                             stop="arch"))
+            early = run_simulation(
+                SimParams(g=0.1, w_over_d=w_over_d, n=100, seed=seed, stop="arch")
+            )
             for key in ("outcome", "n_remaining", "arch_size"):
                 assert early.trial_row[key] == exact.trial_row[key], (w_over_d, seed, key)
             assert early.trial_row["t_end"] <= exact.trial_row["t_end"]
@@ -163,13 +170,23 @@ def test_hopper_holds_the_pile_and_has_a_lid():
     assert 800 * np.pi * 1.01 / area == pytest.approx(0.85, rel=1e-9)
 
 
-@pytest.mark.parametrize(("kwargs", "word"), [
-    ({"w_over_d": 0.0}, "w_over_d"), ({"w_over_d": -1.0}, "w_over_d"),
-    ({"g": 0.0}, "g"), ({"g": -0.1}, "g"), ({"n": 0}, "n"),
-    ({"wall_angle_deg": 0.0}, "wall_angle"), ({"wall_angle_deg": 90.0}, "wall_angle"),
-    ({"wall_angle_deg": 120.0}, "wall_angle"), ({"wall_force": "sideways"}, "wall_force"),
-    ({"stop": "never"}, "stop"), ({"dt": 0.0}, "dt"), ({"f0": float("nan")}, "f0"),
-])
+@pytest.mark.parametrize(
+    ("kwargs", "word"),
+    [
+        ({"w_over_d": 0.0}, "w_over_d"),
+        ({"w_over_d": -1.0}, "w_over_d"),
+        ({"g": 0.0}, "g"),
+        ({"g": -0.1}, "g"),
+        ({"n": 0}, "n"),
+        ({"wall_angle_deg": 0.0}, "wall_angle"),
+        ({"wall_angle_deg": 90.0}, "wall_angle"),
+        ({"wall_angle_deg": 120.0}, "wall_angle"),
+        ({"wall_force": "sideways"}, "wall_force"),
+        ({"stop": "never"}, "stop"),
+        ({"dt": 0.0}, "dt"),
+        ({"f0": float("nan")}, "f0"),
+    ],
+)
 def test_bad_parameters_are_a_clear_error(kwargs, word):
     base = {"g": 0.1, "w_over_d": 1.0}
     with pytest.raises(ParameterError, match=word):

@@ -13,9 +13,25 @@ NO_WALLS = np.empty((0, 4))
 NO_NORMALS = np.empty((0, 2))
 
 
-def advance(x, y, r, *, steps, dt, gravity=0.0, f0=1.0, b=1.0, c=1.0, segs=NO_WALLS,
-            normals=NO_NORMALS, wall_mode=kernels.WALL_CORNER, vx=None, vy=None,
-            still_speed=0.0, remove=False):
+def advance(
+    x,
+    y,
+    r,
+    *,
+    steps,
+    dt,
+    gravity=0.0,
+    f0=1.0,
+    b=1.0,
+    c=1.0,
+    segs=NO_WALLS,
+    normals=NO_NORMALS,
+    wall_mode=kernels.WALL_CORNER,
+    vx=None,
+    vy=None,
+    still_speed=0.0,
+    remove=False,
+):
     """Run the kernel on copies of the arrays; returns x, y, vx, vy, code, steps taken."""
     x = np.array(x, dtype=float)
     y = np.array(y, dtype=float)
@@ -25,30 +41,66 @@ def advance(x, y, r, *, steps, dt, gravity=0.0, f0=1.0, b=1.0, c=1.0, segs=NO_WA
     alive = np.ones(len(x), dtype=np.bool_)
     log = np.empty((2, 4))
     code, done, _, _, _ = kernels.advance(
-        x, y, r, vx, vy, alive, np.ascontiguousarray(segs, dtype=float),
-        np.ascontiguousarray(normals, dtype=float), wall_mode, f0, gravity, b, c, dt, -1e9,
-        remove, steps, still_speed, 0.3, steps + 1, 0, log,
+        x,
+        y,
+        r,
+        vx,
+        vy,
+        alive,
+        np.ascontiguousarray(segs, dtype=float),
+        np.ascontiguousarray(normals, dtype=float),
+        wall_mode,
+        f0,
+        gravity,
+        b,
+        c,
+        dt,
+        -1e9,
+        remove,
+        steps,
+        still_speed,
+        0.3,
+        steps + 1,
+        0,
+        log,
     )
     return x, y, vx, vy, code, done
 
 
-def kernel_velocities(x, y, r, vx_prev, vy_prev, segs, normals, *, wall_mode, f0, gravity,
-                      b, c):
+def kernel_velocities(x, y, r, vx_prev, vy_prev, segs, normals, *, wall_mode, f0, gravity, b, c):
     n = len(x)
     act = np.arange(n, dtype=np.int64)
     lists = kernels.build_lists(x, y, r, act, segs, 0.3)
     out_vx, out_vy = np.zeros(n), np.zeros(n)
     work = [np.zeros(n) for _ in range(5)]
-    kernels.velocities(x, y, r, vx_prev, vy_prev, act, *lists, segs, normals, wall_mode, f0,
-                       gravity, b, c, out_vx, out_vy, *work)
+    kernels.velocities(
+        x,
+        y,
+        r,
+        vx_prev,
+        vy_prev,
+        act,
+        *lists,
+        segs,
+        normals,
+        wall_mode,
+        f0,
+        gravity,
+        b,
+        c,
+        out_vx,
+        out_vy,
+        *work,
+    )
     return out_vx, out_vy
 
 
 def dense_configuration(n=150, seed=3):
     """Random droplets in a hopper, strongly overlapping, with random previous velocities."""
     rng = np.random.default_rng(seed)
-    hopper = Hopper(exit_width=1.8, wall_angle_deg=34.0, funnel_height=12.0, box_height=6.0,
-                    lid=True)
+    hopper = Hopper(
+        exit_width=1.8, wall_angle_deg=34.0, funnel_height=12.0, box_height=6.0, lid=True
+    )
     r = rng.normal(1.0, 0.1, n)
     y = rng.uniform(-0.8, hopper.top_y - 0.2, n)
     left, right = hopper.x_limits_at(y)
@@ -56,12 +108,14 @@ def dense_configuration(n=150, seed=3):
     return x, y, r, rng.normal(0, 0.05, n), rng.normal(0, 0.05, n), hopper
 
 
-@pytest.mark.parametrize(("rho_g", "c", "radius"), [(0.1, 1.0, 1.0), (1e-4, 1.0, 1.3),
-                                                     (2.5, 0.7, 0.8)])
+@pytest.mark.parametrize(
+    ("rho_g", "c", "radius"), [(0.1, 1.0, 1.0), (1e-4, 1.0, 1.3), (2.5, 0.7, 0.8)]
+)
 def test_isolated_droplet_falls_at_terminal_velocity(rho_g, c, radius):
     dt = 0.1
-    x, y, vx, vy, code, done = advance([0.0], [0.0], [radius], steps=50, dt=dt,
-                                       gravity=-rho_g, c=c)
+    x, y, vx, vy, code, done = advance(
+        [0.0], [0.0], [radius], steps=50, dt=dt, gravity=-rho_g, c=c
+    )
     assert done == 50 and code == kernels.STEPS_DONE
     terminal = rho_g / c
     assert abs(vy[0] + terminal) / terminal < 1e-9
@@ -94,8 +148,9 @@ def test_separation_follows_the_analytic_exponential_without_pair_viscosity():
     s = 2 * radius
     d0 = 1.4
     t_end = 3.0
-    x, _, _, _, _, _ = advance([0.0, d0], [0.0, 0.0], [radius, radius], steps=300,
-                               dt=0.01, b=0.0, f0=f0, c=c)
+    x, _, _, _, _, _ = advance(
+        [0.0, d0], [0.0, 0.0], [radius, radius], steps=300, dt=0.01, b=0.0, f0=f0, c=c
+    )
     expected = s - (s - d0) * np.exp(-2 * f0 * t_end / (s * c * radius**2))
     assert x[1] - x[0] == pytest.approx(expected, rel=1e-9)
 
@@ -104,15 +159,17 @@ def test_contact_forces_sum_to_zero_newtons_third_law():
     # b = 0, no walls, no gravity: sum_i c R_i^2 v_i is the sum of all contact forces.
     x, y, r, vx, vy, _ = dense_configuration()
     c = 1.0
-    ux, uy = kernel_velocities(x, y, r, vx, vy, NO_WALLS, NO_NORMALS, wall_mode=0, f0=1.0,
-                               gravity=0.0, b=0.0, c=c)
+    ux, uy = kernel_velocities(
+        x, y, r, vx, vy, NO_WALLS, NO_NORMALS, wall_mode=0, f0=1.0, gravity=0.0, b=0.0, c=c
+    )
     fx, fy = c * r**2 * ux, c * r**2 * uy
     scale = np.abs(fx).sum() + np.abs(fy).sum()
     assert scale > 10.0  # a really dense configuration
     assert abs(fx.sum()) < 1e-13 * scale and abs(fy.sum()) < 1e-13 * scale
     # And the contacts table of the same state pairs equal and opposite forces.
-    pairs, _ = kernels.contact_forces(x, y, r, np.ones(len(x), dtype=np.bool_), NO_WALLS,
-                                      NO_NORMALS, 0, 1.0)
+    pairs, _ = kernels.contact_forces(
+        x, y, r, np.ones(len(x), dtype=np.bool_), NO_WALLS, NO_NORMALS, 0, 1.0
+    )
     net = np.zeros((len(x), 2))
     np.add.at(net, pairs[:, 0].astype(int), pairs[:, 2:4])
     np.add.at(net, pairs[:, 1].astype(int), -pairs[:, 2:4])
@@ -142,19 +199,22 @@ def test_kernel_trajectory_matches_the_naive_version_across_list_rebuilds():
     x = rng.uniform(left + 1.0, right - 1.0)
     segs, normals = hopper.segments, hopper.inward_normals
     steps, dt, g = 300, 0.1, 0.3
-    kx, ky, kvx, kvy, _, _ = advance(x, y, r, steps=steps, dt=dt, gravity=-g, segs=segs,
-                                     normals=normals)
+    kx, ky, kvx, kvy, _, _ = advance(
+        x, y, r, steps=steps, dt=dt, gravity=-g, segs=segs, normals=normals
+    )
     nx_, ny_, nvx, nvy = x.copy(), y.copy(), np.zeros(n), np.zeros(n)
     for _ in range(steps):
-        nx_, ny_, nvx, nvy = reference.rk4_step(nx_, ny_, r, nvx, nvy, segs, normals, dt,
-                                                gravity=-g)
+        nx_, ny_, nvx, nvy = reference.rk4_step(
+            nx_, ny_, r, nvx, nvy, segs, normals, dt, gravity=-g
+        )
     assert np.max(np.abs(ky - y)) > 5.0  # everything really moved
     assert np.allclose(kx, nx_, atol=1e-9) and np.allclose(ky, ny_, atol=1e-9)
     assert np.allclose(kvx, nvx, atol=1e-9) and np.allclose(kvy, nvy, atol=1e-9)
 
 
-@pytest.mark.parametrize(("g", "f0", "radius"), [(0.1, 1.0, 1.0), (0.01, 1.0, 1.0),
-                                                 (10.0, 1.0, 1.0), (0.05, 2.0, 1.2)])
+@pytest.mark.parametrize(
+    ("g", "f0", "radius"), [(0.1, 1.0, 1.0), (0.01, 1.0, 1.0), (10.0, 1.0, 1.0), (0.05, 2.0, 1.2)]
+)
 @pytest.mark.parametrize("wall_mode", [kernels.WALL_CORNER, kernels.WALL_NORMAL])
 def test_droplet_resting_on_a_flat_wall(g, f0, radius, wall_mode):
     # F0 (1/h - 1/R) = g R^2 at rest, so h = 1 / (1/R + g R^2 / F0); for R = 1 the
@@ -165,9 +225,19 @@ def test_droplet_resting_on_a_flat_wall(g, f0, radius, wall_mode):
     dt = min(0.1, 0.5 / stiffness)
     segs = np.array([[-20.0, 0.0, 20.0, 0.0]])
     normals = np.array([[0.0, 1.0]])
-    x, y, _, _, code, _ = advance([0.3], [radius], [radius], steps=200000, dt=dt,
-                                   gravity=-g, f0=f0, segs=segs, normals=normals,
-                                   wall_mode=wall_mode, still_speed=1e-13 * g)
+    x, y, _, _, code, _ = advance(
+        [0.3],
+        [radius],
+        [radius],
+        steps=200000,
+        dt=dt,
+        gravity=-g,
+        f0=f0,
+        segs=segs,
+        normals=normals,
+        wall_mode=wall_mode,
+        still_speed=1e-13 * g,
+    )
     assert code == kernels.STILL
     assert y[0] == pytest.approx(h, rel=1e-10)
     if radius == 1.0:
@@ -201,8 +271,9 @@ def _exact_solution(x, y, r, *, t_end, gravity, b, c, f0):
         matrix = np.diag(c * r**2 + b * touching.sum(axis=1)) - b * touching
         return np.concatenate([np.linalg.solve(matrix, fx), np.linalg.solve(matrix, fy)])
 
-    sol = solve_ivp(rhs, (0.0, t_end), np.concatenate([x, y]), method="DOP853", rtol=1e-13,
-                    atol=1e-14)
+    sol = solve_ivp(
+        rhs, (0.0, t_end), np.concatenate([x, y]), method="DOP853", rtol=1e-13, atol=1e-14
+    )
     return sol.y[:n, -1], sol.y[n:, -1]
 
 
@@ -214,8 +285,10 @@ def _errors(b, dts, t_end=1.2):
     for dt in dts:
         x, y, _, _, _, _ = advance(x0, y0, r, steps=round(t_end / dt), dt=dt, **model)
         # The three contacts stay open over the interval (no kink in the forces).
-        assert np.all(np.hypot(x[:, None] - x, y[:, None] - y)[np.triu_indices(3, 1)]
-                      < (r[:, None] + r)[np.triu_indices(3, 1)])
+        assert np.all(
+            np.hypot(x[:, None] - x, y[:, None] - y)[np.triu_indices(3, 1)]
+            < (r[:, None] + r)[np.triu_indices(3, 1)]
+        )
         errors.append(np.max(np.hypot(x - ex, y - ey)))
     return np.array(errors)
 

@@ -10,8 +10,9 @@ from clogkit.vision.trial import split_trials
 
 
 def test_link_recovers_truth_ids():
-    sv = synthetic_video((256, 256), look="hydrogel", outcomes=("drained",), diameter=20.0,
-                         n=40, seed=1)
+    sv = synthetic_video(
+        (256, 256), look="hydrogel", outcomes=("drained",), diameter=20.0, n=40, seed=1
+    )
     truth = sv.truth.rename(columns={"particle": "true_id"})
     tracks = velocities(link(truth[["frame", "x", "y", "r", "true_id"]], 12.0, predict=False))
     # link accuracy: consecutive sightings of one true particle keep one track id
@@ -25,17 +26,36 @@ def test_link_recovers_truth_ids():
 
 
 def test_split_three_refills():
-    counts = np.concatenate([np.linspace(100, 0, 40), np.zeros(5), np.full(3, 100),
-                             np.linspace(100, 60, 30), np.full(20, 60), np.full(2, 100),
-                             np.linspace(100, 10, 30)]).round().astype(int)
+    counts = (
+        np.concatenate(
+            [
+                np.linspace(100, 0, 40),
+                np.zeros(5),
+                np.full(3, 100),
+                np.linspace(100, 60, 30),
+                np.full(20, 60),
+                np.full(2, 100),
+                np.linspace(100, 10, 30),
+            ]
+        )
+        .round()
+        .astype(int)
+    )
     segments = split_trials(counts)
     assert len(segments) == 3
     assert segments[1][0] == 45 and segments[2][0] == 98
 
 
 def test_drained_video_end_to_end():
-    sv = synthetic_video((256, 256), look="hydrogel", outcomes=("drained",), diameter=20.0,
-                         n=30, seed=4, exit_width=2.4 * 20)
+    sv = synthetic_video(
+        (256, 256),
+        look="hydrogel",
+        outcomes=("drained",),
+        diameter=20.0,
+        n=30,
+        seed=4,
+        exit_width=2.4 * 20,
+    )
     res = analyze_frames(sv.frames, fps=10.0, options=AnalyzeOptions())
     assert len(res.trials) == 1
     tr = res.trials[0]
@@ -45,8 +65,16 @@ def test_drained_video_end_to_end():
 
 
 def test_three_drained_trials_split():
-    sv = synthetic_video((224, 224), look="hydrogel", outcomes=("drained",) * 3,
-                         diameter=20.0, n=20, seed=6, exit_width=2.4 * 20, settle_frames=8)
+    sv = synthetic_video(
+        (224, 224),
+        look="hydrogel",
+        outcomes=("drained",) * 3,
+        diameter=20.0,
+        n=20,
+        seed=6,
+        exit_width=2.4 * 20,
+        settle_frames=8,
+    )
     res = analyze_frames(sv.frames, fps=10.0, options=AnalyzeOptions())
     assert [t.outcome for t in res.trials] == ["drained"] * 3
     truth_ends = sv.trials["drain_frame"].to_numpy()
@@ -70,8 +98,16 @@ def test_split_ignores_flicker_near_the_exit():
 
 
 def test_clogged_video_final_state_and_arch():
-    sv = synthetic_video((256, 256), look="emulsion", outcomes=("clogged",), diameter=20.0,
-                         n=20, seed=5, exit_width=1.4 * 20.0, settle_frames=12)
+    sv = synthetic_video(
+        (256, 256),
+        look="emulsion",
+        outcomes=("clogged",),
+        diameter=20.0,
+        n=20,
+        seed=5,
+        exit_width=1.4 * 20.0,
+        settle_frames=12,
+    )
     res = analyze_frames(sv.frames, fps=10.0, options=AnalyzeOptions())
     truth = sv.trials.iloc[0]
     assert len(res.trials) == 1
@@ -93,6 +129,6 @@ def test_a_trial_ended_by_unclogging_keeps_its_clogged_final_state():
     opened = np.zeros(3)
     refill = np.linspace(120, 0, 40).round()  # second trial drains gradually to empty
     counts = np.concatenate([drain, clog, opened, refill, np.zeros(10)]).astype(int)
-    (a1, b1), (a2, b2) = split_trials(counts)
+    (_, b1), (a2, b2) = split_trials(counts)
     assert counts[b1] == 60 and b1 >= 30 + 15 - 2  # ends on the clogged pile
     assert a2 >= 30 + 15 + 3 and b2 == len(counts) - 1  # a drained trial keeps its end

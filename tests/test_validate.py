@@ -9,11 +9,26 @@ from clogkit.validate import cases, detection_scores, summarise, validate
 
 
 def _row(**over):
-    row = {"trial": "t", "style": "emulsion", "outcome_true": "clogged", "arch_true": 1,
-           "n_true": 100, "d_true": 16.0, "w_over_d_true": 0.6, "angle_true": 34.0,
-           "n_trials": 1, "outcome_meas": "clogged", "arch_meas": 1.0, "n_meas": 100.0,
-           "d_meas": 16.1, "w_over_d_meas": 0.61, "angle_meas": 34.1, "recall": 1.0,
-           "precision": 1.0, "centre_error": 0.01}
+    row = {
+        "trial": "t",
+        "style": "emulsion",
+        "outcome_true": "clogged",
+        "arch_true": 1,
+        "n_true": 100,
+        "d_true": 16.0,
+        "w_over_d_true": 0.6,
+        "angle_true": 34.0,
+        "n_trials": 1,
+        "outcome_meas": "clogged",
+        "arch_meas": 1.0,
+        "n_meas": 100.0,
+        "d_meas": 16.1,
+        "w_over_d_meas": 0.61,
+        "angle_meas": 34.1,
+        "recall": 1.0,
+        "precision": 1.0,
+        "centre_error": 0.01,
+    }
     row.update(over)
     return row
 
@@ -21,11 +36,17 @@ def _row(**over):
 def test_summary_applies_every_target():
     summary, failed = summarise(pd.DataFrame([_row()]))
     assert failed == [] and all(s["passed"] for s in summary.values())
-    for over, name in [({"outcome_meas": "drained"}, "outcome"), ({"arch_meas": 2.0}, "arch"),
-                       ({"n_meas": 102.0}, "n"), ({"d_meas": 16.5}, "d"),
-                       ({"w_over_d_meas": 0.64}, "w_over_d"), ({"angle_meas": 34.6}, "angle"),
-                       ({"recall": 0.98}, "recall"), ({"precision": 0.98}, "precision"),
-                       ({"centre_error": 0.06}, "centre_error")]:
+    for over, name in [
+        ({"outcome_meas": "drained"}, "outcome"),
+        ({"arch_meas": 2.0}, "arch"),
+        ({"n_meas": 102.0}, "n"),
+        ({"d_meas": 16.5}, "d"),
+        ({"w_over_d_meas": 0.64}, "w_over_d"),
+        ({"angle_meas": 34.6}, "angle"),
+        ({"recall": 0.98}, "recall"),
+        ({"precision": 0.98}, "precision"),
+        ({"centre_error": 0.06}, "centre_error"),
+    ]:
         _, failed = summarise(pd.DataFrame([_row(), _row(**over)]))
         assert name in failed, name
     # a trial that could not be measured fails the measured targets
@@ -34,10 +55,17 @@ def test_summary_applies_every_target():
 
 
 def test_detection_scores_on_known_points():
-    truth = pd.DataFrame({"x": [10.0, 40.0, 70.0], "y": [10.0, 10.0, 10.0],
-                          "r": [8.0] * 3, "in_view": [True, True, False]})
-    found = pd.DataFrame({"x": [10.5, 40.0, 100.0], "y": [10.0, 10.0, 50.0],
-                          "edge": [False, False, False]})
+    truth = pd.DataFrame(
+        {
+            "x": [10.0, 40.0, 70.0],
+            "y": [10.0, 10.0, 10.0],
+            "r": [8.0] * 3,
+            "in_view": [True, True, False],
+        }
+    )
+    found = pd.DataFrame(
+        {"x": [10.5, 40.0, 100.0], "y": [10.0, 10.0, 50.0], "edge": [False, False, False]}
+    )
     s = detection_scores(found, truth, 16.0)
     assert s["recall"] == 1.0
     assert s["precision"] == pytest.approx(2 / 3)

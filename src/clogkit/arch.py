@@ -53,7 +53,11 @@ def contact_pairs(
 
 
 def wall_contacts(
-    x: np.ndarray, y: np.ndarray, r: np.ndarray, hopper: Hopper, *,
+    x: np.ndarray,
+    y: np.ndarray,
+    r: np.ndarray,
+    hopper: Hopper,
+    *,
     contact_tolerance: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Whether each particle touches the left and the right inclined wall (two bool arrays)."""
@@ -64,7 +68,11 @@ def wall_contacts(
 
 
 def find_arch(
-    x: np.ndarray, y: np.ndarray, r: np.ndarray, hopper: Hopper, *,
+    x: np.ndarray,
+    y: np.ndarray,
+    r: np.ndarray,
+    hopper: Hopper,
+    *,
     contact_tolerance: float = 0.0,
 ) -> np.ndarray:
     """Indices of the particles of the lowest chain spanning the exit (see module doc).

@@ -306,8 +306,20 @@ def _fixed_project(x, y, r, mobile) -> None:
         y[free] += np.sum(push * dy / dist, axis=1)
 
 
-def _relax(x, y, r, mobile, hopper, *, sweeps, gravity_step, rng, jitter=0.0,
-           closed_exit=False, lower_bound=None):
+def _relax(
+    x,
+    y,
+    r,
+    mobile,
+    hopper,
+    *,
+    sweeps,
+    gravity_step,
+    rng,
+    jitter=0.0,
+    closed_exit=False,
+    lower_bound=None,
+):
     for _ in range(sweeps):
         if gravity_step:
             y[mobile] -= gravity_step
@@ -394,10 +406,20 @@ def pack_disks(
         k = int(np.argmin(lowness))
         radii[k] = big * mean_radius
     mobile = np.ones(n, dtype=bool)
-    _relax(x, y, radii, mobile, hopper, sweeps=sweeps, gravity_step=0.05 * mean_radius,
-           rng=rng, closed_exit=True)
-    _relax(x, y, radii, mobile, hopper, sweeps=6 * sweeps, gravity_step=0.0, rng=rng,
-           closed_exit=True)
+    _relax(
+        x,
+        y,
+        radii,
+        mobile,
+        hopper,
+        sweeps=sweeps,
+        gravity_step=0.05 * mean_radius,
+        rng=rng,
+        closed_exit=True,
+    )
+    _relax(
+        x, y, radii, mobile, hopper, sweeps=6 * sweeps, gravity_step=0.0, rng=rng, closed_exit=True
+    )
     order = np.argsort(y)
     return pd.DataFrame({"x": x[order], "y": y[order], "r": radii[order]})
 
@@ -478,11 +500,7 @@ def draw_frame(
         inner = rr * (1.0 - p["rim_width"])
         cover_in = np.clip(inner - dd + 0.5, 0.0, 1.0)
         interior = p["interior"] + p["centre_boost"] * (1 - np.clip(rho, 0, 1) ** 2)
-        img = (
-            p["background"] * (1 - cover)
-            + p["rim"] * (cover - cover_in)
-            + interior * cover_in
-        )
+        img = p["background"] * (1 - cover) + p["rim"] * (cover - cover_in) + interior * cover_in
         if hopper is not None:
             mat = _material_mask(hopper, pixel_frame, (height, width))
             img = img * (1 - mat) + p["material"] * mat
@@ -583,8 +601,13 @@ def synthetic_frame(
     if polydispersity is None:
         polydispersity = 0.03 if look == "emulsion" else 0.04
     exit_width = 1.5 * diameter if exit_width is None else exit_width
-    hopper, frame = make_hopper(shape, exit_width=exit_width, wall_angle_deg=wall_angle_deg,
-                                right_wall_angle_deg=right_wall_angle_deg, flow=flow)
+    hopper, frame = make_hopper(
+        shape,
+        exit_width=exit_width,
+        wall_angle_deg=wall_angle_deg,
+        right_wall_angle_deg=right_wall_angle_deg,
+        flow=flow,
+    )
     r0 = diameter / 2
     if n is None:
         upstream_room = frame.origin_px[1] if flow == "down" else shape[0] - 1 - frame.origin_px[1]
@@ -598,8 +621,19 @@ def synthetic_frame(
     x, y, r = pix[:, 0], pix[:, 1], pile["r"].to_numpy()
     visible = (x >= 0) & (x <= shape[1] - 1) & (y >= 0) & (y <= shape[0] - 1)
     x, y, r = x[visible], y[visible], r[visible]
-    image = draw_frame(x, y, r, shape, look=look, hopper=hopper, pixel_frame=frame,
-                       noise=noise, blur=blur, illumination=illumination, seed=seed)
+    image = draw_frame(
+        x,
+        y,
+        r,
+        shape,
+        look=look,
+        hopper=hopper,
+        pixel_frame=frame,
+        noise=noise,
+        blur=blur,
+        illumination=illumination,
+        seed=seed,
+    )
     truth = _truth_table(x, y, r, shape, hopper, frame)
     return SyntheticFrame(image=image, truth=truth, hopper=hopper, pixel_frame=frame, look=look)
 
@@ -631,14 +665,17 @@ def scatter_frame(
         rr = diameter / 2 * (1 + polydispersity * rng.standard_normal())
         cx = rng.uniform(rr, shape[1] - 1 - rr)
         cy = rng.uniform(rr, shape[0] - 1 - rr)
-        if all((cx - a) ** 2 + (cy - b) ** 2 > (rr + c + 0.3 * diameter) ** 2
-               for a, b, c in zip(xs, ys, rs)):
+        if all(
+            (cx - a) ** 2 + (cy - b) ** 2 > (rr + c + 0.3 * diameter) ** 2
+            for a, b, c in zip(xs, ys, rs)
+        ):
             xs.append(cx)
             ys.append(cy)
             rs.append(rr)
     x, y, r = np.array(xs), np.array(ys), np.array(rs)
-    image = draw_frame(x, y, r, shape, look=look, noise=noise, blur=blur,
-                       illumination=illumination, seed=seed)
+    image = draw_frame(
+        x, y, r, shape, look=look, noise=noise, blur=blur, illumination=illumination, seed=seed
+    )
     edge = (x - r < -0.5) | (y - r < -0.5) | (x + r > shape[1] - 0.5) | (y + r > shape[0] - 0.5)
     return image, pd.DataFrame({"x": x, "y": y, "r": r, "edge": edge})
 
@@ -685,8 +722,12 @@ def arch_positions(hopper: Hopper, radii: np.ndarray) -> np.ndarray:
     if k > 1 and (foot_l < 0 or foot_r < 0):
         # the end disks rest on the exit corners: xr - xl = chain + both corner offsets
         def excess(hh):
-            return (xr - xl) - chain - math.sqrt(max(radii[0] ** 2 - hh**2, 0.0)) - math.sqrt(
-                max(radii[-1] ** 2 - hh**2, 0.0))
+            return (
+                (xr - xl)
+                - chain
+                - math.sqrt(max(radii[0] ** 2 - hh**2, 0.0))
+                - math.sqrt(max(radii[-1] ** 2 - hh**2, 0.0))
+            )
 
         top = min(radii[0], radii[-1])
         if excess(0.0) > 0:
@@ -776,8 +817,9 @@ def synthetic_video(
             raise ParameterError(f"outcome must be drained or clogged, got {o!r}")
     if exit_width is None:
         exit_width = (2.2 if all(o == "drained" for o in outcomes) else 1.3) * diameter
-    hopper, frame = make_hopper(shape, exit_width=exit_width, wall_angle_deg=wall_angle_deg,
-                                flow=flow)
+    hopper, frame = make_hopper(
+        shape, exit_width=exit_width, wall_angle_deg=wall_angle_deg, flow=flow
+    )
     rng = np.random.default_rng(seed)
     r0 = diameter / 2
     step = speed * diameter
@@ -842,17 +884,40 @@ def synthetic_video(
                 n_initial = count
             # record and draw this frame
             pix = frame.to_pixels(hxy)
-            vis = (pix[:, 0] >= 0) & (pix[:, 0] <= shape[1] - 1) & (pix[:, 1] >= 0) & (
-                pix[:, 1] <= shape[0] - 1)
-            frames_truth.append(pd.DataFrame({
-                "frame": frame_index, "particle": ids[active][vis], "trial": trial_no,
-                "x": pix[vis, 0], "y": pix[vis, 1], "r": r[active][vis],
-                "in_hopper": in_h[vis],
-            }))
-            images.append(draw_frame(pix[vis, 0], pix[vis, 1], r[active][vis], shape,
-                                     look=look, hopper=hopper, pixel_frame=frame,
-                                     noise=noise, blur=blur, illumination=illumination,
-                                     seed=int(rng.integers(0, 2**31))))
+            vis = (
+                (pix[:, 0] >= 0)
+                & (pix[:, 0] <= shape[1] - 1)
+                & (pix[:, 1] >= 0)
+                & (pix[:, 1] <= shape[0] - 1)
+            )
+            frames_truth.append(
+                pd.DataFrame(
+                    {
+                        "frame": frame_index,
+                        "particle": ids[active][vis],
+                        "trial": trial_no,
+                        "x": pix[vis, 0],
+                        "y": pix[vis, 1],
+                        "r": r[active][vis],
+                        "in_hopper": in_h[vis],
+                    }
+                )
+            )
+            images.append(
+                draw_frame(
+                    pix[vis, 0],
+                    pix[vis, 1],
+                    r[active][vis],
+                    shape,
+                    look=look,
+                    hopper=hopper,
+                    pixel_frame=frame,
+                    noise=noise,
+                    blur=blur,
+                    illumination=illumination,
+                    seed=int(rng.integers(0, 2**31)),
+                )
+            )
             frame_index += 1
             t += 1
             if outcome == "drained" and count == 0 and drain_frame < 0:
@@ -889,8 +954,11 @@ def synthetic_video(
                 last_cross = frame_index  # the frame about to be drawn shows it crossed
             elif outcome == "drained" and count > 0 and frame_index - last_cross > 4:
                 # a drained trial must not jam: shake the particles near the exit
-                near = active & mobile & (np.hypot(x - hopper.exit_x, y - hopper.exit_y)
-                                          < 3 * diameter)
+                near = (
+                    active
+                    & mobile
+                    & (np.hypot(x - hopper.exit_x, y - hopper.exit_y) < 3 * diameter)
+                )
                 x[near] += rng.normal(0.0, 0.3 * r0, near.sum())
                 y[near] += rng.normal(0.0, 0.3 * r0, near.sum())
                 _walls_project(x, y, r, near, hopper, closed_exit=False)
@@ -899,18 +967,20 @@ def synthetic_video(
         hxy = np.column_stack([x[active], y[active]])
         n_remaining = int(hopper.contains(hxy).sum())
         end_frame = frame_index - 1
-        trial_rows.append({
-            "trial": trial_no,
-            "start_frame": start_frame,
-            "end_frame": end_frame,
-            "outcome": outcome,
-            "clog_frame": last_cross if outcome == "clogged" else -1,
-            "drain_frame": drain_frame,
-            "n_initial": n_initial,
-            "n_remaining": 0 if outcome == "drained" else n_remaining,
-            "arch_size": len(arch_ids),
-            "arch": arch_ids,
-        })
+        trial_rows.append(
+            {
+                "trial": trial_no,
+                "start_frame": start_frame,
+                "end_frame": end_frame,
+                "outcome": outcome,
+                "clog_frame": last_cross if outcome == "clogged" else -1,
+                "drain_frame": drain_frame,
+                "n_initial": n_initial,
+                "n_remaining": 0 if outcome == "drained" else n_remaining,
+                "arch_size": len(arch_ids),
+                "arch": arch_ids,
+            }
+        )
         # gap before the next refill (the hopper as it is)
         if trial_no < len(outcomes) - 1:
             for _ in range(gap_frames):

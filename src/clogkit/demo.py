@@ -39,9 +39,12 @@ def default_sample_dir() -> Path:
         candidate = parent / "sample_data"
         if (candidate / "videos").is_dir():
             return candidate
-    raise InputError("sample_data", "the bundled sample data was not found next to the "
-                     "clogkit sources; pass --sample-data PATH "
-                     "(or run python sample_data/make_sample_data.py)")
+    raise InputError(
+        "sample_data",
+        "the bundled sample data was not found next to the "
+        "clogkit sources; pass --sample-data PATH "
+        "(or run python sample_data/make_sample_data.py)",
+    )
 
 
 @dataclass
@@ -69,12 +72,17 @@ def _savefig(ax, path: Path) -> Path:
 def _analyse_videos(sample: Path, out: Path, result: DemoResult, workers: int) -> pd.DataFrame:
     from clogkit.vision.analyze import AnalyzeOptions, analyze_paths
 
-    trials, failures = analyze_paths([sample / "videos"], out / "videos",
-                                     options=AnalyzeOptions(),
-                                     metadata_path=sample / "metadata.csv", workers=workers,
-                                     progress=True)
-    result.failures.extend(f"{source}: {' '.join(str(error).split())}"
-                           for source, error in failures)
+    trials, failures = analyze_paths(
+        [sample / "videos"],
+        out / "videos",
+        options=AnalyzeOptions(),
+        metadata_path=sample / "metadata.csv",
+        workers=workers,
+        progress=True,
+    )
+    result.failures.extend(
+        f"{source}: {' '.join(str(error).split())}" for source, error in failures
+    )
     if trials is None:
         raise ClogkitError("no sample video could be analysed: " + "; ".join(result.failures))
     result.files["trials table"] = out / "videos" / "trials.csv"
@@ -95,8 +103,11 @@ def _pclog(sample: Path, trials: pd.DataFrame, out: Path, result: DemoResult) ->
     points = [paper]
     finished = trials[trials["outcome"].isin(["clogged", "drained"])]
     if len(finished):
-        videos = pclog_table(finished.assign(series="sample videos, " + finished["material"]),
-                             by=["series"], bins="auto")
+        videos = pclog_table(
+            finished.assign(series="sample videos, " + finished["material"]),
+            by=["series"],
+            bins="auto",
+        )
         points.append(videos)
     pclog = pd.concat(points, ignore_index=True)
     fits, failures = fit_pclog(pclog, by=["series"], method="ls")
@@ -127,34 +138,61 @@ def _rheometer(sample: Path, out: Path, result: DemoResult) -> tuple[float, floa
     from clogkit.rheo.repeats import summarize
 
     folder = sample / "rheometer"
-    poisson = [fit_poisson_table(read_strain_table(p), source=str(p))
-               for p in sorted(folder.glob("poisson_cube*.csv"))]
+    poisson = [
+        fit_poisson_table(read_strain_table(p), source=str(p))
+        for p in sorted(folder.glob("poisson_cube*.csv"))
+    ]
     nu = summarize(f.nu for f in poisson)
-    hertz = [fit_hertz_table(read_rheometer(p, require=("normal_force",)), nu=nu.mean,
-                             diameter=BEAD_DIAMETER, source=str(p))
-             for p in sorted(folder.glob("hertz_bead*"))]
+    hertz = [
+        fit_hertz_table(
+            read_rheometer(p, require=("normal_force",)),
+            nu=nu.mean,
+            diameter=BEAD_DIAMETER,
+            source=str(p),
+        )
+        for p in sorted(folder.glob("hertz_bead*"))
+    ]
     E = summarize(f.E for f in hertz)
-    friction = [fit_friction_table(read_rheometer(p, require=("torque", "normal_force")),
-                                   radius=FRICTION_RADIUS, source=str(p))
-                for p in sorted(folder.glob("friction_pair*"))]
+    friction = [
+        fit_friction_table(
+            read_rheometer(p, require=("torque", "normal_force")),
+            radius=FRICTION_RADIUS,
+            source=str(p),
+        )
+        for p in sorted(folder.glob("friction_pair*"))
+    ]
     mu = summarize(f.mu for f in friction)
     table = pd.DataFrame(
-        [{"file": Path(f.source).name, "quantity": "E_Pa", "value": f.E, "error": f.E_err}
-         for f in hertz]
-        + [{"file": Path(f.source).name, "quantity": "nu", "value": f.nu,
-            "error": f.nu_err} for f in poisson]
-        + [{"file": Path(f.source).name, "quantity": "mu", "value": f.mu, "error": f.mu_sd}
-           for f in friction]
+        [
+            {"file": Path(f.source).name, "quantity": "E_Pa", "value": f.E, "error": f.E_err}
+            for f in hertz
+        ]
+        + [
+            {"file": Path(f.source).name, "quantity": "nu", "value": f.nu, "error": f.nu_err}
+            for f in poisson
+        ]
+        + [
+            {"file": Path(f.source).name, "quantity": "mu", "value": f.mu, "error": f.mu_sd}
+            for f in friction
+        ]
     )
     result.files["rheometer fits"] = write_table(
-        table, out / "rheometer.csv",
-        parameters={"nu_used_for_hertz": nu.mean, "diameter_m": BEAD_DIAMETER,
-                    "friction_radius_m": FRICTION_RADIUS})
-    _, axes = plt.subplots(2, 1, figsize=(5.5, 5.0), sharex=True,
-                             gridspec_kw={"height_ratios": [3, 1]})
+        table,
+        out / "rheometer.csv",
+        parameters={
+            "nu_used_for_hertz": nu.mean,
+            "diameter_m": BEAD_DIAMETER,
+            "friction_radius_m": FRICTION_RADIUS,
+        },
+    )
+    _, axes = plt.subplots(
+        2, 1, figsize=(5.5, 5.0), sharex=True, gridspec_kw={"height_ratios": [3, 1]}
+    )
     plot_hertz_fit(hertz[len(hertz) // 2], axes[0], residual_ax=axes[1])
-    axes[0].set_title(f"Hertz fit, {Path(hertz[len(hertz) // 2].source).name}: "
-                      f"E = {hertz[len(hertz) // 2].E / 1e3:.1f} kPa")
+    axes[0].set_title(
+        f"Hertz fit, {Path(hertz[len(hertz) // 2].source).name}: "
+        f"E = {hertz[len(hertz) // 2].E / 1e3:.1f} kPa"
+    )
     result.files["rheometer figure"] = _savefig(axes[0], out / "rheometer.png")
     result.summary.append(
         f"rheometer: E = {E.mean / 1e3:.0f} ± {E.sd / 1e3:.0f} kPa (n = {E.n}), "
@@ -170,8 +208,16 @@ def _softness_and_collapse(sample: Path, out: Path, result: DemoResult, E: float
 
     tilts = np.array(PAPER_TILTS)
     delta = hertz_delta_over_d(E, nu, BEAD_DIAMETER, BEAD_DENSITY, tilt_deg=tilts)
-    softness = pd.DataFrame({"tilt_deg": tilts, "delta_over_d": delta, "E_Pa": E, "nu": nu,
-                             "d_m": BEAD_DIAMETER, "rho_kg_m3": BEAD_DENSITY})
+    softness = pd.DataFrame(
+        {
+            "tilt_deg": tilts,
+            "delta_over_d": delta,
+            "E_Pa": E,
+            "nu": nu,
+            "d_m": BEAD_DIAMETER,
+            "rho_kg_m3": BEAD_DENSITY,
+        }
+    )
     result.files["softness table"] = write_table(softness, out / "softness.csv")
     result.summary.append(
         "softness (Hertz, fitted E and nu): delta/d = "
@@ -180,16 +226,23 @@ def _softness_and_collapse(sample: Path, out: Path, result: DemoResult, E: float
     )
     hydrogel = read_table(sample / "paper_hydrogel_fits.csv")
     hydrogel = hydrogel.drop(columns=["delta_over_d"]).merge(
-        softness[["tilt_deg", "delta_over_d"]], on="tilt_deg", how="left")
-    simulations = with_delta_over_d(read_table(sample / "paper_simulation_fits.csv"),
-                                    kind="simulation", convention="paper")
-    ax = plot_collapse(hydrogel, simulations,
-                       experiment_label="hydrogel (paper fits, δ/d from this demo's E, ν)",
-                       simulation_label="bubble model (paper fits)",
-                       note="simulations at the paper's convention δ/d = 2g/F0")
+        softness[["tilt_deg", "delta_over_d"]], on="tilt_deg", how="left"
+    )
+    simulations = with_delta_over_d(
+        read_table(sample / "paper_simulation_fits.csv"), kind="simulation", convention="paper"
+    )
+    ax = plot_collapse(
+        hydrogel,
+        simulations,
+        experiment_label="hydrogel (paper fits, δ/d from this demo's E, ν)",
+        simulation_label="bubble model (paper fits)",
+        note="simulations at the paper's convention δ/d = 2g/F0",
+    )
     result.files["collapse figure"] = _savefig(ax, out / "collapse.png")
-    points = pd.concat([hydrogel.assign(kind="experiment"),
-                        simulations.assign(kind="simulation")], ignore_index=True)
+    points = pd.concat(
+        [hydrogel.assign(kind="experiment"), simulations.assign(kind="simulation")],
+        ignore_index=True,
+    )
     result.files["collapse points"] = write_table(points, out / "collapse.csv")
 
 

@@ -88,8 +88,12 @@ class ValidationReport:
 
     def to_dict(self) -> dict:
         """Plain values (the table as records)."""
-        return {"table": self.table.to_dict("records"), "summary": self.summary,
-                "passed": self.passed, "failed": list(self.failed)}
+        return {
+            "table": self.table.to_dict("records"),
+            "summary": self.summary,
+            "passed": self.passed,
+            "failed": list(self.failed),
+        }
 
 
 def cases(*, runs: int | None = None, styles=("emulsion", "hydrogel"), quick: bool = False):
@@ -123,22 +127,34 @@ def detection_scores(found: pd.DataFrame, truth: pd.DataFrame, d: float) -> dict
 
     view = truth[truth["in_view"].to_numpy(dtype=bool)]
     if len(view) == 0 and len(found) == 0:
-        return {"n_true": 0, "n_found": 0, "recall": np.nan, "precision": np.nan,
-                "centre_error": np.nan}
+        return {
+            "n_true": 0,
+            "n_found": 0,
+            "recall": np.nan,
+            "precision": np.nan,
+            "centre_error": np.nan,
+        }
     if len(found) == 0:
-        return {"n_true": len(view), "n_found": 0, "recall": 0.0, "precision": np.nan,
-                "centre_error": np.nan}
+        return {
+            "n_true": len(view),
+            "n_found": 0,
+            "recall": 0.0,
+            "precision": np.nan,
+            "centre_error": np.nan,
+        }
     fxy = found[["x", "y"]].to_numpy(dtype=float)
     # one-to-one matching: each true particle to its nearest detection within 0.5 d
-    dist, _ = cKDTree(fxy).query(view[["x", "y"]].to_numpy(dtype=float),
-                                 distance_upper_bound=0.5 * d)
+    dist, _ = cKDTree(fxy).query(
+        view[["x", "y"]].to_numpy(dtype=float), distance_upper_bound=0.5 * d
+    )
     matched = np.isfinite(dist)
     unflagged = found
     if "edge" in found.columns:
         unflagged = found[~found["edge"].to_numpy(dtype=bool)]
     if len(truth) and len(unflagged):
         d2, _ = cKDTree(truth[["x", "y"]].to_numpy(dtype=float)).query(
-            unflagged[["x", "y"]].to_numpy(dtype=float), distance_upper_bound=0.5 * d)
+            unflagged[["x", "y"]].to_numpy(dtype=float), distance_upper_bound=0.5 * d
+        )
         precision = float(np.isfinite(d2).mean())
     else:
         precision = np.nan if len(unflagged) == 0 else 0.0
@@ -161,8 +177,9 @@ def _simulate_and_render(case, folder: Path, *, frames: int):
     run = run_simulation(params)
     name = f"{style}_g{g:g}_w{wd:g}_n{n}_s{seed}"
     video = folder / f"{name}.avi"
-    options = RenderOptions(style=style, px_per_d=PX_PER_D, seed=seed, max_frames=frames,
-                            tail_frames=TAIL_FRAMES)
+    options = RenderOptions(
+        style=style, px_per_d=PX_PER_D, seed=seed, max_frames=frames, tail_frames=TAIL_FRAMES
+    )
     truth = render_run(run, video, options)
     return name, video, truth
 
@@ -183,21 +200,32 @@ def compare_trial(truth: dict, result, rows: list[dict], *, score_frames=3) -> d
         "angle_true": float(t["hopper_angle_deg"]),
     }
     if result is None or not rows:
-        return {**row, "n_trials": 0, "outcome_meas": "error", "arch_meas": np.nan,
-                "n_meas": np.nan, "d_meas": np.nan, "w_over_d_meas": np.nan,
-                "angle_meas": np.nan, "recall": np.nan, "precision": np.nan,
-                "centre_error": np.nan}
+        return {
+            **row,
+            "n_trials": 0,
+            "outcome_meas": "error",
+            "arch_meas": np.nan,
+            "n_meas": np.nan,
+            "d_meas": np.nan,
+            "w_over_d_meas": np.nan,
+            "angle_meas": np.nan,
+            "recall": np.nan,
+            "precision": np.nan,
+            "centre_error": np.nan,
+        }
     main = max(rows, key=lambda r: r["n_initial"])
     arch = main["arch_size"]
-    row.update({
-        "n_trials": len(rows),
-        "outcome_meas": main["outcome"] if len(rows) == 1 else f"{len(rows)} trials",
-        "arch_meas": float(arch) if arch is not None and arch is not pd.NA else np.nan,
-        "n_meas": float(main["n_initial"]),
-        "d_meas": float(main["d"]),
-        "w_over_d_meas": float(main["w_over_d"]),
-        "angle_meas": float(main["hopper_angle_deg"]),
-    })
+    row.update(
+        {
+            "n_trials": len(rows),
+            "outcome_meas": main["outcome"] if len(rows) == 1 else f"{len(rows)} trials",
+            "arch_meas": float(arch) if arch is not None and arch is not pd.NA else np.nan,
+            "n_meas": float(main["n_initial"]),
+            "d_meas": float(main["d"]),
+            "w_over_d_meas": float(main["w_over_d"]),
+            "angle_meas": float(main["hopper_angle_deg"]),
+        }
+    )
     td = truth_detections(truth)
     n_frames = int(t["n_frames"])
     picks = np.unique(np.linspace(0, n_frames - 1, score_frames).round().astype(int))
@@ -212,8 +240,9 @@ def compare_trial(truth: dict, result, rows: list[dict], *, score_frames=3) -> d
         row["recall"] = float(sum(s["recall"] * s["n_true"] for s in scores) / total)
         prec = [s for s in scores if np.isfinite(s["precision"])]
         n_f = sum(s["n_found"] for s in prec)
-        row["precision"] = (float(sum(s["precision"] * s["n_found"] for s in prec) / n_f)
-                            if n_f else np.nan)
+        row["precision"] = (
+            float(sum(s["precision"] * s["n_found"] for s in prec) / n_f) if n_f else np.nan
+        )
         errors = [s["centre_error"] for s in scores if np.isfinite(s["centre_error"])]
         row["centre_error"] = float(np.median(errors)) if errors else np.nan
     else:
@@ -223,6 +252,7 @@ def compare_trial(truth: dict, result, rows: list[dict], *, score_frames=3) -> d
 
 def summarise(table: pd.DataFrame) -> tuple[dict, list[str]]:
     """Per-target aggregate, limit and verdict over the trials of ``table``."""
+
     def ok(x):
         return bool(np.isfinite(x))
 
@@ -240,8 +270,15 @@ def summarise(table: pd.DataFrame) -> tuple[dict, list[str]]:
     out["precision"] = float(table["precision"].min())
     out["centre_error"] = float(table["centre_error"].max())
     # any trial that could not be measured fails every target
-    measured = ["n_meas", "d_meas", "w_over_d_meas", "angle_meas", "recall", "precision",
-                "centre_error"]
+    measured = [
+        "n_meas",
+        "d_meas",
+        "w_over_d_meas",
+        "angle_meas",
+        "recall",
+        "precision",
+        "centre_error",
+    ]
     if table[measured].isna().any().any():
         for k in ("n", "d", "w_over_d", "angle", "recall", "precision", "centre_error"):
             out[k] = np.nan
@@ -258,8 +295,15 @@ def summarise(table: pd.DataFrame) -> tuple[dict, list[str]]:
     return summary, failed
 
 
-def validate(*, runs: int | None = None, styles=("emulsion", "hydrogel"), quick: bool = False,
-             out_dir=None, seed: int = 0, progress=None) -> ValidationReport:
+def validate(
+    *,
+    runs: int | None = None,
+    styles=("emulsion", "hydrogel"),
+    quick: bool = False,
+    out_dir=None,
+    seed: int = 0,
+    progress=None,
+) -> ValidationReport:
     """Simulate, render, analyse and compare; see the module doc.
 
     Parameters
@@ -286,8 +330,10 @@ def validate(*, runs: int | None = None, styles=("emulsion", "hydrogel"), quick:
     from clogkit.io.video import open_video
     from clogkit.vision.analyze import AnalyzeOptions, analyze_video
 
-    todo = [(s, g, wd, n, sd + seed) for s, g, wd, n, sd in
-            cases(runs=runs, styles=tuple(styles), quick=quick)]
+    todo = [
+        (s, g, wd, n, sd + seed)
+        for s, g, wd, n, sd in cases(runs=runs, styles=tuple(styles), quick=quick)
+    ]
     frames = 30 if quick else 40
     tmp = None
     if out_dir is None:
@@ -305,8 +351,9 @@ def validate(*, runs: int | None = None, styles=("emulsion", "hydrogel"), quick:
             note = ""
             try:
                 with open_video(video) as fr:
-                    _, result, trial_rows_ = analyze_video(fr, video, options=options,
-                                                           trial_prefix=name)
+                    _, result, trial_rows_ = analyze_video(
+                        fr, video, options=options, trial_prefix=name
+                    )
             except ClogkitError as exc:
                 note = " ".join(str(exc).split())
             row = compare_trial(truth, result, trial_rows_)
@@ -320,9 +367,16 @@ def validate(*, runs: int | None = None, styles=("emulsion", "hydrogel"), quick:
         if out_dir is not None:
             from clogkit.tables import write_table
 
-            write_table(table, folder / "validation.csv",
-                        parameters={"cases": [list(c) for c in todo], "quick": quick,
-                                    "seed": seed, "summary": summary})
+            write_table(
+                table,
+                folder / "validation.csv",
+                parameters={
+                    "cases": [list(c) for c in todo],
+                    "quick": quick,
+                    "seed": seed,
+                    "summary": summary,
+                },
+            )
     finally:
         if tmp is not None:
             tmp.cleanup()
@@ -333,15 +387,20 @@ def format_table(report: ValidationReport) -> str:
     """The per-trial table and the PASS/FAIL lines, as printed by ``clogkit validate``."""
     t = report.table
     lines = []
-    head = (f"{'trial':<34} {'outcome true/meas':<22} {'arch':>5} {'N true/meas':>12} "
-            f"{'d err':>7} {'w/d true/meas':>14} {'angle':>7} {'recall':>7} {'prec':>6} "
-            f"{'c.err':>6}")
+    head = (
+        f"{'trial':<34} {'outcome true/meas':<22} {'arch':>5} {'N true/meas':>12} "
+        f"{'d err':>7} {'w/d true/meas':>14} {'angle':>7} {'recall':>7} {'prec':>6} "
+        f"{'c.err':>6}"
+    )
     lines.append(head)
     lines.append("-" * len(head))
 
     def f(x, spec):
-        return "nan" if x is None or (isinstance(x, float) and not math.isfinite(x)) else \
-            format(x, spec)
+        return (
+            "nan"
+            if x is None or (isinstance(x, float) and not math.isfinite(x))
+            else format(x, spec)
+        )
 
     for _, r in t.iterrows():
         arch = f"{r['arch_true']}/{f(r['arch_meas'], '.0f')}"
@@ -352,7 +411,8 @@ def format_table(report: ValidationReport) -> str:
             f"{r['trial']:<34} {r['outcome_true'] + '/' + str(r['outcome_meas']):<22} "
             f"{arch:>5} {n:>12} {f(d_err, '+.3f'):>7} {wd:>14} "
             f"{f(r['angle_meas'], '.2f'):>7} {f(r['recall'], '.3f'):>7} "
-            f"{f(r['precision'], '.3f'):>6} {f(r['centre_error'], '.3f'):>6}")
+            f"{f(r['precision'], '.3f'):>6} {f(r['centre_error'], '.3f'):>6}"
+        )
         if r.get("note"):
             lines.append(f"    note: {r['note']}")
     lines.append("")
@@ -363,5 +423,14 @@ def format_table(report: ValidationReport) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["QUICK_CASES", "TARGETS", "ValidationReport", "cases", "compare_trial",
-           "detection_scores", "format_table", "summarise", "validate"]
+__all__ = [
+    "QUICK_CASES",
+    "TARGETS",
+    "ValidationReport",
+    "cases",
+    "compare_trial",
+    "detection_scores",
+    "format_table",
+    "summarise",
+    "validate",
+]

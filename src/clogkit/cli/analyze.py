@@ -7,22 +7,48 @@ import click
 
 @click.command(name="analyze")
 @click.argument("paths", nargs=-1, required=True, type=click.Path())
-@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False),
-              help="Output folder: trials.csv and one folder per source and trial.")
-@click.option("--material", type=click.Choice(["emulsion", "hydrogel", "auto"]), default="auto",
-              show_default=True, help="auto: colour video -> hydrogel, grey -> emulsion.")
+@click.option(
+    "--out",
+    "out_dir",
+    required=True,
+    type=click.Path(file_okay=False),
+    help="Output folder: trials.csv and one folder per source and trial.",
+)
+@click.option(
+    "--material",
+    type=click.Choice(["emulsion", "hydrogel", "auto"]),
+    default="auto",
+    show_default=True,
+    help="auto: colour video -> hydrogel, grey -> emulsion.",
+)
 @click.option("--scale", default=None, help="Length per pixel, e.g. 10.2um or 0.05mm.")
-@click.option("--flow", type=click.Choice(["auto", "up", "down"]), default="auto",
-              show_default=True, help="Image direction of the flow (auto: funnel shape).")
-@click.option("--metadata", "metadata_path", type=click.Path(dir_okay=False), default=None,
-              help="CSV or TOML mapping videos to condition columns (tilt_deg, ...).")
+@click.option(
+    "--flow",
+    type=click.Choice(["auto", "up", "down"]),
+    default="auto",
+    show_default=True,
+    help="Image direction of the flow (auto: funnel shape).",
+)
+@click.option(
+    "--metadata",
+    "metadata_path",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="CSV or TOML mapping videos to condition columns (tilt_deg, ...).",
+)
 @click.option("--diameter", type=float, default=None, help="Particle diameter, px.")
-@click.option("--workers", type=int, default=1, show_default=True,
-              help="Dask worker processes (1: in this process).")
+@click.option(
+    "--workers",
+    type=int,
+    default=1,
+    show_default=True,
+    help="Dask worker processes (1: in this process).",
+)
 @click.option("--scheduler", default=None, help="Address of a running Dask scheduler.")
 @click.option("--json", "as_json", is_flag=True, help="Print each trial row as a JSON line.")
-def command(paths, out_dir, material, scale, flow, metadata_path, diameter, workers,
-            scheduler, as_json):
+def command(
+    paths, out_dir, material, scale, flow, metadata_path, diameter, workers, scheduler, as_json
+):
     """Analyse hopper videos: one row per trial in OUT/trials.csv.
 
     Per trial it writes detections.parquet, tracks.parquet, overlay.png and
@@ -51,15 +77,27 @@ def command(paths, out_dir, material, scale, flow, metadata_path, diameter, work
             click.echo(f"clogkit analyze: error: {reason}", err=True)
         elif as_json:
             for row in result:
-                click.echo(json.dumps(to_jsonable({k: (None if v is pd.NA else v)
-                                                   for k, v in row.items()})))
+                click.echo(
+                    json.dumps(
+                        to_jsonable({k: (None if v is pd.NA else v) for k, v in row.items()})
+                    )
+                )
 
-    table, failures = analyze_paths(paths, out_dir, options=options,
-                                    metadata_path=metadata_path, workers=workers,
-                                    scheduler=scheduler, progress=True, on_source=report)
+    table, failures = analyze_paths(
+        paths,
+        out_dir,
+        options=options,
+        metadata_path=metadata_path,
+        workers=workers,
+        scheduler=scheduler,
+        progress=True,
+        on_source=report,
+    )
     if table is not None and not as_json:
-        click.echo(f"{len(table)} trial(s) from {table['source'].nunique()} file(s) "
-                   f"-> {Path(out_dir) / 'trials.csv'}")
+        click.echo(
+            f"{len(table)} trial(s) from {table['source'].nunique()} file(s) "
+            f"-> {Path(out_dir) / 'trials.csv'}"
+        )
     failed = len(failures)
     if failed:
         raise click.exceptions.Exit(2)

@@ -8,19 +8,39 @@ import click
 
 
 @click.command(name="demo")
-@click.option("--out", "out_dir", type=click.Path(path_type=Path, file_okay=False),
-              default=Path("clogkit_demo"), show_default=True, help="Output folder.")
-@click.option("--sample-data", "sample_dir", type=click.Path(path_type=Path, file_okay=False),
-              default=None, help="Sample-data folder (default: the bundled sample_data/).")
-@click.option("--workers", type=int, default=1, show_default=True,
-              help="Worker processes for the video analysis.")
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(path_type=Path, file_okay=False),
+    default=Path("clogkit_demo"),
+    show_default=True,
+    help="Output folder.",
+)
+@click.option(
+    "--sample-data",
+    "sample_dir",
+    type=click.Path(path_type=Path, file_okay=False),
+    default=None,
+    help="Sample-data folder (default: the bundled sample_data/).",
+)
+@click.option(
+    "--workers",
+    type=int,
+    default=1,
+    show_default=True,
+    help="Worker processes for the video analysis.",
+)
 def command(out_dir, sample_dir, workers):
     """Analyse the sample videos, fit P_clog, the rheometer files and δ/d, and draw the
     collapse plot; print a summary and the path of every table and figure written."""
     from clogkit.demo import run_demo
 
-    result = run_demo(out_dir, sample_dir=sample_dir, workers=workers,
-                      echo=lambda line: click.echo(line, err=True))
+    result = run_demo(
+        out_dir,
+        sample_dir=sample_dir,
+        workers=workers,
+        echo=lambda line: click.echo(line, err=True),
+    )
     click.echo("clogkit demo on the bundled sample data")
     for line in result.summary:
         click.echo(f"  {line}")

@@ -7,15 +7,32 @@ import click
 
 @click.command(name="detect")
 @click.argument("paths", nargs=-1, required=True, type=click.Path())
-@click.option("--out", "out_dir", type=click.Path(file_okay=False), default="clogkit_detect",
-              show_default=True, help="Output folder (one sub-folder per file).")
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(file_okay=False),
+    default="clogkit_detect",
+    show_default=True,
+    help="Output folder (one sub-folder per file).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON line per file.")
-@click.option("--diameter", type=float, default=None,
-              help="Particle diameter, px (default: estimated).")
-@click.option("--polarity", type=click.Choice(["auto", "bright", "dark"]), default="auto",
-              show_default=True, help="Particles brighter or darker than their surroundings.")
-@click.option("--look", type=click.Choice(["disk", "ring"]), default="disk", show_default=True,
-              help="'ring': a disk with a dark rim (back-lit droplets); 'disk': plain disks.")
+@click.option(
+    "--diameter", type=float, default=None, help="Particle diameter, px (default: estimated)."
+)
+@click.option(
+    "--polarity",
+    type=click.Choice(["auto", "bright", "dark"]),
+    default="auto",
+    show_default=True,
+    help="Particles brighter or darker than their surroundings.",
+)
+@click.option(
+    "--look",
+    type=click.Choice(["disk", "ring"]),
+    default="disk",
+    show_default=True,
+    help="'ring': a disk with a dark rim (back-lit droplets); 'disk': plain disks.",
+)
 @click.option("--scale", default=None, help="Length per pixel, e.g. 10.2um (adds d in that unit).")
 def command(paths, out_dir, as_json, diameter, polarity, look, scale):
     """Detect round particles in images or videos; print n, d, d_std per file.
@@ -52,9 +69,12 @@ def command(paths, out_dir, as_json, diameter, polarity, look, scale):
                 parts = [det(np.asarray(frames[i]), frame=i) for i in range(len(frames))]
                 found = pd.concat(parts, ignore_index=True)
                 out = Path(out_dir) / name
-                write_table(found, out / "detections.parquet", kind="detections",
-                            parameters={"source": str(src),
-                                        "detector": det.settings.to_dict()})
+                write_table(
+                    found,
+                    out / "detections.parquet",
+                    kind="detections",
+                    parameters={"source": str(src), "detector": det.settings.to_dict()},
+                )
                 write_image(out / "overlay.png", draw_overlay(first, found[found.frame == 0]))
         except ClogkitError as exc:
             failed += 1
@@ -62,16 +82,26 @@ def command(paths, out_dir, as_json, diameter, polarity, look, scale):
             click.echo(f"clogkit detect: error: {' '.join(msg.split())}", err=True)
             continue
         n, d, d_std = size_summary(found)
-        record = {"source": str(src), "frames": int(found["frame"].nunique()) if len(found) else 0,
-                  "n": int(len(found)), "n_sized": n, "d_px": d, "d_std_px": d_std,
-                  "polarity": det.settings.polarity, "look": det.settings.look}
+        record = {
+            "source": str(src),
+            "frames": int(found["frame"].nunique()) if len(found) else 0,
+            "n": int(len(found)),
+            "n_sized": n,
+            "d_px": d,
+            "d_std_px": d_std,
+            "polarity": det.settings.polarity,
+            "look": det.settings.look,
+        }
         if unit != "px":
             record.update({"d": d * factor, "d_std": d_std * factor, "length_unit": unit})
         if as_json:
             click.echo(json.dumps(record))
         else:
-            extra = (f"  d={d * factor:.4g} {unit} d_std={d_std * factor:.3g} {unit}"
-                     if unit != "px" else "")
+            extra = (
+                f"  d={d * factor:.4g} {unit} d_std={d_std * factor:.3g} {unit}"
+                if unit != "px"
+                else ""
+            )
             click.echo(f"{src}: n={len(found)} d={d:.2f} px d_std={d_std:.2f} px{extra}")
     if failed:
         raise click.exceptions.Exit(2)

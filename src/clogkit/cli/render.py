@@ -76,8 +76,12 @@ import click
     show_default=True,
     help="Static frames kept after the last particle leaves.",
 )
-@click.option("--max-frames", type=int, default=None,
-              help="Keep at most this many frames, evenly spaced (short sample videos).")
+@click.option(
+    "--max-frames",
+    type=int,
+    default=None,
+    help="Keep at most this many frames, evenly spaced (short sample videos).",
+)
 @click.option(
     "--max-frames",
     type=int,

@@ -8,30 +8,81 @@ import click
 @click.command(name="simulate")
 @click.option("--g", "g", type=float, required=True, help="Gravity g (the control is g/F0).")
 @click.option("--f0", type=float, default=1.0, show_default=True, help="Contact stiffness F0.")
-@click.option("--w-over-d", "w_over_d", type=float, required=True,
-              help="Exit width over the mean diameter d = 2<R>.")
+@click.option(
+    "--w-over-d",
+    "w_over_d",
+    type=float,
+    required=True,
+    help="Exit width over the mean diameter d = 2<R>.",
+)
 @click.option("--n", "n", type=int, default=800, show_default=True, help="Number of droplets.")
-@click.option("--angle", type=float, default=34.0, show_default=True,
-              help="Wall angle to the HORIZONTAL, degrees, in (0, 90).")
+@click.option(
+    "--angle",
+    type=float,
+    default=34.0,
+    show_default=True,
+    help="Wall angle to the HORIZONTAL, degrees, in (0, 90).",
+)
 @click.option("--seed", type=int, default=0, show_default=True, help="Random seed.")
-@click.option("--dt", type=float, default=None,
-              help="RK4 time step [default: 0.1, or 1.0 when g/F0 <= 1e-4].")
-@click.option("--max-time", type=float, default=None,
-              help="Cap on the simulated time; a run stopped by it is 'unfinished'.")
-@click.option("--wall-force", type=click.Choice(["corner", "normal"]), default="corner",
-              show_default=True, help="Direction of the wall force at the exit corners.")
-@click.option("--stop", type=click.Choice(["exact", "arch"]), default="exact",
-              show_default=True,
-              help="Clog criterion: the paper's max speed < 1e-10 rho g/c, or also the "
-                   "cheaper arch-based early stop.")
-@click.option("--out", "out_dir", type=click.Path(file_okay=False), default=None,
-              help="Write trial.json, final.parquet, contacts.parquet, speeds.csv here.")
+@click.option(
+    "--dt",
+    type=float,
+    default=None,
+    help="RK4 time step [default: 0.1, or 1.0 when g/F0 <= 1e-4].",
+)
+@click.option(
+    "--max-time",
+    type=float,
+    default=None,
+    help="Cap on the simulated time; a run stopped by it is 'unfinished'.",
+)
+@click.option(
+    "--wall-force",
+    type=click.Choice(["corner", "normal"]),
+    default="corner",
+    show_default=True,
+    help="Direction of the wall force at the exit corners.",
+)
+@click.option(
+    "--stop",
+    type=click.Choice(["exact", "arch"]),
+    default="exact",
+    show_default=True,
+    help="Clog criterion: the paper's max speed < 1e-10 rho g/c, or also the "
+    "cheaper arch-based early stop.",
+)
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(file_okay=False),
+    default=None,
+    help="Write trial.json, final.parquet, contacts.parquet, speeds.csv here.",
+)
 @click.option("--trajectory", is_flag=True, help="Also write trajectory.parquet (needs --out).")
-@click.option("--every", type=int, default=50, show_default=True,
-              help="Trajectory sampling interval, in steps.")
+@click.option(
+    "--every",
+    type=int,
+    default=50,
+    show_default=True,
+    help="Trajectory sampling interval, in steps.",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the trial row as one JSON object.")
-def command(g, f0, w_over_d, n, angle, seed, dt, max_time, wall_force, stop, out_dir,
-            trajectory, every, as_json):
+def command(
+    g,
+    f0,
+    w_over_d,
+    n,
+    angle,
+    seed,
+    dt,
+    max_time,
+    wall_force,
+    stop,
+    out_dir,
+    trajectory,
+    every,
+    as_json,
+):
     """Simulate one hopper run of the bubble model and report how it ended.
 
     Prints a one-line summary (or, with --json, the trial row as JSON) on stdout; a
@@ -48,9 +99,19 @@ def command(g, f0, w_over_d, n, angle, seed, dt, max_time, wall_force, stop, out
         raise ParameterError("--trajectory needs --out DIR to write trajectory.parquet into")
     if every < 1:
         raise ParameterError(f"--every must be >= 1, got {every}")
-    params = SimParams(g=g, f0=f0, w_over_d=w_over_d, n=n, wall_angle_deg=angle, seed=seed,
-                       dt=dt, max_time=max_time, wall_force=wall_force, stop=stop,
-                       trajectory_every=every if trajectory else None)
+    params = SimParams(
+        g=g,
+        f0=f0,
+        w_over_d=w_over_d,
+        n=n,
+        wall_angle_deg=angle,
+        seed=seed,
+        dt=dt,
+        max_time=max_time,
+        wall_force=wall_force,
+        stop=stop,
+        trajectory_every=every if trajectory else None,
+    )
     result = run_simulation(params, progress=True)
     if out_dir is not None:
         result.write(out_dir)
@@ -59,8 +120,10 @@ def command(g, f0, w_over_d, n, angle, seed, dt, max_time, wall_force, stop, out
         click.echo(json.dumps(to_jsonable(row)))
     else:
         arch = f", arch of {row['arch_size']}" if row["outcome"] == "clogged" else ""
-        click.echo(f"{row['trial']}: {row['outcome']}{arch}, {row['n_remaining']} of "
-                   f"{row['n_initial']} droplets left at t = {row['t_end']:g} "
-                   f"({row['steps']} steps of dt = {row['dt']:g})")
+        click.echo(
+            f"{row['trial']}: {row['outcome']}{arch}, {row['n_remaining']} of "
+            f"{row['n_initial']} droplets left at t = {row['t_end']:g} "
+            f"({row['steps']} steps of dt = {row['dt']:g})"
+        )
         if out_dir is not None:
             click.echo(f"wrote {out_dir}")

@@ -6,13 +6,27 @@ import click
 
 
 @click.command(name="validate")
-@click.option("--runs", type=int, default=None,
-              help="Number of trials (default: 4 with --quick, 12 otherwise).")
-@click.option("--style", "styles", multiple=True, type=click.Choice(["emulsion", "hydrogel"]),
-              help="Look(s) to render (repeatable; default both).")
+@click.option(
+    "--runs",
+    type=int,
+    default=None,
+    help="Number of trials (default: 4 with --quick, 12 otherwise).",
+)
+@click.option(
+    "--style",
+    "styles",
+    multiple=True,
+    type=click.Choice(["emulsion", "hydrogel"]),
+    help="Look(s) to render (repeatable; default both).",
+)
 @click.option("--quick", is_flag=True, help="4 short trials (under a minute).")
-@click.option("--out", "out_dir", type=click.Path(file_okay=False), default=None,
-              help="Keep the videos, truths and validation.csv here.")
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(file_okay=False),
+    default=None,
+    help="Keep the videos, truths and validation.csv here.",
+)
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed offset.")
 def command(runs, styles, quick, out_dir, seed):
     """Simulate trials, render them, analyse the videos and compare with the truth.
@@ -35,8 +49,9 @@ def command(runs, styles, quick, out_dir, seed):
         bar.update(1)
 
     try:
-        report = validate(runs=runs, styles=styles, quick=quick, out_dir=out_dir, seed=seed,
-                          progress=progress)
+        report = validate(
+            runs=runs, styles=styles, quick=quick, out_dir=out_dir, seed=seed, progress=progress
+        )
     finally:
         bar.close()
     click.echo(format_table(report))

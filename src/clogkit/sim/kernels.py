@@ -189,14 +189,40 @@ def build_lists(x, y, r, act, segs, reach):
                 wall_i[n_walls] = i
                 wall_k[n_walls] = s_
                 n_walls += 1
-    return pair_i[:n_pairs].copy(), pair_j[:n_pairs].copy(), wall_i[:n_walls].copy(), \
-        wall_k[:n_walls].copy()
+    return (
+        pair_i[:n_pairs].copy(),
+        pair_j[:n_pairs].copy(),
+        wall_i[:n_walls].copy(),
+        wall_k[:n_walls].copy(),
+    )
 
 
 @numba.njit(**_JIT)
 def velocities(
-    px, py, r, vx_prev, vy_prev, act, pair_i, pair_j, wall_i, wall_k, segs, normals,
-    wall_mode, f0, gravity, b, c, out_vx, out_vy, fx, fy, nb, svx, svy,
+    px,
+    py,
+    r,
+    vx_prev,
+    vy_prev,
+    act,
+    pair_i,
+    pair_j,
+    wall_i,
+    wall_k,
+    segs,
+    normals,
+    wall_mode,
+    f0,
+    gravity,
+    b,
+    c,
+    out_vx,
+    out_vy,
+    fx,
+    fy,
+    nb,
+    svx,
+    svy,
 ):
     """Velocities of the droplets ``act`` at positions ``px, py`` (the model's balance).
 
@@ -255,8 +281,28 @@ def velocities(
 
 @numba.njit(**_JIT)
 def advance(
-    x, y, r, vx, vy, alive, segs, normals, wall_mode, f0, gravity, b, c, dt, exit_y,
-    remove, n_steps, still_speed, skin, speed_every, step0, speed_log,
+    x,
+    y,
+    r,
+    vx,
+    vy,
+    alive,
+    segs,
+    normals,
+    wall_mode,
+    f0,
+    gravity,
+    b,
+    c,
+    dt,
+    exit_y,
+    remove,
+    n_steps,
+    still_speed,
+    skin,
+    speed_every,
+    step0,
+    speed_log,
 ):
     """Advance the system by up to ``n_steps`` RK4 steps, in place.
 
@@ -349,26 +395,122 @@ def advance(
                 yb[i] = y[i]
             disp2 = 0.0
             rebuild = False
-        velocities(x, y, r, vx, vy, act, pair_i, pair_j, wall_i, wall_k, segs, normals,
-                   wall_mode, f0, gravity, b, c, kx1, ky1, fx, fy, nb, svx, svy)
+        velocities(
+            x,
+            y,
+            r,
+            vx,
+            vy,
+            act,
+            pair_i,
+            pair_j,
+            wall_i,
+            wall_k,
+            segs,
+            normals,
+            wall_mode,
+            f0,
+            gravity,
+            b,
+            c,
+            kx1,
+            ky1,
+            fx,
+            fy,
+            nb,
+            svx,
+            svy,
+        )
         for k in range(act.shape[0]):
             i = act[k]
             sx[i] = x[i] + half * kx1[i]
             sy[i] = y[i] + half * ky1[i]
-        velocities(sx, sy, r, vx, vy, act, pair_i, pair_j, wall_i, wall_k, segs, normals,
-                   wall_mode, f0, gravity, b, c, kx2, ky2, fx, fy, nb, svx, svy)
+        velocities(
+            sx,
+            sy,
+            r,
+            vx,
+            vy,
+            act,
+            pair_i,
+            pair_j,
+            wall_i,
+            wall_k,
+            segs,
+            normals,
+            wall_mode,
+            f0,
+            gravity,
+            b,
+            c,
+            kx2,
+            ky2,
+            fx,
+            fy,
+            nb,
+            svx,
+            svy,
+        )
         for k in range(act.shape[0]):
             i = act[k]
             sx[i] = x[i] + half * kx2[i]
             sy[i] = y[i] + half * ky2[i]
-        velocities(sx, sy, r, vx, vy, act, pair_i, pair_j, wall_i, wall_k, segs, normals,
-                   wall_mode, f0, gravity, b, c, kx3, ky3, fx, fy, nb, svx, svy)
+        velocities(
+            sx,
+            sy,
+            r,
+            vx,
+            vy,
+            act,
+            pair_i,
+            pair_j,
+            wall_i,
+            wall_k,
+            segs,
+            normals,
+            wall_mode,
+            f0,
+            gravity,
+            b,
+            c,
+            kx3,
+            ky3,
+            fx,
+            fy,
+            nb,
+            svx,
+            svy,
+        )
         for k in range(act.shape[0]):
             i = act[k]
             sx[i] = x[i] + dt * kx3[i]
             sy[i] = y[i] + dt * ky3[i]
-        velocities(sx, sy, r, vx, vy, act, pair_i, pair_j, wall_i, wall_k, segs, normals,
-                   wall_mode, f0, gravity, b, c, kx4, ky4, fx, fy, nb, svx, svy)
+        velocities(
+            sx,
+            sy,
+            r,
+            vx,
+            vy,
+            act,
+            pair_i,
+            pair_j,
+            wall_i,
+            wall_k,
+            segs,
+            normals,
+            wall_mode,
+            f0,
+            gravity,
+            b,
+            c,
+            kx4,
+            ky4,
+            fx,
+            fy,
+            nb,
+            svx,
+            svy,
+        )
         max2 = 0.0
         sum_speed = 0.0
         n_left = 0

@@ -12,9 +12,19 @@ import numpy as np
 
 
 def velocities(
-    x: np.ndarray, y: np.ndarray, r: np.ndarray, vx_prev: np.ndarray, vy_prev: np.ndarray,
-    segs: np.ndarray, normals: np.ndarray, *, wall_mode: str = "corner", f0: float = 1.0,
-    gravity: float = -1.0, b: float = 1.0, c: float = 1.0,
+    x: np.ndarray,
+    y: np.ndarray,
+    r: np.ndarray,
+    vx_prev: np.ndarray,
+    vy_prev: np.ndarray,
+    segs: np.ndarray,
+    normals: np.ndarray,
+    *,
+    wall_mode: str = "corner",
+    f0: float = 1.0,
+    gravity: float = -1.0,
+    b: float = 1.0,
+    c: float = 1.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Velocities of all droplets from the overdamped force balance.
 
@@ -66,8 +76,15 @@ def velocities(
 
 
 def rk4_step(
-    x: np.ndarray, y: np.ndarray, r: np.ndarray, vx: np.ndarray, vy: np.ndarray,
-    segs: np.ndarray, normals: np.ndarray, dt: float, **model,
+    x: np.ndarray,
+    y: np.ndarray,
+    r: np.ndarray,
+    vx: np.ndarray,
+    vy: np.ndarray,
+    segs: np.ndarray,
+    normals: np.ndarray,
+    dt: float,
+    **model,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """One RK4 step; returns new ``x, y`` and the step's mean velocity ``vx, vy``.
 
@@ -76,10 +93,8 @@ def rk4_step(
     :func:`velocities`.
     """
     k1 = velocities(x, y, r, vx, vy, segs, normals, **model)
-    k2 = velocities(x + 0.5 * dt * k1[0], y + 0.5 * dt * k1[1], r, vx, vy, segs, normals,
-                    **model)
-    k3 = velocities(x + 0.5 * dt * k2[0], y + 0.5 * dt * k2[1], r, vx, vy, segs, normals,
-                    **model)
+    k2 = velocities(x + 0.5 * dt * k1[0], y + 0.5 * dt * k1[1], r, vx, vy, segs, normals, **model)
+    k3 = velocities(x + 0.5 * dt * k2[0], y + 0.5 * dt * k2[1], r, vx, vy, segs, normals, **model)
     k4 = velocities(x + dt * k3[0], y + dt * k3[1], r, vx, vy, segs, normals, **model)
     ux = (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]) / 6.0
     uy = (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1]) / 6.0

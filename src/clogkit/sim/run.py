@@ -143,15 +143,23 @@ class SimResult:
         write_table(self.contacts, out / CONTACTS_FILE, parameters=parameters, command=command)
         write_table(self.speeds, out / SPEEDS_FILE, parameters=parameters, command=command)
         if self.trajectory is not None:
-            write_table(self.trajectory, out / TRAJECTORY_FILE, kind="trajectory",
-                        parameters=parameters, command=command)
-        atomic_write_json(out / TRIAL_FILE, {
-            "trial_row": self.trial_row,
-            "parameters": parameters,
-            "hopper": self.hopper.to_dict(),
-            "run": self.info,
-            "provenance": provenance(parameters, command=command),
-        })
+            write_table(
+                self.trajectory,
+                out / TRAJECTORY_FILE,
+                kind="trajectory",
+                parameters=parameters,
+                command=command,
+            )
+        atomic_write_json(
+            out / TRIAL_FILE,
+            {
+                "trial_row": self.trial_row,
+                "parameters": parameters,
+                "hopper": self.hopper.to_dict(),
+                "run": self.info,
+                "provenance": provenance(parameters, command=command),
+            },
+        )
         return out
 
 
@@ -190,8 +198,14 @@ def load_run(run_dir: str | os.PathLike) -> SimResult:
 
 # -- outputs --------------------------------------------------------------------------
 def contacts_table(
-    x: np.ndarray, y: np.ndarray, r: np.ndarray, alive: np.ndarray, hopper: Hopper, *,
-    f0: float, wall_force: str = "corner",
+    x: np.ndarray,
+    y: np.ndarray,
+    r: np.ndarray,
+    alive: np.ndarray,
+    hopper: Hopper,
+    *,
+    f0: float,
+    wall_force: str = "corner",
 ) -> pd.DataFrame:
     """Contacts of a configuration and their force magnitudes (see :class:`SimResult`)."""
     pairs, walls = kernels.contact_forces(
@@ -202,15 +216,32 @@ def contacts_table(
     pj = pairs[:, 1].astype(np.int64)
     wi = walls[:, 0].astype(np.int64)
     wk = walls[:, 1].astype(np.int64)
-    pair_df = pd.DataFrame({
-        "kind": "pair", "i": pi, "j": pj, "wall": "",
-        "x_i": x[pi], "y_i": y[pi], "x_j": x[pj], "y_j": y[pj], "force": pairs[:, 4],
-    })
-    wall_df = pd.DataFrame({
-        "kind": "wall", "i": wi, "j": np.full(len(wi), -1, dtype=np.int64), "wall": names[wk],
-        "x_i": x[wi], "y_i": y[wi], "x_j": walls[:, 2], "y_j": walls[:, 3],
-        "force": walls[:, 6],
-    })
+    pair_df = pd.DataFrame(
+        {
+            "kind": "pair",
+            "i": pi,
+            "j": pj,
+            "wall": "",
+            "x_i": x[pi],
+            "y_i": y[pi],
+            "x_j": x[pj],
+            "y_j": y[pj],
+            "force": pairs[:, 4],
+        }
+    )
+    wall_df = pd.DataFrame(
+        {
+            "kind": "wall",
+            "i": wi,
+            "j": np.full(len(wi), -1, dtype=np.int64),
+            "wall": names[wk],
+            "x_i": x[wi],
+            "y_i": y[wi],
+            "x_j": walls[:, 2],
+            "y_j": walls[:, 3],
+            "force": walls[:, 6],
+        }
+    )
     frames = [df for df in (pair_df, wall_df) if len(df)]
     if not frames:
         return pair_df.astype({"kind": object, "wall": object})
@@ -219,8 +250,15 @@ def contacts_table(
 
 
 def trial_row(
-    params: SimParams, hopper: Hopper, r: np.ndarray, *, outcome: str, n_remaining: int,
-    arch_size: int | None, t_end: float, steps: int,
+    params: SimParams,
+    hopper: Hopper,
+    r: np.ndarray,
+    *,
+    outcome: str,
+    n_remaining: int,
+    arch_size: int | None,
+    t_end: float,
+    steps: int,
 ) -> dict:
     """The trials-contract row of a run (plus ``g_over_f0, f0, seed, dt, steps,
     wall_force, stop``). ``d`` and ``d_std`` are of the realised radii;
@@ -266,27 +304,49 @@ class _State:
         self.alive = np.ones(len(self.x), dtype=np.bool_)
 
 
-def _advance(state, params, hopper, *, gravity, remove, n_steps, still_speed, step0,
-             speed_every):
+def _advance(state, params, hopper, *, gravity, remove, n_steps, still_speed, step0, speed_every):
     """One kernel call; returns (code, steps, speed-log rows, max speed)."""
     log = np.empty((n_steps // speed_every + 2, 4))
     code, steps, n_logged, max_speed, _ = kernels.advance(
-        state.x, state.y, state.r, state.vx, state.vy, state.alive,
-        hopper.segments, hopper.inward_normals, _WALL_MODES[params.wall_force],
-        float(params.f0), float(gravity), float(params.b), float(params.c),
-        float(params.time_step), float(hopper.exit_y), bool(remove), int(n_steps),
-        float(still_speed), SKIN * params.radius_mean, int(speed_every), int(step0), log,
+        state.x,
+        state.y,
+        state.r,
+        state.vx,
+        state.vy,
+        state.alive,
+        hopper.segments,
+        hopper.inward_normals,
+        _WALL_MODES[params.wall_force],
+        float(params.f0),
+        float(gravity),
+        float(params.b),
+        float(params.c),
+        float(params.time_step),
+        float(hopper.exit_y),
+        bool(remove),
+        int(n_steps),
+        float(still_speed),
+        SKIN * params.radius_mean,
+        int(speed_every),
+        int(step0),
+        log,
     )
     return code, steps, log[:n_logged], max_speed
 
 
 def _snapshot(state, t):
     idx = np.flatnonzero(state.alive)
-    return pd.DataFrame({
-        "t": np.full(len(idx), t), "particle": idx.astype(np.int64),
-        "x": state.x[idx], "y": state.y[idx], "vx": state.vx[idx], "vy": state.vy[idx],
-        "r": state.r[idx],
-    })
+    return pd.DataFrame(
+        {
+            "t": np.full(len(idx), t),
+            "particle": idx.astype(np.int64),
+            "x": state.x[idx],
+            "y": state.y[idx],
+            "vx": state.vx[idx],
+            "vy": state.vy[idx],
+            "r": state.r[idx],
+        }
+    )
 
 
 def _speed_row(state, t):
@@ -339,8 +399,14 @@ def run_simulation(params: SimParams, *, progress: bool = False) -> SimResult:
     while relax_steps < relax_max_steps:
         n_steps = min(CHUNK_STEPS * 10, relax_max_steps - relax_steps)
         code, steps, _, _ = _advance(
-            state, params, hopper, gravity=+rho_g, remove=False, n_steps=n_steps,
-            still_speed=params.relax_speed * v_terminal, step0=relax_steps,
+            state,
+            params,
+            hopper,
+            gravity=+rho_g,
+            remove=False,
+            n_steps=n_steps,
+            still_speed=params.relax_speed * v_terminal,
+            step0=relax_steps,
             speed_every=n_steps + 1,
         )
         relax_steps += steps
@@ -361,8 +427,13 @@ def run_simulation(params: SimParams, *, progress: bool = False) -> SimResult:
     step = 0
     outcome = "unfinished"
     reason = "max_time"
-    bar = tqdm(total=params.n, unit="droplet", desc="draining", disable=None if progress else True,
-               leave=False)
+    bar = tqdm(
+        total=params.n,
+        unit="droplet",
+        desc="draining",
+        disable=None if progress else True,
+        leave=False,
+    )
     n_left = params.n
     try:
         while max_steps is None or step < max_steps:
@@ -373,8 +444,15 @@ def run_simulation(params: SimParams, *, progress: bool = False) -> SimResult:
             if max_steps is not None:
                 target = min(target, max_steps)
             code, steps, log, _ = _advance(
-                state, params, hopper, gravity=-rho_g, remove=True, n_steps=target - step,
-                still_speed=params.clog_speed * v_terminal, step0=step, speed_every=speed_every,
+                state,
+                params,
+                hopper,
+                gravity=-rho_g,
+                remove=True,
+                n_steps=target - step,
+                still_speed=params.clog_speed * v_terminal,
+                step0=step,
+                speed_every=speed_every,
             )
             step += steps
             speed_rows.extend(log.tolist())
@@ -412,15 +490,31 @@ def run_simulation(params: SimParams, *, progress: bool = False) -> SimResult:
     in_arch = np.zeros(params.n, dtype=bool)
     in_arch[idx[chain]] = True
     arch_size = {"clogged": len(chain), "drained": 0}.get(outcome)
-    row = trial_row(params, hopper, r, outcome=outcome, n_remaining=len(idx),
-                    arch_size=arch_size, t_end=step * dt, steps=step)
-    final = pd.DataFrame({
-        "particle": np.arange(params.n, dtype=np.int64), "x": state.x, "y": state.y,
-        "r": state.r, "vx": state.vx, "vy": state.vy, "in_hopper": state.alive.copy(),
-        "in_arch": in_arch,
-    })
-    contacts = contacts_table(state.x, state.y, state.r, state.alive, hopper, f0=params.f0,
-                              wall_force=params.wall_force)
+    row = trial_row(
+        params,
+        hopper,
+        r,
+        outcome=outcome,
+        n_remaining=len(idx),
+        arch_size=arch_size,
+        t_end=step * dt,
+        steps=step,
+    )
+    final = pd.DataFrame(
+        {
+            "particle": np.arange(params.n, dtype=np.int64),
+            "x": state.x,
+            "y": state.y,
+            "r": state.r,
+            "vx": state.vx,
+            "vy": state.vy,
+            "in_hopper": state.alive.copy(),
+            "in_arch": in_arch,
+        }
+    )
+    contacts = contacts_table(
+        state.x, state.y, state.r, state.alive, hopper, f0=params.f0, wall_force=params.wall_force
+    )
     speeds = pd.DataFrame(speed_rows, columns=["t", "max_speed", "mean_speed", "n_left"])
     speeds["n_left"] = speeds["n_left"].astype(np.int64)
     trajectory = pd.concat(frames, ignore_index=True) if traj_every else None
@@ -433,5 +527,13 @@ def run_simulation(params: SimParams, *, progress: bool = False) -> SimResult:
         "placement_packing": PLACEMENT_PACKING,
         "skin": SKIN * params.radius_mean,
     }
-    return SimResult(params=params, hopper=hopper, trial_row=row, final=final,
-                     contacts=contacts, speeds=speeds, trajectory=trajectory, info=info)
+    return SimResult(
+        params=params,
+        hopper=hopper,
+        trial_row=row,
+        final=final,
+        contacts=contacts,
+        speeds=speeds,
+        trajectory=trajectory,
+        info=info,
+    )

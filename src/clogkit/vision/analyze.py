@@ -96,8 +96,9 @@ def parse_scale(scale: str | None) -> tuple[float, str]:
     text = str(scale).strip()
     unit = text.lstrip("0123456789.eE+- ").strip() or ""
     if unit not in _UNIT_NAMES or _UNIT_NAMES[unit] not in ("mm", "um"):
-        raise ParameterError(f"--scale needs a length per pixel in mm or um, e.g. 10.2um, "
-                             f"got {scale!r}")
+        raise ParameterError(
+            f"--scale needs a length per pixel in mm or um, e.g. 10.2um, got {scale!r}"
+        )
     metres = parse_quantity(text, "length")
     if not metres > 0:
         raise ParameterError(f"--scale must be positive, got {scale!r}")
@@ -143,8 +144,7 @@ def _colour_detector(frame, diameter):
         return bead
     bead_gap = contact_ratio(bead(frame))
     ring_gap = contact_ratio(ring(frame))
-    if np.isfinite(bead_gap) and np.isfinite(ring_gap) and (
-            bead_gap > ring_gap + LOOK_GAP_MARGIN):
+    if np.isfinite(bead_gap) and np.isfinite(ring_gap) and (bead_gap > ring_gap + LOOK_GAP_MARGIN):
         return ring
     return bead
 
@@ -195,15 +195,27 @@ def _refit_on_clear_frames(frames, detections, fit, detector, options, dtype):
         return fit
     # the same hopper, only sharper: else (few clear frames, other lines) keep the first
     moved = np.hypot(*np.subtract(refit.pixel_frame.origin_px, fit.pixel_frame.origin_px))
-    turned = max(abs(refit.hopper.left_angle_deg - fit.hopper.left_angle_deg),
-                 abs(refit.hopper.right_angle_deg - fit.hopper.right_angle_deg))
-    same = (moved < d and turned < 2.0 and refit.pixel_frame.flow == fit.pixel_frame.flow
-            and abs(refit.exit_width - fit.exit_width) < d)
+    turned = max(
+        abs(refit.hopper.left_angle_deg - fit.hopper.left_angle_deg),
+        abs(refit.hopper.right_angle_deg - fit.hopper.right_angle_deg),
+    )
+    same = (
+        moved < d
+        and turned < 2.0
+        and refit.pixel_frame.flow == fit.pixel_frame.flow
+        and abs(refit.exit_width - fit.exit_width) < d
+    )
     return refit if same else fit
 
 
-def analyze_frames(frames, *, fps: float | None = None, options: AnalyzeOptions | None = None,
-                   path: str | os.PathLike = "<frames>", progress: bool = False) -> VideoAnalysis:
+def analyze_frames(
+    frames,
+    *,
+    fps: float | None = None,
+    options: AnalyzeOptions | None = None,
+    path: str | os.PathLike = "<frames>",
+    progress: bool = False,
+) -> VideoAnalysis:
     """Run the whole analysis on a frame sequence (see the module doc).
 
     Parameters
@@ -274,20 +286,46 @@ def analyze_frames(frames, *, fps: float | None = None, options: AnalyzeOptions 
     counts = hopper_counts(detections, n)
     still = max(5, int(round(options.still_seconds * fps))) if fps else 10
     if n > 1:
-        trials = analyse_trials(counts, tracks, d=d_px, hopper=fit.hopper,
-                                pixel_frame=fit.pixel_frame, still_frames=still)
+        trials = analyse_trials(
+            counts,
+            tracks,
+            d=d_px,
+            hopper=fit.hopper,
+            pixel_frame=fit.pixel_frame,
+            still_frames=still,
+        )
     else:
         from clogkit.vision.trial import TrialResult, arch_of
 
         arch = arch_of(detections, fit.hopper, fit.pixel_frame)
-        trials = [TrialResult(start_frame=0, end_frame=0, last_frame=0, outcome="ambiguous",
-                              clog_frame=None, n_initial=int(counts[0]),
-                              n_remaining=int(counts[0]), arch=arch, arch_frame=0,
-                              note="still image: one frame cannot tell a clog from a pause",
-                              counts=counts.copy())]
-    return VideoAnalysis(detections=detections, tracks=tracks, fit=fit, trials=trials,
-                         counts=counts, settings=detector.settings, material=material,
-                         fps=fps, n_frames=n, d_px=d_px, d_std_px=d_std_px)
+        trials = [
+            TrialResult(
+                start_frame=0,
+                end_frame=0,
+                last_frame=0,
+                outcome="ambiguous",
+                clog_frame=None,
+                n_initial=int(counts[0]),
+                n_remaining=int(counts[0]),
+                arch=arch,
+                arch_frame=0,
+                note="still image: one frame cannot tell a clog from a pause",
+                counts=counts.copy(),
+            )
+        ]
+    return VideoAnalysis(
+        detections=detections,
+        tracks=tracks,
+        fit=fit,
+        trials=trials,
+        counts=counts,
+        settings=detector.settings,
+        material=material,
+        fps=fps,
+        n_frames=n,
+        d_px=d_px,
+        d_std_px=d_std_px,
+    )
 
 
 def _trial_sizes(result: VideoAnalysis, trial) -> tuple[float, float]:
@@ -301,8 +339,9 @@ def _trial_sizes(result: VideoAnalysis, trial) -> tuple[float, float]:
     return float(per.mean()), float(per.std(ddof=1)) if len(per) > 1 else 0.0
 
 
-def trial_rows(result: VideoAnalysis, source: str, *, options: AnalyzeOptions,
-               trial_prefix: str) -> list[dict]:
+def trial_rows(
+    result: VideoAnalysis, source: str, *, options: AnalyzeOptions, trial_prefix: str
+) -> list[dict]:
     """One trials-contract row per trial of ``result``."""
     factor, unit = parse_scale(options.scale)
     fps = result.fps
@@ -353,8 +392,14 @@ def trial_rows(result: VideoAnalysis, source: str, *, options: AnalyzeOptions,
     return rows
 
 
-def write_trial_outputs(result: VideoAnalysis, frames, trial_dir_base: Path,
-                        rows: list[dict], *, parameters: dict | None = None) -> None:
+def write_trial_outputs(
+    result: VideoAnalysis,
+    frames,
+    trial_dir_base: Path,
+    rows: list[dict],
+    *,
+    parameters: dict | None = None,
+) -> None:
     """Per trial: detections.parquet, tracks.parquet, overlay.png, particles_left.png."""
     import matplotlib
 
@@ -369,24 +414,44 @@ def write_trial_outputs(result: VideoAnalysis, frames, trial_dir_base: Path,
         out = trial_dir_base / f"trial_{k:02d}"
         out.mkdir(parents=True, exist_ok=True)
         in_trial = (result.detections["frame"] >= tr.start_frame) & (
-            result.detections["frame"] <= tr.last_frame)
+            result.detections["frame"] <= tr.last_frame
+        )
         det = result.detections[in_trial]
-        write_table(det.reset_index(drop=True), out / "detections.parquet", kind="detections",
-                    parameters=parameters)
-        trk = result.tracks[(result.tracks["frame"] >= tr.start_frame)
-                            & (result.tracks["frame"] <= tr.last_frame)]
-        write_table(trk.reset_index(drop=True), out / "tracks.parquet", kind="tracks",
-                    parameters=parameters)
+        write_table(
+            det.reset_index(drop=True),
+            out / "detections.parquet",
+            kind="detections",
+            parameters=parameters,
+        )
+        trk = result.tracks[
+            (result.tracks["frame"] >= tr.start_frame) & (result.tracks["frame"] <= tr.last_frame)
+        ]
+        write_table(
+            trk.reset_index(drop=True),
+            out / "tracks.parquet",
+            kind="tracks",
+            parameters=parameters,
+        )
         frame_no = tr.arch_frame if tr.arch_frame is not None else tr.last_frame
         shown = result.tracks[result.tracks["frame"] == frame_no]
-        image = draw_overlay(np.asarray(frames[frame_no]), shown, fit=result.fit,
-                             arch=[a for a in tr.arch if a in shown.index])
+        image = draw_overlay(
+            np.asarray(frames[frame_no]),
+            shown,
+            fit=result.fit,
+            arch=[a for a in tr.arch if a in shown.index],
+        )
         write_image(out / "overlay.png", image)
         fig, ax = plt.subplots(figsize=(5, 3.2))
-        plot_particles_left(tr.counts, fps=result.fps, start=tr.start_frame, ax=ax,
-                            events={"clog": tr.clog_frame,
-                                    "drained": tr.end_frame if tr.outcome == "drained"
-                                    else None})
+        plot_particles_left(
+            tr.counts,
+            fps=result.fps,
+            start=tr.start_frame,
+            ax=ax,
+            events={
+                "clog": tr.clog_frame,
+                "drained": tr.end_frame if tr.outcome == "drained" else None,
+            },
+        )
         ax.set_title(f"{row['trial']}: {tr.outcome}", fontsize=9)
         fig.tight_layout()
         from clogkit.io.atomic import atomic_path
@@ -439,8 +504,9 @@ def read_metadata(path: str | os.PathLike) -> dict[str, dict]:
         out = {}
         for _, row in df.iterrows():
             values = {c: (None if pd.isna(v) else v) for c, v in row.items() if c != key}
-            out[str(row[key])] = {c: (v.item() if hasattr(v, "item") else v)
-                                  for c, v in values.items()}
+            out[str(row[key])] = {
+                c: (v.item() if hasattr(v, "item") else v) for c, v in values.items()
+            }
         return out
     raise InputError(path, "metadata must be a .csv or .toml file")
 
@@ -483,12 +549,16 @@ def analyze_source(item: tuple) -> list[dict]:
     options = AnalyzeOptions(**opts)
     source = Path(source)
     with open_video(source) as frames:
-        frame_list, result, rows = analyze_video(frames, source, options=options,
-                                                 trial_prefix=prefix)
-        params = {"source": str(source), "options": options.to_dict(),
-                  "detector": result.settings.to_dict(), "hopper": result.fit.to_dict()}
-        write_trial_outputs(result, frame_list, Path(out_dir) / prefix, rows,
-                            parameters=params)
+        frame_list, result, rows = analyze_video(
+            frames, source, options=options, trial_prefix=prefix
+        )
+        params = {
+            "source": str(source),
+            "options": options.to_dict(),
+            "detector": result.settings.to_dict(),
+            "hopper": result.fit.to_dict(),
+        }
+        write_trial_outputs(result, frame_list, Path(out_dir) / prefix, rows, parameters=params)
     return rows
 
 
@@ -506,8 +576,16 @@ def unique_prefixes(sources: list[Path]) -> list[str]:
     return out
 
 
-def run_batch(paths, out_dir, *, options: AnalyzeOptions, metadata_path=None,
-              workers: int | None = 1, scheduler: str | None = None, progress: bool = False):
+def run_batch(
+    paths,
+    out_dir,
+    *,
+    options: AnalyzeOptions,
+    metadata_path=None,
+    workers: int | None = 1,
+    scheduler: str | None = None,
+    progress: bool = False,
+):
     """Analyse every source under ``paths``; yields ``(source, rows or None, error)``.
 
     Sources come from :func:`clogkit.io.video.discover_sources`; they run through
@@ -525,20 +603,28 @@ def run_batch(paths, out_dir, *, options: AnalyzeOptions, metadata_path=None,
     for src, prefix in zip(sources, prefixes):
         opts = replace(options, metadata={**options.metadata, **metadata_for(metadata, src)})
         items.append((str(src), str(out_dir), prefix, opts.to_dict()))
-    bar = tqdm(total=len(items), disable=None if progress else True, desc="analyze",
-               unit="file")
+    bar = tqdm(total=len(items), disable=None if progress else True, desc="analyze", unit="file")
     try:
-        for item, rows, error in run_tasks(analyze_source, items, workers=workers,
-                                           scheduler=scheduler):
+        for item, rows, error in run_tasks(
+            analyze_source, items, workers=workers, scheduler=scheduler
+        ):
             bar.update(1)
             yield Path(item[0]), rows, error
     finally:
         bar.close()
 
 
-def analyze_paths(paths, out_dir, *, options: AnalyzeOptions, metadata_path=None,
-                  workers: int | None = 1, scheduler: str | None = None,
-                  progress: bool = False, on_source=None):
+def analyze_paths(
+    paths,
+    out_dir,
+    *,
+    options: AnalyzeOptions,
+    metadata_path=None,
+    workers: int | None = 1,
+    scheduler: str | None = None,
+    progress: bool = False,
+    on_source=None,
+):
     """Analyse every source under ``paths`` and write ``out_dir/trials.csv``.
 
     The whole of ``clogkit analyze`` (the demo uses it too): :func:`run_batch`, then the
@@ -561,9 +647,15 @@ def analyze_paths(paths, out_dir, *, options: AnalyzeOptions, metadata_path=None
     from clogkit.tables import coerce, write_table
 
     rows, failures = [], []
-    for source, result, error in run_batch(paths, out_dir, options=options,
-                                           metadata_path=metadata_path, workers=workers,
-                                           scheduler=scheduler, progress=progress):
+    for source, result, error in run_batch(
+        paths,
+        out_dir,
+        options=options,
+        metadata_path=metadata_path,
+        workers=workers,
+        scheduler=scheduler,
+        progress=progress,
+    ):
         if on_source is not None:
             on_source(source, result, error)
         if error is not None:
@@ -573,7 +665,13 @@ def analyze_paths(paths, out_dir, *, options: AnalyzeOptions, metadata_path=None
     if not rows:
         return None, failures
     table = coerce(pd.DataFrame(rows), "trials")
-    write_table(table, Path(out_dir) / "trials.csv", kind="trials",
-                parameters={"options": options.to_dict(),
-                            "metadata": None if metadata_path is None else str(metadata_path)})
+    write_table(
+        table,
+        Path(out_dir) / "trials.csv",
+        kind="trials",
+        parameters={
+            "options": options.to_dict(),
+            "metadata": None if metadata_path is None else str(metadata_path),
+        },
+    )
     return table, failures

@@ -222,13 +222,12 @@ def ring_response(channel: np.ndarray, inner: float, rim: float, factor: int) ->
     ri = max(inner / factor, 1.5)
     ro = ri + max(rim / factor, 1.0)
     half = int(math.ceil(ro)) + 1
-    yy, xx = np.mgrid[-half:half + 1, -half:half + 1]
+    yy, xx = np.mgrid[-half : half + 1, -half : half + 1]
     rr = np.hypot(xx, yy)
     disk = np.clip(0.7 * ri - rr + 0.5, 0.0, 1.0)
     ring = np.clip(ro - rr + 0.5, 0.0, 1.0) - np.clip(ri - rr + 0.5, 0.0, 1.0)
     kernel = disk / disk.sum() - ring / max(ring.sum(), 1e-9)
-    out = cv2.filter2D(img, cv2.CV_32F, kernel.astype(np.float32),
-                       borderType=cv2.BORDER_REPLICATE)
+    out = cv2.filter2D(img, cv2.CV_32F, kernel.astype(np.float32), borderType=cv2.BORDER_REPLICATE)
     return cv2.GaussianBlur(out, (0, 0), max(0.15 * ri, 0.7))
 
 
@@ -258,20 +257,25 @@ def _peaks(response: np.ndarray, radius_ds: float, threshold: float):
     return jj + ox, ii + oy, c
 
 
-def candidates(channel: np.ndarray, radius: float, threshold: float, *,
-               rim: float = 0.0) -> pd.DataFrame:
+def candidates(
+    channel: np.ndarray, radius: float, threshold: float, *, rim: float = 0.0
+) -> pd.DataFrame:
     """Candidate centres (full-resolution px) and their filter response.
 
     ``radius`` is the inner radius for ring looks (``rim > 0``: ring matched filter),
     the particle radius otherwise (Laplacian of Gaussian).
     """
     factor = _downsample_factor(radius)
-    resp = ring_response(channel, radius, rim, factor) if rim > 0 else log_response(
-        channel, radius, factor)
+    resp = (
+        ring_response(channel, radius, rim, factor)
+        if rim > 0
+        else log_response(channel, radius, factor)
+    )
     xs, ys, vals = _peaks(resp, radius / factor, threshold)
     # block (i, j) of a factor-f average covers pixels f*i .. f*i + f - 1
-    return pd.DataFrame({"x": (xs + 0.5) * factor - 0.5, "y": (ys + 0.5) * factor - 0.5,
-                         "peak": vals})
+    return pd.DataFrame(
+        {"x": (xs + 0.5) * factor - 0.5, "y": (ys + 0.5) * factor - 0.5, "peak": vals}
+    )
 
 
 # ---------------------------------------------------------------------------------------
@@ -325,8 +329,9 @@ def refine(
     out = {}
     for k in range(passes):
         step = float(np.clip(np.median(r0) / 16.0, 0.25, 1.0)) if len(r0) else 0.5
-        edge, strength, rise, minimum = ray_edges(smooth, x, y, lo * r0, hi * r0, n_rays,
-                                                  step, ring)
+        edge, strength, rise, minimum = ray_edges(
+            smooth, x, y, lo * r0, hi * r0, n_rays, step, ring
+        )
         fx, fy, fr, inl, rms = fit_circles(x, y, edge, 3, max(0.6, 0.5 * step))
         good = np.isfinite(fr)
         # keep the previous estimate where the fit failed
@@ -335,8 +340,16 @@ def refine(
         if k < passes - 1:
             r0 = np.where(good & (fr > 0.4 * r0) & (fr < 1.8 * r0), fr, r0)
             lo, hi = 0.7, 1.3
-        out = {"x": x, "y": y, "r": np.where(good, fr, np.nan), "inliers": inl, "rms": rms,
-               "edge": edge, "rise": rise, "minimum": minimum}
+        out = {
+            "x": x,
+            "y": y,
+            "r": np.where(good, fr, np.nan),
+            "inliers": inl,
+            "rms": rms,
+            "edge": edge,
+            "rise": rise,
+            "minimum": minimum,
+        }
         strength = np.where(np.isfinite(edge), strength, np.nan)
         rows = np.isfinite(strength).any(axis=1)
         contrast = np.zeros(len(x))
@@ -356,8 +369,9 @@ def interior_level(smooth: np.ndarray, x, y, r) -> np.ndarray:
     offsets = [(0, 0)] + [(math.cos(a), math.sin(a)) for a in np.arange(8) * math.pi / 4]
     total = np.zeros(len(x))
     for ox, oy in offsets:
-        v = sample_points(smooth, np.ascontiguousarray(x + ox * rr),
-                          np.ascontiguousarray(y + oy * rr))
+        v = sample_points(
+            smooth, np.ascontiguousarray(x + ox * rr), np.ascontiguousarray(y + oy * rr)
+        )
         total += np.nan_to_num(v, nan=0.0)
     return total / len(offsets)
 
@@ -430,8 +444,7 @@ def _dedupe(df: pd.DataFrame, *, reach: float = 0.6, by_evidence: bool = False) 
     if len(df) < 2:
         return df
     if by_evidence:
-        order = np.argsort(-(df["score"].to_numpy() * df["contrast"].to_numpy()),
-                           kind="stable")
+        order = np.argsort(-(df["score"].to_numpy() * df["contrast"].to_numpy()), kind="stable")
     else:
         order = np.lexsort((-df["contrast"].to_numpy(), -df["score"].to_numpy()))
     df = df.iloc[order].reset_index(drop=True)
@@ -466,35 +479,45 @@ def _validate(ref, x0, y0, r_nominal, settings_min_contrast, n_rays, shape, rms_
     return ok
 
 
-def _detect_channel(channel, settings: DetectorSettings, frame: int, *, n_rays=N_RAYS,
-                    return_all=False):
+def _detect_channel(
+    channel, settings: DetectorSettings, frame: int, *, n_rays=N_RAYS, return_all=False
+):
     radius = settings.diameter / 2.0
     ring = settings.look == "ring"
     rim = max(settings.rim_width, 0.15 * radius) if ring else 0.0
-    cand = candidates(channel, radius - rim if ring else radius, settings.peak_threshold,
-                      rim=rim)
+    cand = candidates(channel, radius - rim if ring else radius, settings.peak_threshold, rim=rim)
     smooth = _smooth_for_rays(channel, radius)
     x0 = cand["x"].to_numpy()
     y0 = cand["y"].to_numpy()
     inner = max(radius - settings.rim_width, 1.0) if ring else radius
     ref = refine(smooth, x0, y0, inner, ring=ring, n_rays=n_rays)
-    ok = _validate(ref, x0, y0, inner, settings.min_contrast, n_rays, channel.shape,
-                   rms_frac=0.06 if ring else 0.12)
+    ok = _validate(
+        ref,
+        x0,
+        y0,
+        inner,
+        settings.min_contrast,
+        n_rays,
+        channel.shape,
+        rms_frac=0.06 if ring else 0.12,
+    )
     ref["interior"] = interior_level(smooth, ref["x"], ref["y"], ref["r"])
     if settings.interior_tol > 0:
         ok &= np.abs(ref["interior"] - settings.interior_level) <= settings.interior_tol
     if return_all:
         return cand, ref, ok
     r = ref["r"][ok] + (settings.rim_width if ring else 0.0)
-    df = pd.DataFrame({
-        "frame": np.full(int(ok.sum()), int(frame), dtype=np.int64),
-        "x": ref["x"][ok],
-        "y": ref["y"][ok],
-        "r": r,
-        "score": ref["inliers"][ok] / n_rays,
-        "contrast": ref["contrast"][ok],
-        "rms": ref["rms"][ok],
-    })
+    df = pd.DataFrame(
+        {
+            "frame": np.full(int(ok.sum()), int(frame), dtype=np.int64),
+            "x": ref["x"][ok],
+            "y": ref["y"][ok],
+            "r": r,
+            "score": ref["inliers"][ok] / n_rays,
+            "contrast": ref["contrast"][ok],
+            "rms": ref["rms"][ok],
+        }
+    )
     df = _dedupe(df)
     h, w = channel.shape
     xr, yr, rr = df["x"].to_numpy(), df["y"].to_numpy(), df["r"].to_numpy()
@@ -545,28 +568,48 @@ def estimate_radius(channel: np.ndarray) -> float:
 
 def _evidence(channel: np.ndarray, settings: DetectorSettings, radius: float, n_rays: int):
     """Image area covered by well-fitted circles near ``radius`` (inner radius for rings)."""
-    probe = replace(settings, peak_threshold=0.0, min_contrast=0.0, rim_width=0.0,
-                    interior_tol=0.0, diameter=2.0 * radius)
+    probe = replace(
+        settings,
+        peak_threshold=0.0,
+        min_contrast=0.0,
+        rim_width=0.0,
+        interior_tol=0.0,
+        diameter=2.0 * radius,
+    )
     cand, ref, ok = _detect_channel(channel, probe, 0, n_rays=n_rays, return_all=True)
     with np.errstate(invalid="ignore"):
         good = ok & (ref["inliers"] >= 0.75 * n_rays)
         good &= (ref["r"] > 0.7 * radius) & (ref["r"] < 1.45 * radius)
     if not good.any():
         return 0.0, cand, ref, good
-    df = pd.DataFrame({"x": ref["x"][good], "y": ref["y"][good], "r": ref["r"][good],
-                       "score": ref["inliers"][good], "contrast": ref["contrast"][good]})
+    df = pd.DataFrame(
+        {
+            "x": ref["x"][good],
+            "y": ref["y"][good],
+            "r": ref["r"][good],
+            "score": ref["inliers"][good],
+            "contrast": ref["contrast"][good],
+        }
+    )
     df = _dedupe(df)
     # edge contrast times area: circles at the wrong scale are faint or few
     evidence = np.sum(df["contrast"].to_numpy() * np.pi * df["r"].to_numpy() ** 2)
     return float(evidence), cand, ref, good
 
 
-def _calibrate_polarity(raw: np.ndarray, polarity: str, look: str, diameter: float | None,
-                        projection, n_rays: int) -> tuple[DetectorSettings, float]:
+def _calibrate_polarity(
+    raw: np.ndarray, polarity: str, look: str, diameter: float | None, projection, n_rays: int
+) -> tuple[DetectorSettings, float]:
     lo, hi = np.percentile(raw, [1.0, 99.0])
     gain = 1.0 / max(hi - lo, 1e-6)
-    settings = DetectorSettings(diameter=diameter or 0.0, polarity=polarity, look=look,
-                                projection=projection, offset=float(lo), gain=float(gain))
+    settings = DetectorSettings(
+        diameter=diameter or 0.0,
+        polarity=polarity,
+        look=look,
+        projection=projection,
+        offset=float(lo),
+        gain=float(gain),
+    )
     channel = to_channel_from_raw(raw, settings)
     if diameter is None:
         # scan sizes: the right one explains the most image area with good circles
@@ -604,13 +647,13 @@ def _calibrate_polarity(raw: np.ndarray, polarity: str, look: str, diameter: flo
         peak_threshold=float(0.25 * np.median(cand["peak"].to_numpy()[good])),
         min_contrast=float(0.35 * np.median(ref["contrast"][good])),
     )
-    uniq = np.flatnonzero(good)[_unique_points(
-        np.column_stack([ref["x"][good], ref["y"][good]]), 0.5 * inner)]
+    uniq = np.flatnonzero(good)[
+        _unique_points(np.column_stack([ref["x"][good], ref["y"][good]]), 0.5 * inner)
+    ]
     level = ref["interior"][uniq]
     med = float(np.median(level))
     spread = 1.4826 * float(np.median(np.abs(level - med)))
-    settings = replace(settings, interior_level=med,
-                       interior_tol=max(5.0 * spread, 0.05))
+    settings = replace(settings, interior_level=med, interior_tol=max(5.0 * spread, 0.05))
     return settings, area
 
 
@@ -696,9 +739,15 @@ class Detector:
     True
     """
 
-    def __init__(self, *, diameter: float | None = None, polarity: str = "auto",
-                 look: str = "disk", settings: DetectorSettings | None = None,
-                 n_rays: int = N_RAYS):
+    def __init__(
+        self,
+        *,
+        diameter: float | None = None,
+        polarity: str = "auto",
+        look: str = "disk",
+        settings: DetectorSettings | None = None,
+        n_rays: int = N_RAYS,
+    ):
         self.diameter = diameter
         self.polarity = polarity
         self.look = look
@@ -707,8 +756,13 @@ class Detector:
 
     def calibrate(self, image: np.ndarray) -> DetectorSettings:
         """Fix the settings from ``image`` and return them."""
-        self.settings = calibrate(image, diameter=self.diameter, polarity=self.polarity,
-                                  look=self.look, n_rays=self.n_rays)
+        self.settings = calibrate(
+            image,
+            diameter=self.diameter,
+            polarity=self.polarity,
+            look=self.look,
+            n_rays=self.n_rays,
+        )
         return self.settings
 
     def __call__(self, image: np.ndarray, frame: int = 0) -> pd.DataFrame:
@@ -804,8 +858,14 @@ def check_image(image: np.ndarray, path) -> None:
 # ---------------------------------------------------------------------------------------
 # ring look measured from the inner rim edge (lab videos, clogkit's renderer)
 # ---------------------------------------------------------------------------------------
-def _core_probe(channel: np.ndarray, inner: float, *, threshold: float = 0.0,
-                n_rays: int = N_RAYS, rms_frac: float = 0.08):
+def _core_probe(
+    channel: np.ndarray,
+    inner: float,
+    *,
+    threshold: float = 0.0,
+    n_rays: int = N_RAYS,
+    rms_frac: float = 0.08,
+):
     """Candidates at the scale of a particle's bright interior, refined on its inner edge.
 
     ``channel`` is oriented so that the rim is dark (the interior is brighter than its
@@ -835,8 +895,9 @@ def _core_probe(channel: np.ndarray, inner: float, *, threshold: float = 0.0,
     return cand, ref, ok
 
 
-def outer_fraction(channel: np.ndarray, x, y, inner, *, interior: float, interior_tol: float,
-                   n_rays: int = N_RAYS) -> float:
+def outer_fraction(
+    channel: np.ndarray, x, y, inner, *, interior: float, interior_tol: float, n_rays: int = N_RAYS
+) -> float:
     """Ratio of a ring-look particle's outer radius to the radius of its inner rim edge.
 
     On a ray from the centre into free space (background, not a neighbour), the rim ends
@@ -891,8 +952,13 @@ def _core_quality(ref, ok) -> float:
     return float(np.sum(ref["contrast"][ok] * ref["r"][ok] ** 2))
 
 
-def calibrate_core(image: np.ndarray, *, diameter: float | None = None,
-                   polarity: str = "auto", n_rays: int = N_RAYS) -> DetectorSettings:
+def calibrate_core(
+    image: np.ndarray,
+    *,
+    diameter: float | None = None,
+    polarity: str = "auto",
+    n_rays: int = N_RAYS,
+) -> DetectorSettings:
     """Settings for ring-look particles sized from the inner edge of their dark rim.
 
     Both lab looks (back-lit emulsion droplets: bright interior, dark rim, grey
@@ -914,8 +980,14 @@ def calibrate_core(image: np.ndarray, *, diameter: float | None = None,
     tries = ("bright", "dark") if polarity == "auto" else (polarity,)
     best = None
     for pol in tries:
-        settings = DetectorSettings(diameter=0.0, polarity=pol, look="core",
-                                    projection=projection, offset=float(lo), gain=float(gain))
+        settings = DetectorSettings(
+            diameter=0.0,
+            polarity=pol,
+            look="core",
+            projection=projection,
+            offset=float(lo),
+            gain=float(gain),
+        )
         channel = to_channel_from_raw(raw, settings)
         h, w = channel.shape
         if diameter is None:
@@ -954,12 +1026,20 @@ def calibrate_core(image: np.ndarray, *, diameter: float | None = None,
     spread = 1.4826 * float(np.median(np.abs(level - med)))
     tol = max(4.0 * spread, 0.15)
     good = ok & (np.abs(ref["interior"] - med) <= tol)
-    uniq = np.flatnonzero(good)[_unique_points(
-        np.column_stack([ref["x"][good], ref["y"][good]]), 0.5 * inner)]
+    uniq = np.flatnonzero(good)[
+        _unique_points(np.column_stack([ref["x"][good], ref["y"][good]]), 0.5 * inner)
+    ]
     if uniq.size == 0:
         raise ParameterError("no particles found in the image")
-    fraction = outer_fraction(channel, ref["x"][uniq], ref["y"][uniq], ref["r"][uniq],
-                              interior=med, interior_tol=tol, n_rays=n_rays)
+    fraction = outer_fraction(
+        channel,
+        ref["x"][uniq],
+        ref["y"][uniq],
+        ref["r"][uniq],
+        interior=med,
+        interior_tol=tol,
+        n_rays=n_rays,
+    )
     if not np.isfinite(fraction):
         fraction = 1.0 if diameter is None else diameter / (2.0 * inner)
     if diameter is not None:
@@ -982,19 +1062,26 @@ def _detect_core(channel, settings: DetectorSettings, frame: int, *, n_rays=N_RA
     # calibration (scale search) keeps the tight residual limit, so that clusters never
     # pass for particles; detection accepts droplets pressed against the lid or a
     # neighbour, whose inner edge fits a circle less well
-    _, ref, ok = _core_probe(channel, inner, threshold=settings.peak_threshold, n_rays=n_rays,
-                             rms_frac=CORE_RMS_FRACTION)
+    _, ref, ok = _core_probe(
+        channel,
+        inner,
+        threshold=settings.peak_threshold,
+        n_rays=n_rays,
+        rms_frac=CORE_RMS_FRACTION,
+    )
     ok &= ref["contrast"] >= settings.min_contrast
     ok &= np.abs(ref["interior"] - settings.interior_level) <= settings.interior_tol
-    df = pd.DataFrame({
-        "frame": np.full(int(ok.sum()), int(frame), dtype=np.int64),
-        "x": ref["x"][ok],
-        "y": ref["y"][ok],
-        "r": ref["r"][ok] * settings.outer_fraction,
-        "score": ref["inliers"][ok] / n_rays,
-        "contrast": ref["contrast"][ok],
-        "rms": ref["rms"][ok],
-    })
+    df = pd.DataFrame(
+        {
+            "frame": np.full(int(ok.sum()), int(frame), dtype=np.int64),
+            "x": ref["x"][ok],
+            "y": ref["y"][ok],
+            "r": ref["r"][ok] * settings.outer_fraction,
+            "score": ref["inliers"][ok] / n_rays,
+            "contrast": ref["contrast"][ok],
+            "rms": ref["rms"][ok],
+        }
+    )
     df = _dedupe(df)
     h, w = channel.shape
     xr, yr, rr = df["x"].to_numpy(), df["y"].to_numpy(), df["r"].to_numpy()
@@ -1021,22 +1108,28 @@ def bead_votes(smooth: np.ndarray, radius: float, *, min_gradient: float = 0.0) 
     gx = cv2.Sobel(smooth, cv2.CV_32F, 1, 0, ksize=3, borderType=cv2.BORDER_REPLICATE) / 8.0
     gy = cv2.Sobel(smooth, cv2.CV_32F, 0, 1, ksize=3, borderType=cv2.BORDER_REPLICATE) / 8.0
     step = 0.5
-    acc = gradient_votes(gx, gy, float(min_gradient), 0.65 * radius, 1.3 * radius, step,
-                         True)
+    acc = gradient_votes(gx, gy, float(min_gradient), 0.65 * radius, 1.3 * radius, step, True)
     acc = cv2.GaussianBlur(acc, (0, 0), max(0.08 * radius, 0.7))
     # one edge px casts ~1/step votes near the centre (then spread by the blur)
     return acc * (step / (2.0 * math.pi * radius))
 
 
-def _bead_probe(channel: np.ndarray, radius: float, *, threshold: float = 0.0,
-                min_contrast: float = MIN_CORE_CONTRAST, n_rays: int = N_RAYS):
+def _bead_probe(
+    channel: np.ndarray,
+    radius: float,
+    *,
+    threshold: float = 0.0,
+    min_contrast: float = MIN_CORE_CONTRAST,
+    n_rays: int = N_RAYS,
+):
     smooth = _smooth_for_rays(channel, radius)
     acc = bead_votes(smooth, radius, min_gradient=0.25 * min_contrast)
     xs, ys, vals = _peaks(acc, 0.9 * radius, threshold)
     # the vote peaks are within a pixel or two of the centres: search near the radius only
     ref = refine(smooth, xs, ys, radius, ring=False, n_rays=n_rays, span=(0.7, 1.3))
-    ok = _validate(ref, xs, ys, radius, min_contrast, n_rays, channel.shape,
-                   rms_frac=BEAD_RMS_FRACTION)
+    ok = _validate(
+        ref, xs, ys, radius, min_contrast, n_rays, channel.shape, rms_frac=BEAD_RMS_FRACTION
+    )
     ref["peak"] = vals
     return ref, ok
 
@@ -1051,8 +1144,13 @@ def _bead_quality(ref, ok, radius) -> float:
     return float(np.sum(ref["contrast"][good][keep] * ref["r"][good][keep] ** 2))
 
 
-def calibrate_bead(image: np.ndarray, *, diameter: float | None = None,
-                   polarity: str = "auto", n_rays: int = N_RAYS) -> DetectorSettings:
+def calibrate_bead(
+    image: np.ndarray,
+    *,
+    diameter: float | None = None,
+    polarity: str = "auto",
+    n_rays: int = N_RAYS,
+) -> DetectorSettings:
     """Settings for translucent beads (``look="bead"``), decided on one frame.
 
     The channel is the colour frame's first principal component oriented so that beads
@@ -1073,14 +1171,19 @@ def calibrate_bead(image: np.ndarray, *, diameter: float | None = None,
     tries = ("bright", "dark") if polarity == "auto" else (polarity,)
     best = None
     for pol in tries:
-        settings = DetectorSettings(diameter=0.0, polarity=pol, look="bead",
-                                    projection=projection, offset=float(lo), gain=float(gain))
+        settings = DetectorSettings(
+            diameter=0.0,
+            polarity=pol,
+            look="bead",
+            projection=projection,
+            offset=float(lo),
+            gain=float(gain),
+        )
         channel = to_channel_from_raw(raw, settings)
         h, w = channel.shape
         if diameter is None:
             guesses = np.geomspace(3.0, max(min(h, w) / 8.0, 4.0), 16)
-            scores = [_bead_quality(*_bead_probe(channel, g, n_rays=n_rays), g)
-                      for g in guesses]
+            scores = [_bead_quality(*_bead_probe(channel, g, n_rays=n_rays), g) for g in guesses]
             if max(scores) <= 0:
                 continue
             radius = float(guesses[int(np.argmax(scores))])
@@ -1105,8 +1208,9 @@ def calibrate_bead(image: np.ndarray, *, diameter: float | None = None,
     if best is None or best[0] <= 0:
         raise ParameterError("no particles found in the image")
     _, settings, radius, ref, ok = best
-    uniq = np.flatnonzero(ok)[_unique_points(
-        np.column_stack([ref["x"][ok], ref["y"][ok]]), 0.6 * radius)]
+    uniq = np.flatnonzero(ok)[
+        _unique_points(np.column_stack([ref["x"][ok], ref["y"][ok]]), 0.6 * radius)
+    ]
     return replace(
         settings,
         diameter=float(2.0 * radius),
@@ -1117,17 +1221,24 @@ def calibrate_bead(image: np.ndarray, *, diameter: float | None = None,
 
 def _detect_bead(channel, settings: DetectorSettings, frame: int, *, n_rays=N_RAYS):
     radius = settings.diameter / 2.0
-    ref, ok = _bead_probe(channel, radius, threshold=settings.peak_threshold,
-                          min_contrast=settings.min_contrast, n_rays=n_rays)
-    df = pd.DataFrame({
-        "frame": np.full(int(ok.sum()), int(frame), dtype=np.int64),
-        "x": ref["x"][ok],
-        "y": ref["y"][ok],
-        "r": ref["r"][ok],
-        "score": ref["inliers"][ok] / n_rays,
-        "contrast": ref["contrast"][ok],
-        "rms": ref["rms"][ok],
-    })
+    ref, ok = _bead_probe(
+        channel,
+        radius,
+        threshold=settings.peak_threshold,
+        min_contrast=settings.min_contrast,
+        n_rays=n_rays,
+    )
+    df = pd.DataFrame(
+        {
+            "frame": np.full(int(ok.sum()), int(frame), dtype=np.int64),
+            "x": ref["x"][ok],
+            "y": ref["y"][ok],
+            "r": ref["r"][ok],
+            "score": ref["inliers"][ok] / n_rays,
+            "contrast": ref["contrast"][ok],
+            "rms": ref["rms"][ok],
+        }
+    )
     # a circle whose centre lies inside another's (closer than the larger radius) is
     # not a second bead: beads pressed together overlap far less (the renderer's
     # densest piles: centres at least 1.5 radii apart); it is a phantom fitted across

@@ -110,8 +110,14 @@ def static_image(frames, *, max_frames: int = 31) -> np.ndarray:
     return np.median(stack, axis=0)
 
 
-def masked_static_image(frames, detections: pd.DataFrame | None, *, max_frames: int = 31,
-                        pad: float = 3.0, indices=None) -> np.ndarray:
+def masked_static_image(
+    frames,
+    detections: pd.DataFrame | None,
+    *,
+    max_frames: int = 31,
+    pad: float = 3.0,
+    indices=None,
+) -> np.ndarray:
     """Per-pixel median over frames of only the pixels no detected particle covers.
 
     A clogged pile stays over the exit corners in most frames, so the plain median
@@ -163,8 +169,14 @@ def masked_static_image(frames, detections: pd.DataFrame | None, *, max_frames: 
     return np.where(np.isfinite(masked), masked, plain).astype(np.float32)
 
 
-def exit_clear_frames(detections: pd.DataFrame, fit: HopperFit, n_frames: int, *,
-                      reach: float, wide: float | None = None) -> np.ndarray:
+def exit_clear_frames(
+    detections: pd.DataFrame,
+    fit: HopperFit,
+    n_frames: int,
+    *,
+    reach: float,
+    wide: float | None = None,
+) -> np.ndarray:
     """The frames whose exit corners are freest of detected particles.
 
     Frames in which no detection comes within ``reach`` px of either corner, and of
@@ -180,8 +192,13 @@ def exit_clear_frames(detections: pd.DataFrame, fit: HopperFit, n_frames: int, *
     corners = np.array([fit.left_corner, fit.right_corner])
     xy = detections[["x", "y"]].to_numpy(dtype=float)
     r = detections["r"].to_numpy(dtype=float)
-    dist = np.min(np.hypot(xy[:, None, 0] - corners[None, :, 0],
-                           xy[:, None, 1] - corners[None, :, 1]), axis=1) - r
+    dist = (
+        np.min(
+            np.hypot(xy[:, None, 0] - corners[None, :, 0], xy[:, None, 1] - corners[None, :, 1]),
+            axis=1,
+        )
+        - r
+    )
     f = detections["frame"].to_numpy().astype(np.int64)
     ok = (f >= 0) & (f < n_frames)
     close = np.bincount(f[ok & (dist < reach)], minlength=n_frames)[:n_frames]
@@ -218,8 +235,9 @@ def _hough_walls(edges: np.ndarray):
     # line normal angle theta: a line at angle a to the horizontal has normal a ± 90°
     thetas = np.deg2rad(np.concatenate([np.arange(-78, -11.9, 0.25), np.arange(12, 78.1, 0.25)]))
     hspace, angles, dists = hough_line(edges, theta=thetas)
-    acc, ang, dist = hough_line_peaks(hspace, angles, dists, num_peaks=12,
-                                      min_distance=9, min_angle=8)
+    acc, ang, dist = hough_line_peaks(
+        hspace, angles, dists, num_peaks=12, min_distance=9, min_angle=8
+    )
     lines = []
     for votes, theta, rho in zip(acc, ang, dist):
         # points with x cos t + y sin t = rho; direction (-sin t, cos t)
@@ -251,13 +269,25 @@ def _refine_line(img, line: WallLine, mask, shape, *, half_width: float = 5.0) -
     nx, ny = -line.uy, line.ux
     current = line
     for _ in range(3):
-        off, slope = line_profile_edges(img, current.x0, current.y0, current.ux, current.uy,
-                                        nx, ny, s, -half_width, half_width, 0.25)
+        off, slope = line_profile_edges(
+            img,
+            current.x0,
+            current.y0,
+            current.ux,
+            current.uy,
+            nx,
+            ny,
+            s,
+            -half_width,
+            half_width,
+            0.25,
+        )
         ok = np.isfinite(off)
         # a profile that crosses a particle is not a clean wall edge
         for o in np.linspace(-half_width, half_width, 11):
-            pts = np.column_stack([current.x0 + s * current.ux + o * nx,
-                                   current.y0 + s * current.uy + o * ny])
+            pts = np.column_stack(
+                [current.x0 + s * current.ux + o * nx, current.y0 + s * current.uy + o * ny]
+            )
             ij = np.clip(np.rint(pts).astype(int), 0, [shape[1] - 1, shape[0] - 1])
             ok &= ~mask[ij[:, 1], ij[:, 0]]
         if ok.sum() < 10:
@@ -283,8 +313,9 @@ def _refine_line(img, line: WallLine, mask, shape, *, half_width: float = 5.0) -
     return current
 
 
-def _refine_line_material(img, line: WallLine, material_normal, shape, *,
-                          reach: float = 6.0, step: float = 0.25) -> WallLine:
+def _refine_line_material(
+    img, line: WallLine, material_normal, shape, *, reach: float = 6.0, step: float = 0.25
+) -> WallLine:
     """Refine a wall line from the edge of its uniform material side.
 
     Along profiles across the line, going from inside the material toward the chamber,
@@ -302,8 +333,9 @@ def _refine_line_material(img, line: WallLine, material_normal, shape, *,
         t = np.arange(reach, -reach - step / 2, -step)  # from material to chamber
         px = current.x0 + s[:, None] * current.ux + t[None, :] * n[0]
         py = current.y0 + s[:, None] * current.uy + t[None, :] * n[1]
-        v = sample_points(img, np.ascontiguousarray(px.ravel()),
-                          np.ascontiguousarray(py.ravel())).reshape(px.shape)
+        v = sample_points(
+            img, np.ascontiguousarray(px.ravel()), np.ascontiguousarray(py.ravel())
+        ).reshape(px.shape)
         rows = np.isfinite(v).all(axis=1)
         v, s_ok = v[rows], s[rows]
         if len(s_ok) < 20:
@@ -353,8 +385,9 @@ def _refine_line_material(img, line: WallLine, material_normal, shape, *,
     return current
 
 
-def _corner(img, line: WallLine, toward_apex: float, material_normal, shape,
-            offsets=(2.5, 5.0)) -> float:
+def _corner(
+    img, line: WallLine, toward_apex: float, material_normal, shape, offsets=(2.5, 5.0)
+) -> float:
     """Position s along ``line`` where the wall material ends (the exit corner)."""
     from clogkit.vision.kernels import sample_points
 
@@ -382,7 +415,7 @@ def _corner(img, line: WallLine, toward_apex: float, material_normal, shape,
         dev = np.abs(sm - material)
         # the open region beyond the corner may hold falling particles: take a typical
         # departure of its values from the material level
-        jump = float(np.percentile(np.abs(vv[-max(k, ss.size // 4):] - material), 75))
+        jump = float(np.percentile(np.abs(vv[-max(k, ss.size // 4) :] - material), 75))
         if jump < 0.03:
             raise FitError("no exit corner found along a wall (the wall reaches the image edge)")
         half = 0.5 * jump
@@ -390,7 +423,7 @@ def _corner(img, line: WallLine, toward_apex: float, material_normal, shape,
         # first crossing after which it stays departed for a while
         crossing = None
         for i in above:
-            if np.all(dev[i:min(i + 6, dev.size)] > half):
+            if np.all(dev[i : min(i + 6, dev.size)] > half):
                 crossing = i
                 break
         if crossing is None or crossing == 0:
@@ -405,8 +438,9 @@ def _corner(img, line: WallLine, toward_apex: float, material_normal, shape,
     return float(intercept)
 
 
-def _underside_corner(img, wall: WallLine, corner: np.ndarray, outward: float, mask,
-                      shape, *, span: float = 80.0) -> np.ndarray | None:
+def _underside_corner(
+    img, wall: WallLine, corner: np.ndarray, outward: float, mask, shape, *, span: float = 80.0
+) -> np.ndarray | None:
     """Refine an exit corner as the wall line's intersection with the underside edge.
 
     The underside is the edge of the wall material that runs outward from the corner
@@ -418,12 +452,16 @@ def _underside_corner(img, wall: WallLine, corner: np.ndarray, outward: float, m
     s = s[(s > 1) & (s < shape[1] - 2)]
     if s.size < 12:
         return None
-    off, slope = line_profile_edges(img, 0.0, float(corner[1]), 1.0, 0.0, 0.0, 1.0, s,
-                                    -8.0, 8.0, 0.25)
+    off, slope = line_profile_edges(
+        img, 0.0, float(corner[1]), 1.0, 0.0, 0.0, 1.0, s, -8.0, 8.0, 0.25
+    )
     ok = np.isfinite(off)
     for o in (-8.0, -4.0, 0.0, 4.0, 8.0):
-        ij = np.clip(np.rint(np.column_stack([s, np.full(s.size, corner[1] + o)])).astype(int),
-                     0, [shape[1] - 1, shape[0] - 1])
+        ij = np.clip(
+            np.rint(np.column_stack([s, np.full(s.size, corner[1] + o)])).astype(int),
+            0,
+            [shape[1] - 1, shape[0] - 1],
+        )
         ok &= ~mask[ij[:, 1], ij[:, 0]]
     if ok.sum() < 12:
         return None
@@ -455,7 +493,6 @@ def _underside_line(img, edges, wall: WallLine, apex, outward: float, shape):
     profiles. Returns a WallLine or None.
     """
     from skimage.transform import hough_line, hough_line_peaks
-
 
     h, w = shape
     # columns outward of the apex, beyond where falling particles pass
@@ -498,7 +535,8 @@ def _underside_line(img, edges, wall: WallLine, apex, outward: float, shape):
     px = np.repeat(xs, ts.size)
     py = (y_at[:, None] + ts[None, :]).ravel()
     v = sample_points(img, np.ascontiguousarray(px), np.ascontiguousarray(py)).reshape(
-        xs.size, ts.size)
+        xs.size, ts.size
+    )
     # the edge is where each column's profile crosses half-way between its two levels
     # (linear interpolation between samples; the peak of a derivative would snap to
     # pixel rows, a quarter pixel off when the edge lies on a row of pixel centres)
@@ -633,12 +671,22 @@ def fit_hopper(
         for sv in (lo, hi):
             heights.append(abs(ln.point(sv)[1] - cy))
     funnel = max(max(heights), 1.0)
-    hopper = Hopper(exit_width=width, wall_angle_deg=left.angle_deg,
-                    right_wall_angle_deg=right.angle_deg, funnel_height=funnel)
+    hopper = Hopper(
+        exit_width=width,
+        wall_angle_deg=left.angle_deg,
+        right_wall_angle_deg=right.angle_deg,
+        funnel_height=funnel,
+    )
     frame = PixelFrame(origin_px=(float(cx), float(cy)), px_per_unit=1.0, flow=used_flow)
-    return HopperFit(hopper=hopper, pixel_frame=frame, left_corner=(float(xl), float(yl)),
-                     right_corner=(float(xr), float(yr)), left_wall=left, right_wall=right,
-                     flow_source="shape" if flow == "auto" else "given")
+    return HopperFit(
+        hopper=hopper,
+        pixel_frame=frame,
+        left_corner=(float(xl), float(yl)),
+        right_corner=(float(xr), float(yr)),
+        left_wall=left,
+        right_wall=right,
+        flow_source="shape" if flow == "auto" else "given",
+    )
 
 
 def chamber_flags(detections: pd.DataFrame, fit: HopperFit, *, tolerance: float = 0.5):

@@ -219,19 +219,13 @@ def _kasa(xs, ys, use, n):
     if abs(det) < 1e-12:
         return np.nan, np.nan, np.nan
     a = (
-        r0 * (m11 * m22 - m12 * m12)
-        - m01 * (r1 * m22 - m12 * r2)
-        + m02 * (r1 * m12 - m11 * r2)
+        r0 * (m11 * m22 - m12 * m12) - m01 * (r1 * m22 - m12 * r2) + m02 * (r1 * m12 - m11 * r2)
     ) / det
     b = (
-        m00 * (r1 * m22 - m12 * r2)
-        - r0 * (m01 * m22 - m12 * m02)
-        + m02 * (m01 * r2 - r1 * m02)
+        m00 * (r1 * m22 - m12 * r2) - r0 * (m01 * m22 - m12 * m02) + m02 * (m01 * r2 - r1 * m02)
     ) / det
     c = (
-        m00 * (m11 * r2 - r1 * m12)
-        - m01 * (m01 * r2 - r1 * m02)
-        + r0 * (m01 * m12 - m11 * m02)
+        m00 * (m11 * r2 - r1 * m12) - m01 * (m01 * r2 - r1 * m02) + r0 * (m01 * m12 - m11 * m02)
     ) / det
     cx = -0.5 * a
     cy = -0.5 * b

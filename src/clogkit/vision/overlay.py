@@ -59,13 +59,13 @@ def draw_overlay(
             cv2.circle(img, pt(x, y), int(round(r * scale)), colour, 1, cv2.LINE_AA, shift)
     if fit is not None:
         for wall, corner in ((fit.left_wall, fit.left_corner), (fit.right_wall, fit.right_corner)):
-            far = np.array(corner) + 4000 * np.sign(np.dot([wall.ux, wall.uy],
-                                                           np.array([wall.x0, wall.y0])
-                                                           - np.array(corner)) or 1) * np.array(
-                [wall.ux, wall.uy])
+            far = np.array(corner) + 4000 * np.sign(
+                np.dot([wall.ux, wall.uy], np.array([wall.x0, wall.y0]) - np.array(corner)) or 1
+            ) * np.array([wall.ux, wall.uy])
             cv2.line(img, pt(*corner), pt(*far), (0, 220, 255), 1, cv2.LINE_AA, shift)
-        cv2.line(img, pt(*fit.left_corner), pt(*fit.right_corner), (255, 0, 255), 1,
-                 cv2.LINE_AA, shift)
+        cv2.line(
+            img, pt(*fit.left_corner), pt(*fit.right_corner), (255, 0, 255), 1, cv2.LINE_AA, shift
+        )
         for c in (fit.left_corner, fit.right_corner):
             cv2.circle(img, pt(*c), 3 * scale, (255, 0, 255), -1, cv2.LINE_AA, shift)
     if arch and detections is not None:
@@ -78,8 +78,15 @@ def draw_overlay(
     return img
 
 
-def plot_particles_left(counts: np.ndarray, *, fps: float | None = None, start: int = 0,
-                        events: dict | None = None, ax=None, label: str | None = None):
+def plot_particles_left(
+    counts: np.ndarray,
+    *,
+    fps: float | None = None,
+    start: int = 0,
+    events: dict | None = None,
+    ax=None,
+    label: str | None = None,
+):
     """Particles left in the hopper versus time (s if ``fps`` else frames).
 
     Parameters

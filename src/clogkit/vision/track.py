@@ -162,11 +162,17 @@ def exit_crossings(tracks: pd.DataFrame, pixel_frame) -> pd.DataFrame:
         ``particle, frame`` (the first frame seen downstream) for every crossing.
     """
     if len(tracks) == 0:
-        return pd.DataFrame({"particle": pd.Series(dtype="int64"),
-                             "frame": pd.Series(dtype="int64")})
+        return pd.DataFrame(
+            {"particle": pd.Series(dtype="int64"), "frame": pd.Series(dtype="int64")}
+        )
     hxy = pixel_frame.from_pixels(tracks[["x", "y"]].to_numpy())
-    df = pd.DataFrame({"particle": tracks["particle"].to_numpy(),
-                       "frame": tracks["frame"].to_numpy(), "up": hxy[:, 1] > 0})
+    df = pd.DataFrame(
+        {
+            "particle": tracks["particle"].to_numpy(),
+            "frame": tracks["frame"].to_numpy(),
+            "up": hxy[:, 1] > 0,
+        }
+    )
     df = df.sort_values(["particle", "frame"], kind="stable")
     prev_up = df.groupby("particle")["up"].shift(1)
     crossed = (prev_up == True) & (~df["up"])  # noqa: E712 - shift gives object dtype

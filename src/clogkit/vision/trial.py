@@ -114,9 +114,14 @@ def _smooth(counts: np.ndarray) -> np.ndarray:
     return median_filter(counts, size=3, mode="nearest")
 
 
-def split_trials(counts: np.ndarray, *, rise_min: float | None = None,
-                 rise_frames: int = 5, hold_frames: int = 3,
-                 plateau_window: int = 10) -> list[tuple[int, int]]:
+def split_trials(
+    counts: np.ndarray,
+    *,
+    rise_min: float | None = None,
+    rise_frames: int = 5,
+    hold_frames: int = 3,
+    plateau_window: int = 10,
+) -> list[tuple[int, int]]:
     """Split a video's count series into trials at refills; ``[(start, last), ...]``.
 
     A refill is a rise of the (3-frame median) count by at least ``rise_min`` (default
@@ -140,7 +145,7 @@ def split_trials(counts: np.ndarray, *, rise_min: float | None = None,
             t += 1
             continue
         low = window.min()
-        later = c[t:min(n, t + hold_frames)]
+        later = c[t : min(n, t + hold_frames)]
         if c[t] - low >= rise and later.min() - low >= rise:
             # the refill started just after the last frame at the minimum
             low_at = lo_from + int(np.flatnonzero(window == low)[-1])
@@ -155,7 +160,7 @@ def split_trials(counts: np.ndarray, *, rise_min: float | None = None,
     out = []
     for a, b in segments:
         # a trial starts once the count has reached its plateau after filling
-        window = c[a:min(b + 1, a + plateau_window + 1)]
+        window = c[a : min(b + 1, a + plateau_window + 1)]
         top = window.max()
         tol = max(1, int(0.01 * top))
         start = a + int(np.argmax(window >= top - tol))
@@ -164,8 +169,7 @@ def split_trials(counts: np.ndarray, *, rise_min: float | None = None,
     return out
 
 
-def _end_before_unclog(c: np.ndarray, a: int, b: int, peak: float, *,
-                       drop_frames: int = 2) -> int:
+def _end_before_unclog(c: np.ndarray, a: int, b: int, peak: float, *, drop_frames: int = 2) -> int:
     """Last frame of a trial that the lab ended by unclogging the hopper.
 
     To restart after a clog the lab opens the hopper and the pile vanishes within a
@@ -174,7 +178,7 @@ def _end_before_unclog(c: np.ndarray, a: int, b: int, peak: float, *,
     ``max(5, 20 %)`` of the peak) to at most 2 % of the peak within ``drop_frames``
     frames ends the trial just before it, so its final state is the clogged pile.
     """
-    substantial = np.flatnonzero(c[a:b + 1] >= max(5.0, 0.2 * peak))
+    substantial = np.flatnonzero(c[a : b + 1] >= max(5.0, 0.2 * peak))
     if substantial.size == 0:
         return b
     k = a + int(substantial[-1])
@@ -183,8 +187,9 @@ def _end_before_unclog(c: np.ndarray, a: int, b: int, peak: float, *,
     return b
 
 
-def _tail_speed(tracks: pd.DataFrame, f0: int, f1: int, *, hopper, pixel_frame,
-                d: float, near: float = 3.0) -> float:
+def _tail_speed(
+    tracks: pd.DataFrame, f0: int, f1: int, *, hopper, pixel_frame, d: float, near: float = 3.0
+) -> float:
     """90th percentile of the speed (px/frame) of the particles near the exit, f0..f1.
 
     "Near the exit": in the hopper, centre within ``near`` diameters of the exit centre
@@ -256,21 +261,30 @@ def classify_trial(
     contact_tolerance : float
         Relative contact slack of the arch search on detections.
     """
-    raw = np.asarray(counts)[start:last + 1]
+    raw = np.asarray(counts)[start : last + 1]
     seg = _smooth(raw)
     # dropouts only lower a frame's count: the initial count is the largest of the
     # first frames
     n_initial = int(raw[:3].max()) if len(raw) else 0
-    base = {"start_frame": int(start), "last_frame": int(last), "n_initial": n_initial,
-            "counts": raw.copy()}
+    base = {
+        "start_frame": int(start),
+        "last_frame": int(last),
+        "n_initial": n_initial,
+        "counts": raw.copy(),
+    }
     n_tail = min(len(seg), max(3, int(still_frames)))
     tail = seg[-n_tail:]
     level = int(np.median(tail)) if len(tail) else 0
     if level == 0:
         nonzero = np.flatnonzero(seg > 0)
         end = int(nonzero[-1]) + 1 if nonzero.size else 0
-        return TrialResult(outcome="drained", end_frame=start + min(end, len(seg) - 1),
-                           clog_frame=None, n_remaining=0, **base)
+        return TrialResult(
+            outcome="drained",
+            end_frame=start + min(end, len(seg) - 1),
+            clog_frame=None,
+            n_remaining=0,
+            **base,
+        )
     stray = max(1, int(0.02 * n_initial))
     if level <= stray:
         arch, _ = _arch_on_frame(tracks, int(last), hopper, pixel_frame, contact_tolerance)
@@ -282,10 +296,15 @@ def classify_trial(
             fell = int(above[-1]) + 1 if above.size else 0
             zero = np.flatnonzero(raw[fell:] == 0)
             end = fell + int(zero[0]) if zero.size else fell
-            return TrialResult(outcome="drained", end_frame=start + min(end, len(seg) - 1),
-                               clog_frame=None, n_remaining=0,
-                               note=f"{level} detection(s) without an arch left at the end, "
-                                    "taken as leaving or stray", **base)
+            return TrialResult(
+                outcome="drained",
+                end_frame=start + min(end, len(seg) - 1),
+                clog_frame=None,
+                n_remaining=0,
+                note=f"{level} detection(s) without an arch left at the end, "
+                "taken as leaving or stray",
+                **base,
+            )
     tol = max(1, int(0.02 * level)) if count_tolerance is None else int(count_tolerance)
     # detection flicker in a dense pile moves single frames by a few particles, but the
     # median count of each half of the final state does not; a trend (particles still
@@ -294,8 +313,9 @@ def classify_trial(
     trend = float(np.median(raw[-n_tail:][:half]) - np.median(raw[-n_tail:][-half:]))
     flicker = max(2, int(round(FLICKER_FRACTION * level)))
     holds = abs(trend) <= tol and int(tail.max() - tail.min()) <= flicker
-    speed = _tail_speed(tracks, start + len(seg) - n_tail, last, hopper=hopper,
-                        pixel_frame=pixel_frame, d=d)
+    speed = _tail_speed(
+        tracks, start + len(seg) - n_tail, last, hopper=hopper, pixel_frame=pixel_frame, d=d
+    )
     still = bool(np.isfinite(speed) and speed < max_move * d)
     if holds and still and n_tail >= 3:
         # the clog: the frame after the count was last above the final level (missed
@@ -303,19 +323,41 @@ def classify_trial(
         away = np.flatnonzero(seg > level)
         clog_at = int(away[-1]) + 1 if away.size else 0
         arch, note = _arch_on_frame(tracks, int(last), hopper, pixel_frame, contact_tolerance)
-        return TrialResult(outcome="clogged", end_frame=start + clog_at,
-                           clog_frame=start + clog_at, n_remaining=level, arch=arch,
-                           arch_frame=int(last), note=note, **base)
+        return TrialResult(
+            outcome="clogged",
+            end_frame=start + clog_at,
+            clog_frame=start + clog_at,
+            n_remaining=level,
+            arch=arch,
+            arch_frame=int(last),
+            note=note,
+            **base,
+        )
     if trend > tol:
-        return TrialResult(outcome="unfinished", end_frame=int(last), clog_frame=None,
-                           n_remaining=int(seg[-1]),
-                           note="the video ends while particles are still leaving", **base)
+        return TrialResult(
+            outcome="unfinished",
+            end_frame=int(last),
+            clog_frame=None,
+            n_remaining=int(seg[-1]),
+            note="the video ends while particles are still leaving",
+            **base,
+        )
     arch, _ = _arch_on_frame(tracks, int(last), hopper, pixel_frame, contact_tolerance)
-    why = ("particles near the exit still move" if holds else
-           "the count fluctuates") if n_tail >= 3 else "too short to tell"
-    return TrialResult(outcome="ambiguous", end_frame=int(last), clog_frame=None,
-                       n_remaining=int(seg[-1]), arch=arch, arch_frame=int(last),
-                       note=f"particles remain at the end but {why}", **base)
+    why = (
+        ("particles near the exit still move" if holds else "the count fluctuates")
+        if n_tail >= 3
+        else "too short to tell"
+    )
+    return TrialResult(
+        outcome="ambiguous",
+        end_frame=int(last),
+        clog_frame=None,
+        n_remaining=int(seg[-1]),
+        arch=arch,
+        arch_frame=int(last),
+        note=f"particles remain at the end but {why}",
+        **base,
+    )
 
 
 def _arch_on_frame(tracks, frame, hopper, pixel_frame, contact_tolerance):
@@ -327,8 +369,13 @@ def _arch_on_frame(tracks, frame, hopper, pixel_frame, contact_tolerance):
     return arch, note
 
 
-def arch_of(detections: pd.DataFrame, hopper, pixel_frame, *,
-            contact_tolerance: float = ARCH_CONTACT_TOLERANCE) -> tuple[int, ...]:
+def arch_of(
+    detections: pd.DataFrame,
+    hopper,
+    pixel_frame,
+    *,
+    contact_tolerance: float = ARCH_CONTACT_TOLERANCE,
+) -> tuple[int, ...]:
     """Row labels of the arch in one frame's detections (empty tuple if none).
 
     Only particles upstream of the exit line count (those already leaving are not part
@@ -340,18 +387,30 @@ def arch_of(detections: pd.DataFrame, hopper, pixel_frame, *,
     r = pixel_frame.length_from_pixels(detections["r"].to_numpy())
     up = hxy[:, 1] > hopper.exit_y - 0.5 * np.asarray(r)
     idx = np.flatnonzero(up)
-    found = find_arch(hxy[idx, 0], hxy[idx, 1], np.asarray(r)[idx], hopper,
-                      contact_tolerance=contact_tolerance)
+    found = find_arch(
+        hxy[idx, 0], hxy[idx, 1], np.asarray(r)[idx], hopper, contact_tolerance=contact_tolerance
+    )
     labels = detections.index.to_numpy()[idx[found]]
     return tuple(int(v) for v in labels)
 
 
-def analyse_trials(counts, tracks, *, d, hopper, pixel_frame, still_frames=10,
-                   max_move=0.05) -> list[TrialResult]:
+def analyse_trials(
+    counts, tracks, *, d, hopper, pixel_frame, still_frames=10, max_move=0.05
+) -> list[TrialResult]:
     """Split the video's count series into trials and classify each."""
     results = []
     for start, last in split_trials(counts):
-        results.append(classify_trial(counts, tracks, start, last, d=d, hopper=hopper,
-                                      pixel_frame=pixel_frame, still_frames=still_frames,
-                                      max_move=max_move))
+        results.append(
+            classify_trial(
+                counts,
+                tracks,
+                start,
+                last,
+                d=d,
+                hopper=hopper,
+                pixel_frame=pixel_frame,
+                still_frames=still_frames,
+                max_move=max_move,
+            )
+        )
     return results
