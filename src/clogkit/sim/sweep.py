@@ -146,7 +146,11 @@ class SweepSpec:
             raise ParameterError(f"g values repeat: {list(self.g)}")
 
     def tasks(self) -> list[dict]:
-        """One dict per run: g, f0, w_over_d, run, seed, n and the shared options."""
+        """One dict per run: g, f0, w_over_d, run, seed, n and the shared options.
+
+        Run index outermost, so a sweep stopped early (or still going) already holds a
+        few runs at every (g, w/d) point rather than all runs of the first points.
+        """
         return [
             {
                 "g": g,
@@ -157,9 +161,9 @@ class SweepSpec:
                 "seed": run_seed(self.seed, g, self.f0, w, run),
                 "sim": dict(self.sim),
             }
+            for run in range(self.runs)
             for g in self.g
             for w in self.w_over_d
-            for run in range(self.runs)
         ]
 
     def to_dict(self) -> dict:
