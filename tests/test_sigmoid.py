@@ -207,3 +207,28 @@ def test_fit_result_is_a_frozen_dataclass_with_to_dict():
     with pytest.raises(AttributeError):
         fit.a = 2.0  # type: ignore[misc]
     assert fit.predict(fit.a) == pytest.approx(0.5)
+
+
+def test_profile_interval_of_a_steep_sigmoid_brackets_the_estimate():
+    """Regression: a steep transition (b ~ half the w/d spacing) once gave b_lo == b,
+    because the profile's warm start saturated every logit. Counts of the g/F0 = 0.1
+    bubble-model sweep in results/paper_fig3c."""
+    from scipy.optimize import minimize_scalar
+    from scipy.stats import chi2
+
+    from clogkit.analysis.sigmoid import fit_sigmoid, log_likelihood
+
+    x = np.array([0.75, 0.775, 0.8, 0.825, 0.85, 0.875, 0.9])
+    n = np.full(7, 100)
+    k = np.array([100, 95, 87, 53, 11, 4, 0])
+    fit = fit_sigmoid(x, n, k, method="mle")
+    assert fit.b_lo < fit.b < fit.b_hi and fit.a_lo < fit.a < fit.a_hi
+    target = log_likelihood(x, n, k, fit.a, fit.b) - 0.5 * chi2.ppf(0.95, 1)
+    for b in (fit.b_lo, fit.b_hi):  # each limit is where the profile crosses the target
+        best = minimize_scalar(
+            lambda a, b=b: -log_likelihood(x, n, k, a, b),
+            bounds=(0.7, 0.95),
+            method="bounded",
+            options={"xatol": 1e-10},
+        )
+        assert -best.fun == pytest.approx(target, abs=1e-4)

@@ -295,9 +295,10 @@ def _profile_over_intercept(x, n, k, s, c0):
         p = expit(c - s * x)
         g = (k - n * p).sum()
         h = (n * p * (1.0 - p)).sum()
-        if not h > 0:
+        if g == 0:
             break
-        step = float(np.clip(g / h, -4.0, 4.0))  # see _profile_over_slope
+        # Saturated logits (a start far from the optimum) make h underflow: step anyway.
+        step = float(np.clip(g / h, -4.0, 4.0)) if h > 0 else 4.0 * float(np.sign(g))
         c += step
         if abs(step) <= 1e-11 * max(1.0, abs(c)):
             break
@@ -338,11 +339,17 @@ def _profile_intervals(x, n, k, a_hat, b_hat, level):
 
     a_lo, a_hi = a_limit(-1.0), a_limit(+1.0)
 
-    cstate = {"c": a_hat * s_hat}
+    # Warm starts keep the centre c/s of the last evaluation, not the intercept c: a
+    # root search jumps between slopes, and an intercept carried across a large change of
+    # slope saturates every logit.
+    cstate = {"c": a_hat * s_hat, "centre": a_hat}
 
     def fs(s):
-        ll, c = _profile_over_intercept(x, n, k, s, cstate["c"])
+        start = s * cstate["centre"] if s > 0 else cstate["c"]
+        ll, c = _profile_over_intercept(x, n, k, s, start)
         cstate["c"] = c
+        if s > 0:
+            cstate["centre"] = c / s
         return ll - target
 
     # Smaller slope s = 1/b means a wider sigmoid; s = 0 is the flat (constant-P) model.
