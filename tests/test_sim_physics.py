@@ -241,7 +241,8 @@ def test_droplet_resting_on_a_flat_wall(g, f0, radius, wall_mode):
     assert code == kernels.STILL
     assert y[0] == pytest.approx(h, rel=1e-10)
     if radius == 1.0:
-        assert 1.0 - y[0] == pytest.approx(g / (f0 + g), rel=1e-9)
+        overlap = 1.0 - y[0]  # R = 1: h = R - delta
+        assert overlap == pytest.approx(g / (f0 + g), rel=1e-9)
     assert x[0] == pytest.approx(0.3, abs=1e-12)
 
 

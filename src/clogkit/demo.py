@@ -58,15 +58,9 @@ class DemoResult:
 
 
 def _savefig(ax, path: Path) -> Path:
-    from clogkit.io.atomic import atomic_path
+    from clogkit.io.atomic import save_figure
 
-    fig = ax.figure
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, bbox_inches="tight")
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
-    return path
+    return save_figure(ax.figure, path, dpi=110)
 
 
 def _analyse_videos(sample: Path, out: Path, result: DemoResult, workers: int) -> pd.DataFrame:

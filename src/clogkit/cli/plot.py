@@ -22,13 +22,10 @@ CLOG_SPEED_FACTOR = 1e-10
 
 
 def save_figure(fig, path, *, dpi: int = DPI) -> Path:
-    """Write a matplotlib figure atomically (format from the extension)."""
-    from clogkit.io.atomic import atomic_path
+    """Write a figure atomically at this command's resolution (see io.atomic)."""
+    from clogkit.io.atomic import save_figure as _save
 
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=dpi)
-    return path
+    return _save(fig, path, dpi=dpi, close=False)
 
 
 def read_trial_json(run_dir: Path) -> dict:

@@ -71,13 +71,9 @@ def _unique_stems(paths: list[Path]) -> list[str]:
 
 
 def _save_figure(ax, path: Path) -> None:
-    import matplotlib.pyplot as plt
+    from clogkit.io.atomic import save_figure
 
-    from clogkit.io.atomic import atomic_path
-
-    with atomic_path(path) as tmp:
-        ax.figure.savefig(tmp, dpi=120, bbox_inches="tight")
-    plt.close(ax.figure)
+    save_figure(ax.figure, path, dpi=120)
 
 
 def _write_record(

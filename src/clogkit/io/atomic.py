@@ -75,6 +75,21 @@ def remove_stale_partials(folder: str | os.PathLike) -> list[Path]:
     return removed
 
 
+def save_figure(fig, path: str | os.PathLike, *, dpi: int = 110, close: bool = True) -> Path:
+    """Write a matplotlib figure atomically (format from the extension); close it.
+
+    The one way clogkit writes figures: a crash mid-write never leaves a broken PNG.
+    """
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, bbox_inches="tight")
+    if close:
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
+    return path
+
+
 def atomic_write_text(path: str | os.PathLike, text: str, *, encoding: str = "utf-8") -> Path:
     """Write ``text`` to ``path`` atomically and return the path."""
     with atomic_path(path) as tmp:

@@ -454,11 +454,9 @@ def write_trial_outputs(
         )
         ax.set_title(f"{row['trial']}: {tr.outcome}", fontsize=9)
         fig.tight_layout()
-        from clogkit.io.atomic import atomic_path
+        from clogkit.io.atomic import save_figure
 
-        with atomic_path(out / "particles_left.png") as tmp:
-            fig.savefig(tmp, dpi=110)
-        plt.close(fig)
+        save_figure(fig, out / "particles_left.png", dpi=110)
 
 
 def read_metadata(path: str | os.PathLike) -> dict[str, dict]:
