@@ -101,3 +101,24 @@ def test_broken_radius_makes_validation_fail(monkeypatch):
     report = validate(quick=True, runs=1, styles=("emulsion",))
     assert not report.passed
     assert "d" in report.failed
+
+
+def test_colour_look_not_fooled_by_an_almost_empty_chamber(tmp_path):
+    # validate's hydrogel_g0.1_w2_n120_s10: 120 beads packed against the lid of a large,
+    # empty chamber. The ring look calibrated there on pixel noise (d ~ 9 px, thousands
+    # of "rings") and, its contact ratio being lower, was chosen over the bead look.
+    from clogkit.io.video import open_video
+    from clogkit.sim.render import truth_detections
+    from clogkit.validate import _simulate_and_render
+    from clogkit.vision.analyze import _colour_detector
+
+    _, video, truth = _simulate_and_render(("hydrogel", 0.1, 2.0, 120, 10), tmp_path, frames=4)
+    with open_video(video) as frames:
+        first = np.asarray(frames[0])
+    detector = _colour_detector(first, None)
+    found = detector(first)
+    td = truth_detections(truth)
+    n_true = int((td["frame"] == 0).sum())
+    assert detector.settings.look == "bead"
+    assert abs(detector.settings.diameter / truth["trial"]["d"] - 1) < 0.05
+    assert abs(len(found) / n_true - 1) <= 0.02

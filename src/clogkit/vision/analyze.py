@@ -118,6 +118,10 @@ def _material(material: str, is_color: bool) -> str:
 #: (median centre distance over the sum of radii) than the ring look's has sized an inner
 #: edge (see :func:`_colour_detector`).
 LOOK_GAP_MARGIN = 0.15
+#: The two colour looks agree on what the particles are when their diameters and counts
+#: differ by less than this factor; beyond it the ring look has calibrated on something
+#: else (texture or noise of an almost empty chamber) and cannot be compared.
+LOOK_AGREEMENT = 1.4
 
 
 def _colour_detector(frame, diameter):
@@ -131,7 +135,11 @@ def _colour_detector(frame, diameter):
     circles on the outer edge, and about 1 + 2 rim / d for circles on the inner edge. The
     ring look adds the rim measured from touching neighbours, so its ratio is about 1 in
     a pile; the bead look is kept unless its ratio exceeds the ring look's by more than
-    ``LOOK_GAP_MARGIN`` (a rim-wide gap between every pair of neighbours).
+    ``LOOK_GAP_MARGIN`` (a rim-wide gap between every pair of neighbours). The
+    comparison needs both looks to have found the same particles: a ring look whose
+    diameter or count is off the bead look's by more than ``LOOK_AGREEMENT`` (e.g. a
+    few beads high up in an otherwise empty chamber, where its calibration latches onto
+    pixel noise and finds thousands of tiny rings) is not used.
     """
     from clogkit.vision.detect import Detector, contact_ratio
 
@@ -142,8 +150,18 @@ def _colour_detector(frame, diameter):
         ring.calibrate(frame)
     except ParameterError:
         return bead
-    bead_gap = contact_ratio(bead(frame))
-    ring_gap = contact_ratio(ring(frame))
+    bead_found, ring_found = bead(frame), ring(frame)
+
+    def ratio(a, b):
+        return max(a, b) / max(min(a, b), 1e-9)
+
+    same_particles = (
+        ratio(bead.settings.diameter, ring.settings.diameter) < LOOK_AGREEMENT
+        and ratio(len(bead_found), len(ring_found)) < LOOK_AGREEMENT
+    )
+    if not same_particles:
+        return bead
+    bead_gap, ring_gap = contact_ratio(bead_found), contact_ratio(ring_found)
     if np.isfinite(bead_gap) and np.isfinite(ring_gap) and (bead_gap > ring_gap + LOOK_GAP_MARGIN):
         return ring
     return bead
