@@ -152,3 +152,32 @@ def test_bead_look_on_rendered_hydrogel(seed):
     assert s["precision"] >= 0.9
     assert s["centre_error"] <= 0.05
     assert abs(s["d_ratio"] - 1) <= 0.05
+
+
+@pytest.mark.parametrize(("spacing", "limit"), [(30.0, 0.01), (16.0, 0.01), (14.0, 0.025)])
+def test_bead_look_size_isolated_touching_overlapping(spacing, limit):
+    # a square lattice of the renderer's beads (r = 8 px): apart, touching, and
+    # overlapping by 12.5 % of the diameter (as in the simulator's piles at g/F0 = 0.1).
+    # Overlaps push the steepest edge outward (a doubly tinted lens on the inside); with
+    # the old ray smoothing (sigma r/12) the overlapping lattice came out 3.3 % too large.
+    import cv2
+
+    from clogkit.sim.render_kernels import paint_hydrogel
+
+    rng = np.random.default_rng(0)
+    size, radius = 300, 8.0
+    ticks = spacing * np.arange(1, int(size / spacing))
+    gx, gy = np.meshgrid(ticks, ticks)
+    x = gx.ravel() + rng.uniform(-0.5, 0.5, gx.size)
+    y = gy.ravel() + rng.uniform(-0.5, 0.5, gy.size)
+    canvas = np.empty((size, size, 3), np.float32)
+    canvas[:] = (235.0, 235.0, 228.0)
+    green, rim = np.array([70.0, 175.0, 80.0]), np.array([25.0, 100.0, 40.0])
+    paint_hydrogel(canvas, x, y, np.full(x.size, radius), green, rim, 0.6, 40.0, 1.0)
+    canvas = cv2.GaussianBlur(canvas, (0, 0), 0.6)
+    canvas += rng.normal(0, 3.0, canvas.shape).astype(np.float32)
+    image = np.clip(canvas, 0, 255).astype(np.uint8)
+    found = Detector(look="bead")(image)
+    found = found[~found["edge"]]
+    assert len(found) == x.size
+    assert abs(found["r"].mean() / radius - 1) <= limit

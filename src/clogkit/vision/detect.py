@@ -57,13 +57,24 @@ MIN_CORE_CONTRAST = 0.15
 CORE_RMS_FRACTION = 0.12
 
 #: Closest centre distance of two bead-look detections, in units of the larger radius.
-BEAD_MIN_SEPARATION = 1.0
+#: The renderer's densest piles (g/F0 = 0.1) put centres at least 1.5 radii apart; a
+#: phantom circle fitted across two touching beads sits about one radius from each
+#: (at 1.0 some survived, 6 per 350 beads on validate's hydrogel s12; 1.25 starts to
+#: merge real overlapping beads).
+BEAD_MIN_SEPARATION = 1.15
 
 #: Largest circle-fit residual of a bead-look detection, in units of its radius. Beads
 #: in an overlapping pile have rays that pick a neighbour's rim (residual up to ~0.15 r);
 #: phantom circles across two overlapping beads, which also fit that loosely, are removed
 #: by the separation rule (``BEAD_MIN_SEPARATION``) instead.
 BEAD_RMS_FRACTION = 0.18
+
+#: Gaussian smoothing of the bead look's ray profiles when detecting (sigma in units of
+#: the radius; calibration keeps r/12, whose scale search is the more stable). In an
+#: overlapping pile a ray leaves its bead from the narrow, doubly tinted lens it shares
+#: with a neighbour, and blurring that lens pushes the steepest drop outward: renderer
+#: piles came out +3.3 % in radius at r/12, +2.2 % at r/20.
+BEAD_RAY_SMOOTHING = 1.0 / 20.0
 
 
 @dataclass(frozen=True)
@@ -281,10 +292,12 @@ def candidates(
 # ---------------------------------------------------------------------------------------
 # refinement
 # ---------------------------------------------------------------------------------------
-def _smooth_for_rays(channel: np.ndarray, radius: float) -> np.ndarray:
+def _smooth_for_rays(
+    channel: np.ndarray, radius: float, *, per_radius: float = 1.0 / 12.0, floor: float = 0.6
+) -> np.ndarray:
     import cv2
 
-    sigma = float(np.clip(radius / 12.0, 0.6, 2.0))
+    sigma = float(np.clip(radius * per_radius, floor, 2.0))
     return cv2.GaussianBlur(channel, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
 
 
@@ -1228,21 +1241,30 @@ def _detect_bead(channel, settings: DetectorSettings, frame: int, *, n_rays=N_RA
         min_contrast=settings.min_contrast,
         n_rays=n_rays,
     )
+    # which candidates are beads is decided on the usual smoothing (lighter smoothing
+    # lets phantoms in the tinted gaps of a pile pass); their size, on the lighter one
+    light = _smooth_for_rays(channel, radius, per_radius=BEAD_RAY_SMOOTHING, floor=0.4)
+    x, y, r = ref["x"][ok], ref["y"][ok], ref["r"][ok]
+    sized = refine(light, x, y, r, ring=False, n_rays=n_rays, passes=1, span=(0.85, 1.15))
+    resized = np.isfinite(sized["r"]) & (sized["inliers"] >= 0.5 * n_rays)
+    x = np.where(resized, sized["x"], x)
+    y = np.where(resized, sized["y"], y)
+    r = np.where(resized, sized["r"], r)
     df = pd.DataFrame(
         {
             "frame": np.full(int(ok.sum()), int(frame), dtype=np.int64),
-            "x": ref["x"][ok],
-            "y": ref["y"][ok],
-            "r": ref["r"][ok],
+            "x": x,
+            "y": y,
+            "r": r,
             "score": ref["inliers"][ok] / n_rays,
             "contrast": ref["contrast"][ok],
             "rms": ref["rms"][ok],
         }
     )
-    # a circle whose centre lies inside another's (closer than the larger radius) is
-    # not a second bead: beads pressed together overlap far less (the renderer's
-    # densest piles: centres at least 1.5 radii apart); it is a phantom fitted across
-    # the overlap of two beads, with less edge evidence than the bead it sits in
+    # a circle whose centre lies about within another's (closer than
+    # BEAD_MIN_SEPARATION larger radii) is not a second bead: beads pressed together
+    # overlap far less; it is a phantom fitted across the overlap or contact of two
+    # beads, with less edge evidence than the bead it sits in
     df = _dedupe(df, reach=BEAD_MIN_SEPARATION, by_evidence=True)
     h, w = channel.shape
     xr, yr, rr = df["x"].to_numpy(), df["y"].to_numpy(), df["r"].to_numpy()
