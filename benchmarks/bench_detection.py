@@ -22,7 +22,7 @@ from scipy.spatial import cKDTree
 
 
 def make_frames(n_frames: int, seed: int = 0):
-    from clogkit.artificial import draw_frame, synthetic_frame
+    from clogkit.artificial import draw_frame, synthetic_frame, truth_table
 
     sf = synthetic_frame(
         (1024, 1024), look="emulsion", diameter=29.0, seed=seed, noise=0.03, blur=1.2, fill=0.97
@@ -48,6 +48,8 @@ def make_frames(n_frames: int, seed: int = 0):
                 seed=seed + f,
             )
         )
+        # fully in view in this frame: drifting moves some into the frame edge or a wall
+        flags = truth_table(x, y, truth["r"].to_numpy(), (1024, 1024), sf.hopper, sf.pixel_frame)
         truths.append(
             pd.DataFrame(
                 {
@@ -56,7 +58,7 @@ def make_frames(n_frames: int, seed: int = 0):
                     "x": x,
                     "y": y,
                     "r": truth["r"],
-                    "in_view": truth["in_view"],
+                    "in_view": flags["in_view"].to_numpy(),
                 }
             )
         )

@@ -529,7 +529,14 @@ def draw_frame(
     return out[..., 0] if look == "emulsion" else out
 
 
-def _truth_table(x, y, r, shape, hopper, pixel_frame, *, wall_tol=0.0) -> pd.DataFrame:
+def truth_table(x, y, r, shape, hopper, pixel_frame, *, wall_tol=0.0) -> pd.DataFrame:
+    """Truth flags of disks drawn at (x, y, r) px in a frame of ``shape`` with ``hopper``.
+
+    Returns a table ``x, y, r, edge, wall, in_view, in_hopper``: ``edge`` cut by the
+    frame, ``wall`` upstream of the exit and cut by (closer than r - ``wall_tol`` to) or
+    outside a wall, ``in_view`` neither, ``in_hopper`` inside the hopper upstream of the
+    exit. ``pixel_frame`` maps the hopper's units to pixels.
+    """
     height, width = shape
     hxy = pixel_frame.from_pixels(np.column_stack([x, y]))
     edge = (x - r < -0.5) | (y - r < -0.5) | (x + r > width - 0.5) | (y + r > height - 0.5)
@@ -634,7 +641,7 @@ def synthetic_frame(
         illumination=illumination,
         seed=seed,
     )
-    truth = _truth_table(x, y, r, shape, hopper, frame)
+    truth = truth_table(x, y, r, shape, hopper, frame)
     return SyntheticFrame(image=image, truth=truth, hopper=hopper, pixel_frame=frame, look=look)
 
 
