@@ -74,6 +74,17 @@ def test_contains_and_passed_exit(h45):
     np.testing.assert_array_equal(h45.contains([[0.0, 4.0]], radius=4.0), [False])
 
 
+def test_cut_by_wall(h45):
+    # (0, 4) is 5/√2 ≈ 3.54 from both walls; (-6, 2) lies outside the left wall; (0, -3)
+    # is past the exit (never cut); (0, 14.5) is 0.5 below the lid.
+    pts = [[0.0, 4.0], [0.0, 4.0], [-6.0, 2.0], [0.0, -3.0], [0.0, 14.5]]
+    radius = [3.5, 3.6, 0.1, 5.0, 0.6]
+    np.testing.assert_array_equal(h45.cut_by_wall(pts, radius), [False, True, True, False, True])
+    # a tolerance lets a disk reach that far into the wall before it counts as cut
+    np.testing.assert_array_equal(h45.cut_by_wall([[0.0, 4.0]], 3.6, tolerance=0.1), [False])
+    assert h45.cut_by_wall(np.zeros((0, 2)), 1.0).shape == (0,)
+
+
 def test_width_and_asymmetric_angles():
     h = Hopper(exit_width=3.0, wall_angle_deg=60.0, right_wall_angle_deg=30.0, funnel_height=6.0)
     expected = 3.0 + 2.0 / math.tan(math.radians(60)) + 2.0 / math.tan(math.radians(30))

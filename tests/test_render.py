@@ -75,7 +75,7 @@ def test_disks_are_drawn_at_the_true_positions(style, flow):
     assert len(frames[0][1]) == 4
     assert image.ndim == (2 if style == "emulsion" else 3)
     assert image.shape[0] % 2 == 0 and image.shape[1] % 2 == 0
-    assert len(truth) == 3 and truth["in_view"].all()
+    assert len(truth) == 3 and truth["in_view"].all() and not truth["wall"].any()
     np.testing.assert_allclose(truth["r"], 10.0)
     grey = image if image.ndim == 2 else image[..., 1]
     background = np.median(grey)
@@ -203,3 +203,27 @@ def test_tail_frames_show_the_final_state():
     drained = trajectory(0)[lambda df: df["t"] < 2.0 - 1e-9]  # none left after the end
     times = frame_times(drained, hopper, tail_frames=15, max_frames=30, clogged=False)
     assert any(t > drained["t"].max() for t in times[-15:])  # empty-chamber frames
+
+
+def test_particle_squeezed_into_a_wall_is_not_in_view():
+    # a disk whose centre sits 0.2 R from the left wall reaches 0.8 R into it
+    run = fake_run()
+    hopper = run.hopper
+    left = hopper.segments[0]
+    mid = 0.5 * (left[:2] + left[2:])
+    inward = hopper.inward_normals[0]
+    snap = pd.DataFrame(
+        {
+            "t": [0.0, 0.0],
+            "particle": [0, 1],
+            "x": [mid[0] + 0.2 * inward[0], 0.0],
+            "y": [mid[1] + 0.2 * inward[1], 0.5 * hopper.funnel_height],
+            "vx": 0.0,
+            "vy": 0.0,
+            "r": [1.0, 0.5],
+        }
+    )
+    options = RenderOptions(style="hydrogel", noise_sd=0, blur_sigma=0, px_per_d=20)
+    _, truth = next(render_frames(snap, hopper, options))
+    assert truth["wall"].tolist() == [True, False]
+    assert truth["in_view"].tolist() == [False, True]

@@ -541,10 +541,10 @@ def truth_table(x, y, r, shape, hopper, pixel_frame, *, wall_tol=0.0) -> pd.Data
     hxy = pixel_frame.from_pixels(np.column_stack([x, y]))
     edge = (x - r < -0.5) | (y - r < -0.5) | (x + r > width - 0.5) | (y + r > height - 0.5)
     inside = hopper.contains(hxy)
-    signed = hopper.signed_distances(hxy)
     upstream = hxy[:, 1] > hopper.exit_y
-    wall = upstream & (signed.min(axis=1) < r - wall_tol - 0.5)
-    wall |= upstream & ~inside
+    # disk radii and the 0.5 px allowance are in px; the hopper is in its own units
+    scale = pixel_frame.px_per_unit
+    wall = hopper.cut_by_wall(hxy, np.asarray(r) / scale, (wall_tol + 0.5) / scale)
     return pd.DataFrame(
         {
             "x": x,

@@ -281,6 +281,35 @@ class Hopper:
             inside &= np.all(self.signed_distances(pts) > r[:, None], axis=1)
         return inside
 
+    def cut_by_wall(
+        self, points: np.ndarray, radius: np.ndarray | float, tolerance: float = 0.0
+    ) -> np.ndarray:
+        """Whether each disk upstream of the exit reaches into a wall (or lies outside).
+
+        A disk of radius ``radius`` centred at ``points`` is cut when its centre is
+        upstream of the exit line and either outside the chamber or closer than
+        ``radius - tolerance`` to a wall: its image is partly hidden by the wall
+        material, so it is not "fully in view". Disks past the exit are never cut.
+
+        Parameters
+        ----------
+        points : array_like, shape (N, 2)
+        radius : float or array_like, shape (N,)
+        tolerance : float
+            Penetration allowed before a disk counts as cut (same units).
+
+        Returns
+        -------
+        ndarray of bool, shape (N,)
+        """
+        pts = np.atleast_2d(np.asarray(points, dtype=np.float64))
+        r = np.broadcast_to(np.asarray(radius, dtype=float), (pts.shape[0],))
+        upstream = ~self.passed_exit(pts)
+        if len(pts) == 0:
+            return np.zeros(0, dtype=bool)
+        signed = self.signed_distances(pts)
+        return upstream & ((signed.min(axis=1) < r - tolerance) | ~self.contains(pts))
+
     def passed_exit(self, points: np.ndarray) -> np.ndarray:
         """Whether each point is downstream of the exit line (has left the hopper)."""
         pts = np.atleast_2d(np.asarray(points, dtype=np.float64))

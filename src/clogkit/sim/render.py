@@ -321,7 +321,9 @@ def render_frames(
         uint8, (H, W) for emulsion, (H, W, 3) RGB for hydrogel.
     truth : DataFrame
         ``frame, particle, x, y, r`` in pixels (image coordinates) of the particles whose
-        disk is at least partly in view, plus ``in_view`` (fully inside the frame).
+        disk is at least partly in view, plus ``wall`` (reaching more than 0.5 px into a
+        wall, :meth:`Hopper.cut_by_wall`) and ``in_view`` (fully inside the frame and not
+        cut by a wall).
     """
     if view is None:
         view = view_for(trajectory, hopper, options, mean_radius=mean_radius)
@@ -364,7 +366,11 @@ def render_frames(
                 1.0,
             )
         image = _finish(canvas, light, options, rng)
-        in_view = (xs - rs >= 0) & (xs + rs <= width) & (ys - rs >= 0) & (ys + rs <= height)
+        inside_frame = (xs - rs >= 0) & (xs + rs <= width) & (ys - rs >= 0) & (ys + rs <= height)
+        # soft particles squeezed into a wall are drawn partly under its material: not
+        # fully in view (the rule of clogkit.artificial's truth, 0.5 px allowance)
+        cut = hopper.cut_by_wall(snap[["x", "y"]].to_numpy()[visible], rs / scale, 0.5 / scale)
+        in_view = inside_frame & ~cut
         truth = pd.DataFrame(
             {
                 "frame": index,
@@ -372,6 +378,7 @@ def render_frames(
                 "x": xs,
                 "y": ys,
                 "r": rs,
+                "wall": cut,
                 "in_view": in_view,
             }
         )
@@ -498,6 +505,7 @@ def render_run(
             "x": np.round(t["x"].to_numpy(), 3).tolist(),
             "y": np.round(t["y"].to_numpy(), 3).tolist(),
             "r": np.round(t["r"].to_numpy(), 3).tolist(),
+            "wall": t["wall"].tolist() if "wall" in t else [],
             "in_view": t["in_view"].tolist(),
         }
         for k, t in enumerate(truths)
@@ -521,15 +529,16 @@ def truth_path(video: str | os.PathLike) -> Path:
 
 def truth_detections(truth: dict) -> pd.DataFrame:
     """The true per-frame particles of a truth record as a detections-like table."""
-    rows = [
-        pd.DataFrame({k: f[k] for k in ("particle", "x", "y", "r", "in_view")}).assign(
-            frame=f["frame"]
-        )
-        for f in truth["frames"]
-    ]
+    columns = ["frame", "particle", "x", "y", "r", "wall", "in_view"]
+    rows = []
+    for f in truth["frames"]:
+        table = pd.DataFrame({k: f[k] for k in ("particle", "x", "y", "r", "in_view")})
+        # truth files written before the wall flag: no particle counted as cut
+        table["wall"] = f.get("wall") or [False] * len(table)
+        rows.append(table.assign(frame=f["frame"]))
     if not rows:
-        return pd.DataFrame(columns=["frame", "particle", "x", "y", "r", "in_view"])
-    return pd.concat(rows, ignore_index=True)[["frame", "particle", "x", "y", "r", "in_view"]]
+        return pd.DataFrame(columns=columns)
+    return pd.concat(rows, ignore_index=True)[columns]
 
 
 __all__ = [
