@@ -47,6 +47,28 @@ def test_walls_exit_and_flow_of_empty_hopper(look, flow, w, left, right):
     assert np.allclose(fit.pixel_frame.origin_px, frame.origin_px, atol=1.0)
 
 
+def test_short_walls_of_a_wide_exit_in_a_small_frame():
+    # exit 3 d in a 256 px frame: the funnel walls are short and each wall's line runs
+    # on across the chamber for about half its length in the image. The material level
+    # was the median over all profiles along the line, which then sat between the two
+    # levels and flipped with sub-pixel moves of the line ("no straight wall edge").
+    sv = synthetic_video(
+        (256, 256),
+        look="emulsion",
+        outcomes=("drained",),
+        diameter=20.0,
+        n=20,
+        seed=21,
+        exit_width=60.0,
+        settle_frames=12,
+    )
+    static = masked_static_image(sv.frames, sv.truth)
+    fit = fit_hopper(static)
+    assert abs(fit.hopper.left_angle_deg - 34.0) < 0.5
+    assert abs(fit.hopper.right_angle_deg - 34.0) < 0.5
+    assert abs(fit.exit_width - 60.0) < 1.0
+
+
 def test_flow_override():
     hopper, frame = make_hopper((384, 384), exit_width=30.0, flow="down")
     img = draw_frame(

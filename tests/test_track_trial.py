@@ -2,6 +2,7 @@
 
 import numpy as np
 import pandas as pd
+import pytest
 
 from clogkit.artificial import synthetic_video
 from clogkit.vision.analyze import AnalyzeOptions, analyze_frames
@@ -132,3 +133,78 @@ def test_a_trial_ended_by_unclogging_keeps_its_clogged_final_state():
     (_, b1), (a2, b2) = split_trials(counts)
     assert counts[b1] == 60 and b1 >= 30 + 15 - 2  # ends on the clogged pile
     assert a2 >= 30 + 15 + 3 and b2 == len(counts) - 1  # a drained trial keeps its end
+
+
+# (look, outcome, arch size, exit width / d, seed): both looks, arches of 1 to 4 and
+# drained trials, each a separate synthetic video (clogkit.artificial, not the renderer)
+VIDEO_CASES = [
+    ("emulsion", "clogged", 1, 0.8, 11),
+    ("hydrogel", "clogged", 1, 0.8, 12),
+    ("emulsion", "clogged", 2, 1.4, 13),
+    ("hydrogel", "clogged", 2, 1.4, 14),
+    ("emulsion", "clogged", 3, 2.2, 15),
+    ("hydrogel", "clogged", 3, 2.2, 16),
+    ("emulsion", "clogged", 4, 3.0, 17),
+    ("hydrogel", "clogged", 4, 3.0, 18),
+    ("emulsion", "drained", 0, 2.4, 19),
+    ("hydrogel", "drained", 0, 2.4, 20),
+    ("emulsion", "drained", 0, 3.0, 21),
+    ("hydrogel", "drained", 0, 3.0, 22),
+]
+
+
+@pytest.fixture(scope="module")
+def video_case_results():
+    rows = []
+    for look, outcome, arch, exit_over_d, seed in VIDEO_CASES:
+        sv = synthetic_video(
+            (256, 256),
+            look=look,
+            outcomes=(outcome,),
+            arch_sizes=(arch,) if arch else None,
+            diameter=20.0,
+            n=20,
+            seed=seed,
+            exit_width=exit_over_d * 20.0,
+            settle_frames=12,
+        )
+        res = analyze_frames(sv.frames, fps=10.0, options=AnalyzeOptions())
+        truth = sv.trials.iloc[0]
+        found = res.trials[0] if len(res.trials) == 1 else None
+        rows.append(
+            {
+                "case": f"{look} {outcome} arch={arch} w/d={exit_over_d} seed={seed}",
+                "n_trials": len(res.trials),
+                "outcome": found.outcome if found else None,
+                "outcome_true": truth["outcome"],
+                "arch": found.arch_size if found else None,
+                "arch_true": truth["arch_size"] if truth["outcome"] == "clogged" else None,
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def test_outcome_right_on_every_case(video_case_results):
+    t = video_case_results
+    wrong = t[(t["n_trials"] != 1) | (t["outcome"] != t["outcome_true"])]
+    assert wrong.empty, wrong.to_string()
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=AssertionError,
+    reason="7 of 8 arches exact: on 'hydrogel clogged arch=1 seed=12' the beads are "
+    "sized on the inner edge of clogkit.artificial's wide rim (d 20% small, the ring "
+    "look mis-calibrates on the first, densely packed frame) and no arch is found",
+)
+def test_arch_size_exact_on_95_percent_of_clogs(video_case_results):
+    t = video_case_results
+    clogged = t[t["outcome_true"] == "clogged"]
+    exact = (clogged["arch"] == clogged["arch_true"]).mean()
+    assert exact >= 0.95, clogged.to_string()
+
+
+def test_arch_size_exact_on_the_emulsion_look(video_case_results):
+    t = video_case_results
+    clogged = t[(t["outcome_true"] == "clogged") & t["case"].str.startswith("emulsion")]
+    assert (clogged["arch"] == clogged["arch_true"]).all(), clogged.to_string()

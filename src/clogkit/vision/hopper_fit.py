@@ -342,8 +342,15 @@ def _refine_line_material(
             raise FitError("a wall line runs out of the image")
         k = max(3, int(2.0 / step))
         material = np.median(v[:, :k], axis=1)
-        chamber = np.median(v[:, -k:])
-        mat_level = np.median(material)
+        chamber_end = np.median(v[:, -k:], axis=1)
+        # the levels of material and chamber from the profiles that cross a clear step:
+        # the candidate line runs on past the wall's ends (chamber or material on both
+        # sides), and where that is half the line a median over all profiles sits
+        # between the two levels and flips with sub-pixel moves of the line
+        step_size = np.abs(material - chamber_end)
+        crossing = step_size > 0.5 * np.percentile(step_size, 90)
+        mat_level = np.median(material[crossing])
+        chamber = np.median(chamber_end[crossing])
         # profiles whose material end is not material (beyond the corner, outside the wall)
         good = np.abs(material - mat_level) < 0.25 * abs(chamber - mat_level) + 0.01
         # half of each profile's own step (the chamber side differs: background, rims...)
@@ -369,8 +376,10 @@ def _refine_line_material(
             res = edge_t - (a * ss + b)
             mad = 1.4826 * np.median(np.abs(res[ok])) + 1e-3
             ok = np.abs(res) < max(3 * mad, 0.3)
-        # a wall is one straight edge along much of its visible length
-        if ok.sum() < max(20, 0.3 * len(s)):
+        # a wall is one straight edge: along most of the stretch where the line crosses
+        # a clear material/chamber step, and along a fair part of the line in the image
+        # (a pile resting on a wall in every frame hides the rest of it)
+        if ok.sum() < max(20, 0.5 * crossing.sum(), 0.15 * len(s)):
             raise FitError("no straight wall edge along the candidate line")
         a, b = np.polyfit(ss[ok], edge_t[ok], 1)
         p0 = np.array([current.x0 + b * n[0], current.y0 + b * n[1]])
