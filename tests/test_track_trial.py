@@ -190,13 +190,6 @@ def test_outcome_right_on_every_case(video_case_results):
     assert wrong.empty, wrong.to_string()
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="7 of 8 arches exact: on 'hydrogel clogged arch=1 seed=12' the beads are "
-    "sized on the inner edge of clogkit.artificial's wide rim (d 20% small, the ring "
-    "look mis-calibrates on the first, densely packed frame) and no arch is found",
-)
 def test_arch_size_exact_on_95_percent_of_clogs(video_case_results):
     t = video_case_results
     clogged = t[t["outcome_true"] == "clogged"]

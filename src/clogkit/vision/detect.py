@@ -403,14 +403,16 @@ def rim_width(refined: dict[str, np.ndarray]) -> float:
     return float(np.percentile(band, 25))
 
 
-def contact_rim_width(x, y, r_inner, *, min_pairs: int = 20) -> float:
+def contact_rim_width(x, y, r_inner, *, min_pairs: int = 12) -> float:
     """Rim width of ring-look particles from the spacing of touching neighbours, px.
 
     In a pile, a particle's nearest neighbour touches it: their centre distance is
     ``r_i + r_j``, the sum of the *outer* radii, while the steepest drop gives the inner
     radii ``e_i, e_j``; half the difference is one rim (plus the blur's shift of the
-    inner edge, which this corrects too). Median over particles; nan if the particles are
-    too few or do not touch (then use :func:`rim_width`).
+    inner edge, which this corrects too). Median over particles; nan if fewer than
+    ``min_pairs`` touch (then use :func:`rim_width`, which blur narrows: 20 beads of
+    ``clogkit.artificial``'s hydrogel look came out 22 % small when 20 pairs were asked
+    for).
     """
     from scipy.spatial import cKDTree
 
