@@ -145,3 +145,35 @@ def test_info_process_prints_exactly_one_stderr_line(truncated_avi):
     lines = result.stderr.splitlines()
     assert len(lines) == 1, result.stderr
     assert lines[0].startswith(f"clogkit: error: {truncated_avi}: truncated")
+
+
+def test_every_command_silences_the_decoders(tmp_path):
+    # the same for analyze (any subcommand): a cut MP4 makes FFmpeg print "moov atom not
+    # found" on fd 2 unless the CLI silences it before the first video is opened
+    from clogkit.io.video import write_video
+
+    good = tmp_path / "good.mp4"
+    rng = np.random.default_rng(0)
+    write_video(good, list(rng.integers(0, 255, (20, 96, 128), dtype=np.uint8)), fps=10.0)
+    cut = tmp_path / "cut.mp4"
+    data = good.read_bytes()
+    cut.write_bytes(data[: len(data) // 2])  # header and some frames, no index (moov)
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "clogkit.cli.main",
+            "analyze",
+            str(cut),
+            "--out",
+            str(tmp_path / "o"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert result.returncode == 2
+    lines = [ln for ln in result.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith("clogkit analyze: error:") and "cut.mp4" in lines[0]

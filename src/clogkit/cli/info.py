@@ -53,9 +53,8 @@ def command(paths: tuple[Path, ...], as_json: bool) -> None:
     exit status is then 2.
     """
     from clogkit.errors import InputError
-    from clogkit.io.video import discover_sources, open_video, quiet_decoder_logs
+    from clogkit.io.video import discover_sources, open_video
 
-    quiet_decoder_logs()
     failed = 0
 
     def report_failure(error: InputError) -> None:

@@ -64,6 +64,13 @@ def cli(ctx: click.Context, debug: bool) -> None:
     """
     ctx.ensure_object(dict)
     ctx.obj["debug"] = debug
+    if not debug:
+        # every unreadable video becomes one clogkit error line; FFmpeg's own complaints
+        # ("moov atom not found") would only repeat it (set before any video is opened,
+        # and inherited by the Dask worker processes started later)
+        from clogkit.io.video import quiet_decoder_logs
+
+        quiet_decoder_logs()
 
 
 def _one_line(message: str) -> str:
