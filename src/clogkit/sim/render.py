@@ -505,7 +505,7 @@ def render_run(
             "x": np.round(t["x"].to_numpy(), 3).tolist(),
             "y": np.round(t["y"].to_numpy(), 3).tolist(),
             "r": np.round(t["r"].to_numpy(), 3).tolist(),
-            "wall": t["wall"].tolist() if "wall" in t else [],
+            "wall": t["wall"].tolist(),
             "in_view": t["in_view"].tolist(),
         }
         for k, t in enumerate(truths)

@@ -73,7 +73,7 @@ BEAD_RMS_FRACTION = 0.18
 #: the radius; calibration keeps r/12, whose scale search is the more stable). In an
 #: overlapping pile a ray leaves its bead from the narrow, doubly tinted lens it shares
 #: with a neighbour, and blurring that lens pushes the steepest drop outward: renderer
-#: piles came out +3.3 % in radius at r/12, +2.2 % at r/20.
+#: piles came out +3.3 % in radius at r/12, +2.3 % at r/20.
 BEAD_RAY_SMOOTHING = 1.0 / 20.0
 
 
