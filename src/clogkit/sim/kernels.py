@@ -348,14 +348,9 @@ def advance(
         Of the last step (over droplets left after it; 0 when none).
     """
     n = x.shape[0]
-    kx1 = np.zeros(n)
-    ky1 = np.zeros(n)
-    kx2 = np.zeros(n)
-    ky2 = np.zeros(n)
-    kx3 = np.zeros(n)
-    ky3 = np.zeros(n)
-    kx4 = np.zeros(n)
-    ky4 = np.zeros(n)
+    # Stage velocities k1..k4 (rows); stage q > 0 is evaluated at x + offset[q] * k_(q-1).
+    kx = np.zeros((4, n))
+    ky = np.zeros((4, n))
     sx = x.copy()
     sy = y.copy()
     fx = np.zeros(n)
@@ -381,6 +376,7 @@ def advance(
     n_logged = 0
     half = 0.5 * dt
     sixth = dt / 6.0
+    offsets = np.array([0.0, half, half, dt])
     for s in range(n_steps):
         if act.shape[0] == 0:
             return EMPTY, s, n_logged, 0.0, 0.0
@@ -395,131 +391,54 @@ def advance(
                 yb[i] = y[i]
             disp2 = 0.0
             rebuild = False
-        velocities(
-            x,
-            y,
-            r,
-            vx,
-            vy,
-            act,
-            pair_i,
-            pair_j,
-            wall_i,
-            wall_k,
-            segs,
-            normals,
-            wall_mode,
-            f0,
-            gravity,
-            b,
-            c,
-            kx1,
-            ky1,
-            fx,
-            fy,
-            nb,
-            svx,
-            svy,
-        )
-        for k in range(act.shape[0]):
-            i = act[k]
-            sx[i] = x[i] + half * kx1[i]
-            sy[i] = y[i] + half * ky1[i]
-        velocities(
-            sx,
-            sy,
-            r,
-            vx,
-            vy,
-            act,
-            pair_i,
-            pair_j,
-            wall_i,
-            wall_k,
-            segs,
-            normals,
-            wall_mode,
-            f0,
-            gravity,
-            b,
-            c,
-            kx2,
-            ky2,
-            fx,
-            fy,
-            nb,
-            svx,
-            svy,
-        )
-        for k in range(act.shape[0]):
-            i = act[k]
-            sx[i] = x[i] + half * kx2[i]
-            sy[i] = y[i] + half * ky2[i]
-        velocities(
-            sx,
-            sy,
-            r,
-            vx,
-            vy,
-            act,
-            pair_i,
-            pair_j,
-            wall_i,
-            wall_k,
-            segs,
-            normals,
-            wall_mode,
-            f0,
-            gravity,
-            b,
-            c,
-            kx3,
-            ky3,
-            fx,
-            fy,
-            nb,
-            svx,
-            svy,
-        )
-        for k in range(act.shape[0]):
-            i = act[k]
-            sx[i] = x[i] + dt * kx3[i]
-            sy[i] = y[i] + dt * ky3[i]
-        velocities(
-            sx,
-            sy,
-            r,
-            vx,
-            vy,
-            act,
-            pair_i,
-            pair_j,
-            wall_i,
-            wall_k,
-            segs,
-            normals,
-            wall_mode,
-            f0,
-            gravity,
-            b,
-            c,
-            kx4,
-            ky4,
-            fx,
-            fy,
-            nb,
-            svx,
-            svy,
-        )
+        for q in range(4):
+            if q == 0:
+                px = x
+                py = y
+            else:
+                for k in range(act.shape[0]):
+                    i = act[k]
+                    sx[i] = x[i] + offsets[q] * kx[q - 1, i]
+                    sy[i] = y[i] + offsets[q] * ky[q - 1, i]
+                px = sx
+                py = sy
+            velocities(
+                px,
+                py,
+                r,
+                vx,
+                vy,
+                act,
+                pair_i,
+                pair_j,
+                wall_i,
+                wall_k,
+                segs,
+                normals,
+                wall_mode,
+                f0,
+                gravity,
+                b,
+                c,
+                kx[q],
+                ky[q],
+                fx,
+                fy,
+                nb,
+                svx,
+                svy,
+            )
         max2 = 0.0
         sum_speed = 0.0
         n_left = 0
         for k in range(act.shape[0]):
             i = act[k]
-            ux = (kx1[i] + 2.0 * kx2[i] + 2.0 * kx3[i] + kx4[i]) / 6.0
-            uy = (ky1[i] + 2.0 * ky2[i] + 2.0 * ky3[i] + ky4[i]) / 6.0
-            x[i] += sixth * (kx1[i] + 2.0 * kx2[i] + 2.0 * kx3[i] + kx4[i])
-            y[i] += sixth * (ky1[i] + 2.0 * ky2[i] + 2.0 * ky3[i] + ky4[i])
+            sum_x = kx[0, i] + 2.0 * kx[1, i] + 2.0 * kx[2, i] + kx[3, i]
+            sum_y = ky[0, i] + 2.0 * ky[1, i] + 2.0 * ky[2, i] + ky[3, i]
+            ux = sum_x / 6.0
+            uy = sum_y / 6.0
+            x[i] += sixth * sum_x
+            y[i] += sixth * sum_y
             vx[i] = ux
             vy[i] = uy
             if remove and y[i] < exit_y - r[i]:
