@@ -48,6 +48,21 @@ def test_info_good_video(tmp_path, capsys):
     assert out == [f"{path}: avi, 7 frames, 64x48, grey, 25 fps"]
 
 
+def test_skipped_images_beside_videos_are_one_note_line(tmp_path, capsys):
+    folder = tmp_path / "day1"
+    write_video(folder / "trial1.avi", clip(4), fps=10.0)
+    for index in range(5):
+        write_image(folder / f"frame{index}.png", clip(1)[0])
+    status, out, err = run_info(capsys, folder)
+    assert status == 0
+    assert out == [f"{folder / 'trial1.avi'}: avi, 4 frames, 64x48, grey, 10 fps"]
+    assert err == [
+        f"clogkit: note: {folder}: 5 single image(s) beside the videos ignored (frame0.png, "
+        "frame1.png, frame2.png, ... (5 in all)); put an image sequence in a folder of its "
+        "own to analyse it"
+    ]
+
+
 def test_info_colour_mp4_and_image_folder_and_tiff(tmp_path, capsys):
     mp4 = write_video(tmp_path / "c.mp4", clip(4, color=True, height=32, width=40), fps=10)
     folder = tmp_path / "frames"

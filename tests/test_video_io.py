@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import tifffile
 
-from clogkit.errors import InputError, ParameterError
+from clogkit.errors import ClogkitWarning, InputError, ParameterError
 from clogkit.io.video import (
     discover_sources,
     natural_sort_key,
@@ -314,7 +314,12 @@ def test_discover_sources(tmp_path):
         write_video(trials / name, clip)
     write_tiff_stack(trials / "trial3.tif", clip)
     write_image(trials / "background.png", clip[0])
-    assert discover_sources(trials) == [
+    with pytest.warns(
+        ClogkitWarning,
+        match=r"trials: 1 single image\(s\) beside the videos ignored \(background.png\)",
+    ):
+        found = discover_sources(trials)
+    assert found == [
         trials / "trial1.avi",
         trials / "trial2.mp4",
         trials / "trial3.tif",
@@ -340,7 +345,9 @@ def test_discover_sources(tmp_path):
     ]
     # A file is itself; each discovered source opens.
     assert discover_sources(str(trials / "trial2.mp4")) == [trials / "trial2.mp4"]
-    for source in discover_sources([trials, images, root]):
+    with pytest.warns(ClogkitWarning):
+        found = discover_sources([trials, images, root])
+    for source in found:
         with open_video(source) as seq:
             assert len(seq) >= 1
 

@@ -15,6 +15,11 @@ class ClogkitError(Exception):
     """Base class of all user-facing errors raised by clogkit."""
 
 
+class ClogkitWarning(UserWarning):
+    """Something clogkit did on the user's behalf that they should know about (input it
+    skipped, a default it chose); the CLI prints each as one ``note:`` line on stderr."""
+
+
 class InputError(ClogkitError):
     """A file or folder that cannot be used: missing, corrupt, wrong layout.
 

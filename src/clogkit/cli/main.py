@@ -5,18 +5,21 @@ group) named ``command``; :data:`SUBCOMMANDS` lists them. Subcommand modules imp
 heavy dependencies inside the command body, so ``clogkit --help`` stays fast.
 
 User errors (:class:`clogkit.errors.ClogkitError`, bad options) print one line on stderr
-and exit with status 2; ``--debug`` shows the traceback instead.
+and exit with status 2; ``--debug`` shows the traceback instead. Notes
+(:class:`clogkit.errors.ClogkitWarning`, e.g. input that was skipped) print one
+``clogkit: note: ...`` line each and do not change the exit status.
 """
 
 from __future__ import annotations
 
 import importlib
 import sys
+import warnings
 
 import click
 
 from clogkit._version import __version__
-from clogkit.errors import ClogkitError
+from clogkit.errors import ClogkitError, ClogkitWarning
 
 #: Subcommand modules under ``clogkit.cli``, each defining ``command``.
 SUBCOMMANDS = [
@@ -80,6 +83,22 @@ def _one_line(message: str) -> str:
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; returns the exit status (0 ok, 1 a check failed, 2 a user error)."""
     args = sys.argv[1:] if argv is None else list(argv)
+    with warnings.catch_warnings():
+        show_others = warnings.showwarning
+
+        def show(message, category, filename, lineno, file=None, line=None):
+            if issubclass(category, ClogkitWarning):
+                click.echo(f"clogkit: note: {_one_line(message)}", err=True)
+            else:
+                show_others(message, category, filename, lineno, file, line)
+
+        warnings.showwarning = show
+        # shown even where warnings are errors (pytest, -W error): a note is not a failure
+        warnings.simplefilter("default", ClogkitWarning)
+        return _run(args)
+
+
+def _run(args: list[str]) -> int:
     debug = "--debug" in args
     try:
         # Without standalone mode click returns ctx.exit()'s code instead of raising.

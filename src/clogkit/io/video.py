@@ -37,12 +37,13 @@ import logging
 import math
 import os
 import re
+import warnings
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 
 import numpy as np
 
-from clogkit.errors import ClogkitError, InputError, ParameterError
+from clogkit.errors import ClogkitError, ClogkitWarning, InputError, ParameterError
 from clogkit.io.atomic import atomic_path
 
 __all__ = [
@@ -276,7 +277,7 @@ def discover_sources(paths: str | os.PathLike | Iterable[str | os.PathLike]) -> 
 
         - a folder holding videos or multi-page TIFF stacks yields each of them, in
           natural order (single images beside them, e.g. a background snapshot, are
-          ignored);
+          ignored, with a :class:`~clogkit.errors.ClogkitWarning` naming them);
         - a folder holding only images (one-page TIFFs included) is ONE image-folder
           source;
         - sub-folders one level down (e.g. per-chamber or per-trial folders) are expanded
@@ -355,16 +356,29 @@ def _folder_sources(folder: Path) -> list[Path]:
     """The sources made of one folder's own files (not its sub-folders)."""
     files = _visible(folder, dirs=False)
     stacks = []
-    has_images = False
+    images = []
     for file in files:
         ext = file.suffix.lower()
         if ext in VIDEO_EXTENSIONS or (ext in TIFF_EXTENSIONS and _tiff_is_stack(file)):
             stacks.append(file)
         elif ext in IMAGE_EXTENSIONS:
-            has_images = True
+            images.append(file)
     if stacks:
+        if images:
+            # a trial saved as single frames next to a video would otherwise vanish
+            # from the batch without a word
+            names = sorted((f.name for f in images), key=natural_sort_key)
+            shown = ", ".join(names[:3]) + (
+                f", ... ({len(names)} in all)" if len(names) > 3 else ""
+            )
+            warnings.warn(
+                f"{folder}: {len(names)} single image(s) beside the videos ignored ({shown}); "
+                "put an image sequence in a folder of its own to analyse it",
+                ClogkitWarning,
+                stacklevel=2,
+            )
         return sorted(stacks, key=natural_sort_key)
-    return [folder] if has_images else []
+    return [folder] if images else []
 
 
 def _tiff_is_stack(path: Path) -> bool:
