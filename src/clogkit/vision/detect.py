@@ -196,6 +196,25 @@ def _raw_channel(image: np.ndarray, projection) -> np.ndarray:
     return img.astype(np.float32)
 
 
+def _calibration_input(image) -> tuple[tuple | None, np.ndarray]:
+    """The colour projection (None for grey) and the raw channel a calibration works on.
+
+    Raises :class:`~clogkit.errors.ParameterError` for a frame without contrast.
+    """
+    img = np.asarray(image)
+    projection = colour_projection(img) if img.ndim == 3 and img.shape[2] >= 3 else None
+    raw = _raw_channel(img, projection)
+    if float(raw.std()) < 1e-4:
+        raise ParameterError("the image is blank (no contrast)")
+    return projection, raw
+
+
+def _channel_levels(raw: np.ndarray) -> tuple[float, float]:
+    """Offset and gain that map the raw channel's 1st..99th percentile onto 0..1."""
+    lo, hi = np.percentile(raw, [1.0, 99.0])
+    return float(lo), float(1.0 / max(hi - lo, 1e-6))
+
+
 # ---------------------------------------------------------------------------------------
 # candidates
 # ---------------------------------------------------------------------------------------
@@ -615,15 +634,14 @@ def _evidence(channel: np.ndarray, settings: DetectorSettings, radius: float, n_
 def _calibrate_polarity(
     raw: np.ndarray, polarity: str, look: str, diameter: float | None, projection, n_rays: int
 ) -> tuple[DetectorSettings, float]:
-    lo, hi = np.percentile(raw, [1.0, 99.0])
-    gain = 1.0 / max(hi - lo, 1e-6)
+    offset, gain = _channel_levels(raw)
     settings = DetectorSettings(
         diameter=diameter or 0.0,
         polarity=polarity,
         look=look,
         projection=projection,
-        offset=float(lo),
-        gain=float(gain),
+        offset=offset,
+        gain=gain,
     )
     channel = to_channel_from_raw(raw, settings)
     if diameter is None:
@@ -715,11 +733,7 @@ def calibrate(
         return calibrate_bead(image, diameter=diameter, polarity=polarity, n_rays=n_rays)
     if diameter is not None and not diameter > 2:
         raise ParameterError(f"diameter must be > 2 px, got {diameter!r}")
-    img = np.asarray(image)
-    projection = colour_projection(img) if img.ndim == 3 and img.shape[2] >= 3 else None
-    raw = _raw_channel(img, projection)
-    if float(raw.std()) < 1e-4:
-        raise ParameterError("the image is blank (no contrast)")
+    projection, raw = _calibration_input(image)
     tries = ("bright", "dark") if polarity == "auto" else (polarity,)
     best = None
     for pol in tries:
@@ -985,13 +999,8 @@ def calibrate_core(
     is dark ("bright": as recorded); ``"auto"`` keeps the orientation that explains more
     image with good circles.
     """
-    img = np.asarray(image)
-    projection = colour_projection(img) if img.ndim == 3 and img.shape[2] >= 3 else None
-    raw = _raw_channel(img, projection)
-    if float(raw.std()) < 1e-4:
-        raise ParameterError("the image is blank (no contrast)")
-    lo, hi = np.percentile(raw, [1.0, 99.0])
-    gain = 1.0 / max(hi - lo, 1e-6)
+    projection, raw = _calibration_input(image)
+    offset, gain = _channel_levels(raw)
     tries = ("bright", "dark") if polarity == "auto" else (polarity,)
     best = None
     for pol in tries:
@@ -1000,8 +1009,8 @@ def calibrate_core(
             polarity=pol,
             look="core",
             projection=projection,
-            offset=float(lo),
-            gain=float(gain),
+            offset=offset,
+            gain=gain,
         )
         channel = to_channel_from_raw(raw, settings)
         h, w = channel.shape
@@ -1174,15 +1183,10 @@ def calibrate_bead(
     Without ``diameter`` the radius is the scale whose well-fitted circles explain the
     most edge contrast times area, then iterated to the median fitted radius.
     """
-    img = np.asarray(image)
-    projection = colour_projection(img) if img.ndim == 3 and img.shape[2] >= 3 else None
-    raw = _raw_channel(img, projection)
-    if float(raw.std()) < 1e-4:
-        raise ParameterError("the image is blank (no contrast)")
+    projection, raw = _calibration_input(image)
     if diameter is not None and not diameter > 2:
         raise ParameterError(f"diameter must be > 2 px, got {diameter!r}")
-    lo, hi = np.percentile(raw, [1.0, 99.0])
-    gain = 1.0 / max(hi - lo, 1e-6)
+    offset, gain = _channel_levels(raw)
     tries = ("bright", "dark") if polarity == "auto" else (polarity,)
     best = None
     for pol in tries:
@@ -1191,8 +1195,8 @@ def calibrate_bead(
             polarity=pol,
             look="bead",
             projection=projection,
-            offset=float(lo),
-            gain=float(gain),
+            offset=offset,
+            gain=gain,
         )
         channel = to_channel_from_raw(raw, settings)
         h, w = channel.shape
