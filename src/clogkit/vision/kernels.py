@@ -74,6 +74,16 @@ def _bilinear(img, x, y):
     )
 
 
+@numba.njit(cache=True, inline="always")
+def _vertex_offset(a, b, c):
+    """Offset (samples, clipped to ±0.5) of the vertex of the parabola through the
+    values ``a, b, c`` at -1, 0, +1; 0 for three collinear values."""
+    denom = a - 2.0 * b + c
+    if denom == 0.0:
+        return 0.0
+    return min(max(0.5 * (a - c) / denom, -0.5), 0.5)
+
+
 @numba.njit(cache=True)
 def ray_edges(img, xc, yc, r_lo, r_hi, n_rays, step, ring):
     """Edge radius of each particle along ``n_rays`` rays, with sub-pixel precision.
@@ -132,17 +142,7 @@ def ray_edges(img, xc, yc, r_lo, r_hi, n_rays, step, ring):
                     ib = t
             if ib < 2 or ib > m - 3:
                 continue
-            a = der[ib - 1]
-            b = der[ib]
-            cc = der[ib + 1]
-            denom = a - 2.0 * b + cc
-            off = 0.0
-            if denom != 0.0:
-                off = 0.5 * (a - cc) / denom
-                if off > 0.5:
-                    off = 0.5
-                elif off < -0.5:
-                    off = -0.5
+            off = _vertex_offset(der[ib - 1], der[ib], der[ib + 1])
             edge[p, k] = r_lo[p] + (ib - 1 + off) * step
             strength[p, k] = -best
             if ring:
@@ -157,10 +157,8 @@ def ray_edges(img, xc, yc, r_lo, r_hi, n_rays, step, ring):
                     a = prof[imin - 1]
                     b = prof[imin]
                     cc = prof[imin + 1]
-                    denom = a - 2.0 * b + cc
-                    off = 0.0
-                    if denom > 0.0:
-                        off = min(max(0.5 * (a - cc) / denom, -0.5), 0.5)
+                    # a minimum needs upward curvature; a flat-bottomed rim stays on its sample
+                    off = _vertex_offset(a, b, cc) if a - 2.0 * b + cc > 0.0 else 0.0
                     minimum[p, k] = r_lo[p] + (imin - 1 + off) * step
                 rb = 0.0
                 ir = -1
@@ -169,17 +167,7 @@ def ray_edges(img, xc, yc, r_lo, r_hi, n_rays, step, ring):
                         rb = der[t]
                         ir = t
                 if ir > imin and ir < m - 2 and rb > 0.25 * (-best):
-                    a = der[ir - 1]
-                    b = der[ir]
-                    cc = der[ir + 1]
-                    denom = a - 2.0 * b + cc
-                    off = 0.0
-                    if denom != 0.0:
-                        off = 0.5 * (a - cc) / denom
-                        if off > 0.5:
-                            off = 0.5
-                        elif off < -0.5:
-                            off = -0.5
+                    off = _vertex_offset(der[ir - 1], der[ir], der[ir + 1])
                     rise[p, k] = r_lo[p] + (ir - 1 + off) * step
     return edge, strength, rise, minimum
 
@@ -348,14 +336,7 @@ def line_profile_edges(img, x0, y0, ux, uy, nx, ny, s_values, o_lo, o_hi, step):
                 ib = t
         if ib < 2 or ib > m - 3:
             continue
-        a = abs(der[ib - 1])
-        b = abs(der[ib])
-        c = abs(der[ib + 1])
-        denom = a - 2.0 * b + c
-        o = 0.0
-        if denom != 0.0:
-            o = 0.5 * (a - c) / denom
-            o = min(max(o, -0.5), 0.5)
+        o = _vertex_offset(abs(der[ib - 1]), abs(der[ib]), abs(der[ib + 1]))
         off[q] = o_lo + (ib - 1 + o) * step
         slope[q] = der[ib]
     return off, slope
