@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from clogkit.hopper import Hopper
+from clogkit.hopper import Hopper, closest_point_on_segment
 from clogkit.sim import kernels, reference
 
 NO_WALLS = np.empty((0, 4))
@@ -174,6 +174,39 @@ def test_contact_forces_sum_to_zero_newtons_third_law():
     np.add.at(net, pairs[:, 0].astype(int), pairs[:, 2:4])
     np.add.at(net, pairs[:, 1].astype(int), -pairs[:, 2:4])
     assert np.allclose(net[:, 0], fx, atol=1e-12) and np.allclose(net[:, 1], fy, atol=1e-12)
+
+
+@pytest.mark.parametrize(("n", "spread"), [(150, None), (400, 1.0)])
+def test_verlet_lists_are_exactly_the_pairs_and_walls_within_reach(n, spread):
+    # spread: all droplets crowded into a small square at the exit, ~400 neighbours and
+    # one or two walls each, far past the lists' starting room, so both lists must grow
+    # (several times) without losing entries
+    x, y, r, _, _, hopper = dense_configuration(n=n)
+    if spread is not None:
+        rng = np.random.default_rng(1)
+        x = rng.uniform(-spread, spread, n)
+        y = rng.uniform(-0.5, -0.5 + 2 * spread, n)
+    segs = hopper.segments
+    reach = 0.3
+    act = np.arange(n, dtype=np.int64)
+    pair_i, pair_j, wall_i, wall_k = kernels.build_lists(x, y, r, act, segs, reach)
+    got_pairs = {tuple(sorted(p)) for p in zip(pair_i.tolist(), pair_j.tolist())}
+    assert len(got_pairs) == len(pair_i)  # each pair once
+    dist = np.hypot(x[:, None] - x[None, :], y[:, None] - y[None, :])
+    near = dist < r[:, None] + r[None, :] + reach
+    want_pairs = {(i, j) for i, j in zip(*np.nonzero(np.triu(near, 1)))}
+    assert got_pairs == want_pairs
+    if spread is not None:
+        assert len(want_pairs) > 8 * n + 16  # the starting room was exceeded
+    want_walls = set()
+    for i in range(n):
+        for k, (x0, y0, x1, y1) in enumerate(segs):
+            if closest_point_on_segment(x[i], y[i], x0, y0, x1, y1)[2] < r[i] + reach:
+                want_walls.add((i, k))
+    got_walls = set(zip(wall_i.tolist(), wall_k.tolist()))
+    assert len(got_walls) == len(wall_i) and got_walls == want_walls
+    if spread is not None:
+        assert len(want_walls) > n + 16
 
 
 @pytest.mark.parametrize("wall_mode", ["corner", "normal"])

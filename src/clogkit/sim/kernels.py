@@ -67,6 +67,17 @@ def active_indices(alive):
 
 
 @numba.njit(**_JIT)
+def _doubled(first, second):
+    """Copies of two full int32 lists with twice the room (the contents kept in front)."""
+    n = first.shape[0]
+    grown_first = np.empty(2 * n, dtype=np.int32)
+    grown_second = np.empty(2 * n, dtype=np.int32)
+    grown_first[:n] = first
+    grown_second[:n] = second
+    return grown_first, grown_second
+
+
+@numba.njit(**_JIT)
 def build_lists(x, y, r, act, segs, reach):
     """Verlet pair list and wall-candidate list, through a cell grid.
 
@@ -154,14 +165,8 @@ def build_lists(x, y, r, act, segs, reach):
                 dy = yi - y[j]
                 s = ri + r[j] + reach
                 if dx * dx + dy * dy < s * s:
-                    if n_pairs == cap:
-                        cap *= 2
-                        grown_i = np.empty(cap, dtype=np.int32)
-                        grown_j = np.empty(cap, dtype=np.int32)
-                        grown_i[:n_pairs] = pair_i[:n_pairs]
-                        grown_j[:n_pairs] = pair_j[:n_pairs]
-                        pair_i = grown_i
-                        pair_j = grown_j
+                    if n_pairs == pair_i.shape[0]:
+                        pair_i, pair_j = _doubled(pair_i, pair_j)
                     pair_i[n_pairs] = i
                     pair_j[n_pairs] = j
                     n_pairs += 1
@@ -178,14 +183,8 @@ def build_lists(x, y, r, act, segs, reach):
                 x[i], y[i], segs[s_, 0], segs[s_, 1], segs[s_, 2], segs[s_, 3]
             )
             if h < r[i] + reach:
-                if n_walls == wcap:
-                    wcap *= 2
-                    grown_i = np.empty(wcap, dtype=np.int32)
-                    grown_k = np.empty(wcap, dtype=np.int32)
-                    grown_i[:n_walls] = wall_i[:n_walls]
-                    grown_k[:n_walls] = wall_k[:n_walls]
-                    wall_i = grown_i
-                    wall_k = grown_k
+                if n_walls == wall_i.shape[0]:
+                    wall_i, wall_k = _doubled(wall_i, wall_k)
                 wall_i[n_walls] = i
                 wall_k[n_walls] = s_
                 n_walls += 1
