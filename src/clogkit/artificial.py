@@ -119,6 +119,13 @@ def default_flow(look: str) -> str:
     return "up" if look == "emulsion" else "down"
 
 
+def default_polydispersity(look: str) -> float:
+    """Relative size spread σ_d/d of a look: 0.03 (emulsion) or 0.04 (hydrogel), the
+    paper's values."""
+    _check_look(look)
+    return 0.03 if look == "emulsion" else 0.04
+
+
 def _check_look(look: str) -> None:
     if look not in LOOKS:
         raise ParameterError(f"look must be one of {', '.join(LOOKS)}, got {look!r}")
@@ -584,7 +591,7 @@ def synthetic_frame(
     diameter : float
         Mean particle diameter, px.
     polydispersity : float, optional
-        Default 0.03 (emulsion) or 0.04 (hydrogel), as in the paper.
+        Default :func:`default_polydispersity` of the look.
     n : int, optional
         Number of particles; default: enough to fill ``fill`` of the chamber in view.
     exit_width : float, optional
@@ -606,7 +613,7 @@ def synthetic_frame(
     _check_look(look)
     flow = default_flow(look) if flow is None else flow
     if polydispersity is None:
-        polydispersity = 0.03 if look == "emulsion" else 0.04
+        polydispersity = default_polydispersity(look)
     exit_width = 1.5 * diameter if exit_width is None else exit_width
     hopper, frame = make_hopper(
         shape,
@@ -818,7 +825,7 @@ def synthetic_video(
     _check_look(look)
     flow = default_flow(look) if flow is None else flow
     if polydispersity is None:
-        polydispersity = 0.03 if look == "emulsion" else 0.04
+        polydispersity = default_polydispersity(look)
     for o in outcomes:
         if o not in ("drained", "clogged"):
             raise ParameterError(f"outcome must be drained or clogged, got {o!r}")
