@@ -12,7 +12,7 @@ import pandas as pd
 import pytest
 
 from clogkit import tables
-from clogkit.errors import ParameterError
+from clogkit.errors import ClogkitWarning, ParameterError
 from clogkit.sim.sweep import SweepSpec, parse_widths, run_seed, run_sweep
 
 SMALL = {"n": 60, "f0": 1.0, "seed": 11}
@@ -61,9 +61,49 @@ def test_two_worker_cluster_matches_one_worker(tmp_path):
 
 
 def test_changed_parameters_are_refused(tmp_path):
-    run_sweep(small_spec(runs=1), tmp_path, workers=1, progress=False)
-    with pytest.raises(ParameterError, match=r"already holds a sweep with other parameters.*runs"):
-        run_sweep(small_spec(runs=2), tmp_path, workers=1, progress=False)
+    run_sweep(small_spec(runs=2), tmp_path, workers=1, progress=False)
+    before = (tmp_path / "trials.csv").read_bytes()
+    with pytest.raises(ParameterError, match=r"other parameters \(n: 60 there, 80 now\)"):
+        run_sweep(small_spec(runs=2, n=80), tmp_path, workers=1, progress=False)
+    with pytest.raises(ParameterError, match=r"w_over_d: .* there"):
+        run_sweep(
+            SweepSpec(g=(0.1,), w_over_d=(0.5,), runs=2, **SMALL),
+            tmp_path,
+            workers=1,
+            progress=False,
+        )
+    with pytest.raises(
+        ParameterError, match=r"runs: 2 there, 1 now.*gain runs per point, not lose"
+    ):
+        run_sweep(small_spec(runs=1), tmp_path, workers=1, progress=False)
+    assert (tmp_path / "trials.csv").read_bytes() == before
+
+
+def test_more_runs_extend_a_sweep_to_the_rows_of_a_fresh_one(tmp_path):
+    first = run_sweep(
+        small_spec(runs=2), tmp_path / "grown", workers=1, progress=False, command="sweep --runs 2"
+    )
+    with pytest.warns(ClogkitWarning, match="extending the sweep from 2 to 4 runs per point"):
+        grown = run_sweep(
+            small_spec(runs=4),
+            tmp_path / "grown",
+            workers=1,
+            progress=False,
+            command="sweep --runs 4",
+        )
+    assert first.completed == 4 and grown.already_done == 4 and grown.completed == 4
+    run_sweep(small_spec(runs=4), tmp_path / "fresh", workers=1, progress=False)
+    a = tables.read_table(tmp_path / "grown" / "trials.csv", "trials")
+    b = tables.read_table(tmp_path / "fresh" / "trials.csv", "trials")
+    pd.testing.assert_frame_equal(a, b)
+    record = json.loads((tmp_path / "grown" / "sweep.json").read_text())
+    assert record["sweep"]["runs"] == 4 and record["command"] == "sweep --runs 4"
+    (step,) = record["extended"]
+    assert step["from_runs"] == 2 and step["to_runs"] == 4
+    assert step["previous_command"] == "sweep --runs 2"
+    # the extended sweep is now the folder's sweep: rerunning it does nothing new
+    again = run_sweep(small_spec(runs=4), tmp_path / "grown", workers=1, progress=False)
+    assert again.already_done == 8 and again.completed == 0
 
 
 def _sweep_cmd(out, runs, extra=()):

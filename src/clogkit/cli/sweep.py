@@ -93,7 +93,8 @@ def command(
 
     Rows go to OUT/trials.csv (trials contract plus run and seed), the parameters to
     OUT/sweep.json. Killed or interrupted, rerun the same command: completed runs are
-    skipped, none is repeated or duplicated.
+    skipped, none is repeated or duplicated. Other parameters against an existing OUT are
+    refused, except a larger --runs, which extends the sweep and keeps what is recorded.
     """
     from clogkit.sim.sweep import parse_widths, run_sweep, sweep_from_options
 

@@ -13,7 +13,11 @@ Guarantees:
 * **Seeds independent of scheduling.** A run's seed is derived from (sweep seed, g, F0,
   w/d, run index) alone (:func:`run_seed`), so 1 worker and 8 give identical rows; the
   table is kept sorted by (g, w/d, run) so the files are identical too.
-* **No silent mixing.** Reusing a folder with different parameters is an error.
+* **No silent mixing.** Reusing a folder with different parameters is an error. The one
+  change allowed is *more* runs per point (``--runs 100`` on a 50-run sweep): the first
+  50 runs of every point are the same runs either way (a run's seed does not depend on
+  the total), so the sweep is extended in place, and ``sweep.json`` records when and
+  from how many runs.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ import hashlib
 import math
 import os
 import time
+import warnings
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -29,7 +34,7 @@ from pathlib import Path
 import pandas as pd
 
 from clogkit import tables
-from clogkit.errors import InputError, ParameterError
+from clogkit.errors import ClogkitWarning, InputError, ParameterError
 from clogkit.io.atomic import (
     atomic_write_json,
     atomic_write_text,
@@ -210,10 +215,15 @@ def _task_key(task: dict) -> tuple:
     return _key(task["g"] / task["f0"], task["w_over_d"], task["run"])
 
 
-def _check_spec(out_dir: Path, spec: SweepSpec) -> None:
+def _check_spec(out_dir: Path, spec: SweepSpec) -> dict | None:
+    """The folder's ``sweep.json`` record (None for a new folder), checked against ``spec``.
+
+    Raises :class:`ParameterError` unless the recorded sweep is the same, or the same with
+    fewer runs per point (which ``spec`` then extends).
+    """
     spec_path = out_dir / SPEC_FILE
     if not spec_path.exists():
-        return
+        return None
     import json
 
     try:
@@ -224,11 +234,15 @@ def _check_spec(out_dir: Path, spec: SweepSpec) -> None:
     if old_spec != spec:
         mine, theirs = spec.to_dict(), old_spec.to_dict()
         differ = [k for k in mine if mine[k] != theirs.get(k)]
+        if differ == ["runs"] and spec.runs > old_spec.runs:
+            return old
         details = "; ".join(f"{k}: {theirs.get(k)} there, {mine[k]} now" for k in differ)
+        hint = " (a sweep can gain runs per point, not lose them)" if differ == ["runs"] else ""
         raise ParameterError(
-            f"{out_dir} already holds a sweep with other parameters ({details}); "
+            f"{out_dir} already holds a sweep with other parameters ({details}){hint}; "
             "use a new --out folder or rerun with the same parameters"
         )
+    return old
 
 
 def load_done(out_dir: Path) -> pd.DataFrame:
@@ -298,7 +312,7 @@ def run_sweep(
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    _check_spec(out_dir, spec)
+    recorded = _check_spec(out_dir, spec)
     # A sweep killed mid-write leaves its temporary file behind (never a partial table).
     remove_stale_partials(out_dir)
     done = load_done(out_dir)
@@ -310,7 +324,29 @@ def run_sweep(
         done_keys = {_key(*k) for k in done[list(RUN_KEY)].itertuples(index=False)}
     meta = provenance({"sweep": spec.to_dict()}, command=command)
     meta["sweep"] = spec.to_dict()
-    if not (out_dir / SPEC_FILE).exists():
+    if recorded is None:
+        atomic_write_json(out_dir / SPEC_FILE, meta)
+    elif recorded["sweep"]["runs"] != spec.runs:
+        # extended: the new command reproduces the whole table on its own (same seeds);
+        # the first record's date and each extension are kept
+        history = list(recorded.get("extended", []))
+        history.append(
+            {
+                "from_runs": int(recorded["sweep"]["runs"]),
+                "to_runs": spec.runs,
+                "command": meta["command"],
+                "clogkit_version": meta["clogkit_version"],
+                "at": meta["created"],
+            }
+        )
+        history[-1]["previous_command"] = recorded.get("command")
+        warnings.warn(
+            f"{out_dir}: extending the sweep from {history[-1]['from_runs']} to {spec.runs} "
+            "runs per point (the runs already recorded are kept)",
+            ClogkitWarning,
+            stacklevel=2,
+        )
+        meta.update(created=recorded.get("created", meta["created"]), extended=history)
         atomic_write_json(out_dir / SPEC_FILE, meta)
 
     tasks = spec.tasks()
