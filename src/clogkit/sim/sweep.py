@@ -329,19 +329,20 @@ def run_sweep(
     elif recorded["sweep"]["runs"] != spec.runs:
         # extended: the new command reproduces the whole table on its own (same seeds);
         # the first record's date and each extension are kept
+        from_runs = int(recorded["sweep"]["runs"])
         history = list(recorded.get("extended", []))
         history.append(
             {
-                "from_runs": int(recorded["sweep"]["runs"]),
+                "from_runs": from_runs,
                 "to_runs": spec.runs,
                 "command": meta["command"],
+                "previous_command": recorded.get("command"),
                 "clogkit_version": meta["clogkit_version"],
                 "at": meta["created"],
             }
         )
-        history[-1]["previous_command"] = recorded.get("command")
         warnings.warn(
-            f"{out_dir}: extending the sweep from {history[-1]['from_runs']} to {spec.runs} "
+            f"{out_dir}: extending the sweep from {from_runs} to {spec.runs} "
             "runs per point (the runs already recorded are kept)",
             ClogkitWarning,
             stacklevel=2,
