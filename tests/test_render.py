@@ -106,6 +106,7 @@ def test_render_run_writes_video_and_truth(tmp_path):
     assert trial["d"] == pytest.approx(16.0) and trial["w_over_d"] == pytest.approx(0.6)
     assert trial["n_initial"] == 4 and trial["n_remaining"] == 3
     assert trial["clog_frame"] == 1
+    assert trial["source"] == "trial.avi"  # the video beside it, not this machine's path
     assert len(saved["frames"]) == 4 and saved["provenance"]["clogkit_version"]
 
 

@@ -472,7 +472,8 @@ def render_run(
     n_remaining = int(run.hopper.contains(hopper_pts[1]).sum()) if len(last) else 0
     trial = {
         "trial": row["trial"],
-        "source": os.fspath(out_file),
+        # the video's file name: the truth file sits beside it, wherever the pair is copied
+        "source": Path(out_file).name,
         "kind": "simulation",
         "material": options.style,
         "outcome": row["outcome"],
