@@ -2,6 +2,7 @@
 
 import json
 import math
+import sys
 
 import pytest
 
@@ -61,6 +62,13 @@ def test_atomic_path_keeps_old_file_on_failure(tmp_path):
 def test_json_writes_nan_as_null(tmp_path):
     path = atomic_write_json(tmp_path / "x.json", {"v": math.nan, "w": [1.0, math.inf]})
     assert json.loads(path.read_text()) == {"v": None, "w": [1.0, None]}
+
+
+def test_provenance_command_names_the_entry_point_not_its_install_path(monkeypatch):
+    monkeypatch.setattr(sys, "argv", ["/home/lab/venv/bin/clogkit", "sweep", "--out", "my runs"])
+    assert provenance()["command"] == "clogkit sweep --out 'my runs'"
+    monkeypatch.setattr(sys, "argv", ["sample_data/make_sample_data.py"])
+    assert provenance()["command"] == "sample_data/make_sample_data.py"
 
 
 def test_provenance_records_version_and_parameters():

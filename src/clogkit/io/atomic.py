@@ -132,6 +132,17 @@ def to_jsonable(obj: Any) -> Any:
     return obj
 
 
+def _command_line() -> str:
+    """This process's command line, the ``clogkit`` entry point by its name (not the path
+    of the environment it happened to be installed in)."""
+    import shlex
+
+    args = list(sys.argv)
+    if args and Path(args[0]).name == "clogkit":
+        args[0] = "clogkit"
+    return shlex.join(args)
+
+
 def provenance(parameters: dict[str, Any] | None = None, *, command: str | None = None) -> dict:
     """A provenance record: clogkit version, command line, parameters, time, platform.
 
@@ -149,7 +160,7 @@ def provenance(parameters: dict[str, Any] | None = None, *, command: str | None 
     """
     return {
         "clogkit_version": __version__,
-        "command": command if command is not None else " ".join(sys.argv),
+        "command": command if command is not None else _command_line(),
         "parameters": to_jsonable(parameters or {}),
         "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "python": platform.python_version(),
