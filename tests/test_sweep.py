@@ -12,7 +12,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-import clogkit.sim.sweep as sweep_module
+import clogkit.progress as progress_module
 from clogkit import tables
 from clogkit.errors import ClogkitWarning, ParameterError
 from clogkit.sim.sweep import SweepSpec, parse_widths, run_seed, run_sweep
@@ -110,18 +110,18 @@ def test_more_runs_extend_a_sweep_to_the_rows_of_a_fresh_one(tmp_path):
 
 def test_progress_lines_in_a_log_file(tmp_path, capsys, monkeypatch):
     # stderr captured by pytest is not a terminal: plain lines instead of a bar
-    monkeypatch.setattr(sweep_module, "LOG_EVERY_S", 0.0)
+    monkeypatch.setattr(progress_module, "LOG_EVERY_S", 0.0)
     run_sweep(small_spec(runs=1), tmp_path, workers=1)
     first = capsys.readouterr().err.splitlines()
     assert len(first) == 2
     assert re.fullmatch(
-        r"sweep: 1/2 runs, [01] clogged, 0 failed, [\d.]+ min elapsed, ~\d+ min left", first[0]
+        r"sweep: 1/2 runs, clogged=[01], failed=0, [\d.]+ min elapsed, ~\d+ min left", first[0]
     )
     with pytest.warns(ClogkitWarning, match="extending"):
         run_sweep(small_spec(runs=2), tmp_path, workers=1)
     lines = capsys.readouterr().err.splitlines()
     assert [line.split(",")[0] for line in lines] == ["sweep: 3/4 runs", "sweep: 4/4 runs"]
-    assert "left" not in lines[-1] and " 0 failed" in lines[-1]
+    assert "left" not in lines[-1] and "failed=0" in lines[-1]
     # an explicit choice is kept: no lines when progress is off
     run_sweep(small_spec(runs=3), tmp_path / "quiet", workers=1, progress=False)
     assert capsys.readouterr().err == ""

@@ -25,7 +25,6 @@ from __future__ import annotations
 import hashlib
 import math
 import os
-import sys
 import time
 import warnings
 from collections.abc import Sequence
@@ -49,8 +48,6 @@ ERRORS_FILE = "errors.log"
 #: Columns that identify one run of a sweep.
 RUN_KEY = ("g_over_f0", "w_over_d", "run")
 _DECIMALS = 10  # w/d values from START:STOP:STEP are rounded to this many decimals
-#: Seconds between plain progress lines when stderr is not a terminal.
-LOG_EVERY_S = 60.0
 
 
 def parse_widths(text: str) -> list[float]:
@@ -300,9 +297,9 @@ def run_sweep(
     scheduler : str, optional
         Address of an existing Dask scheduler (then ``workers`` is ignored).
     progress : bool or None
-        Progress bar on stderr; None: a bar when stderr is a terminal, otherwise (a log
-        file under ``nohup`` or a batch system) one plain line at most every
-        :data:`LOG_EVERY_S` seconds and at the end.
+        False: none. Otherwise (default) progress on stderr as
+        :class:`clogkit.progress.Progress` shows it: a bar in a terminal, plain lines in
+        a log file.
     command : str, optional
         Command line recorded in ``sweep.json``.
 
@@ -310,10 +307,9 @@ def run_sweep(
     -------
     SweepReport
     """
-    from tqdm import tqdm
-
     from clogkit.io.atomic import provenance
     from clogkit.parallel import run_tasks
+    from clogkit.progress import Progress
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -361,18 +357,14 @@ def run_sweep(
     new_rows: list[dict] = []
     clogs = int(done["clogged"].fillna(False).astype(bool).sum()) if len(done) else 0
     start = time.monotonic()
-    bar = tqdm(
-        total=len(tasks),
-        initial=report.already_done,
-        unit="run",
-        desc="sweep",
-        disable=(None if progress is None else not progress),
-        dynamic_ncols=True,
-    )
     errors = []
-    log_lines = progress is None and not _is_terminal(sys.stderr)
-    last_line = start
-    try:
+    with Progress(
+        len(tasks),
+        desc="sweep",
+        unit="run",
+        initial=report.already_done,
+        enabled=progress is not False,
+    ) as bar:
         for task, row, error in run_tasks(run_one, todo, workers=workers, scheduler=scheduler):
             if error is not None:
                 errors.append(
@@ -387,41 +379,9 @@ def run_sweep(
                 _write_rows(out_dir, pd.concat(frames, ignore_index=True), spec)
                 report.completed += 1
                 clogs += bool(row.get("clogged"))
-            bar.update(1)
-            bar.set_postfix(clogged=clogs, failed=len(report.failed))
-            now = time.monotonic()
-            finished = report.completed + len(report.failed)
-            if log_lines and (now - last_line >= LOG_EVERY_S or finished == len(todo)):
-                last_line = now
-                print(
-                    _progress_line(report, clogs, now - start, len(todo) - finished),
-                    file=sys.stderr,
-                    flush=True,
-                )
-    finally:
-        bar.close()
+            bar.update(1, clogged=clogs, failed=len(report.failed))
     report.wall_s = time.monotonic() - start
     return report
-
-
-def _is_terminal(stream) -> bool:
-    try:
-        return stream.isatty()
-    except (AttributeError, ValueError):  # replaced or closed streams
-        return False
-
-
-def _progress_line(report: SweepReport, clogs: int, elapsed_s: float, left: int) -> str:
-    """``sweep: 290/350 runs, 140 clogged, 0 failed, 41 min elapsed, ~25 min left``."""
-    done = report.already_done + report.completed + len(report.failed)
-    this_call = report.completed + len(report.failed)
-    text = (
-        f"sweep: {done}/{report.total} runs, {clogs} clogged, {len(report.failed)} failed, "
-        f"{elapsed_s / 60:.1f} min elapsed"
-    )
-    if left and this_call:
-        text += f", ~{elapsed_s / this_call * left / 60:.0f} min left"
-    return text
 
 
 def sweep_from_options(

@@ -607,10 +607,9 @@ def run_batch(
     Sources come from :func:`clogkit.io.video.discover_sources`; they run through
     :func:`clogkit.parallel.run_tasks` (Dask), so one failing file never stops the others.
     """
-    from tqdm import tqdm
-
     from clogkit.io.video import discover_sources
     from clogkit.parallel import run_tasks
+    from clogkit.progress import Progress
 
     sources = discover_sources(paths)
     metadata = read_metadata(metadata_path) if metadata_path else {}
@@ -619,15 +618,14 @@ def run_batch(
     for src, prefix in zip(sources, prefixes):
         opts = replace(options, metadata={**options.metadata, **metadata_for(metadata, src)})
         items.append((str(src), str(out_dir), prefix, opts.to_dict()))
-    bar = tqdm(total=len(items), disable=None if progress else True, desc="analyze", unit="file")
-    try:
+    failed = 0
+    with Progress(len(items), desc="analyze", unit="file", enabled=progress) as bar:
         for item, rows, error in run_tasks(
             analyze_source, items, workers=workers, scheduler=scheduler
         ):
-            bar.update(1)
+            failed += error is not None
+            bar.update(1, failed=failed)
             yield Path(item[0]), rows, error
-    finally:
-        bar.close()
 
 
 def analyze_paths(
