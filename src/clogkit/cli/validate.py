@@ -34,26 +34,20 @@ def command(runs, styles, quick, out_dir, seed):
     Prints one row per trial (truth vs measured) and a PASS/FAIL line against the
     targets; the exit status is 1 if any target is missed.
     """
-    import sys
-
-    from tqdm import tqdm
-
+    from clogkit.progress import Progress
     from clogkit.validate import cases, format_table, validate
 
     styles = tuple(styles) or ("emulsion", "hydrogel")
     total = len(cases(runs=runs, styles=styles, quick=quick))
-    bar = tqdm(total=total, disable=None, desc="validate", unit="trial", file=sys.stderr)
-
-    def progress(done, _total, name):
-        bar.set_postfix_str(name)
-        bar.update(1)
-
-    try:
+    with Progress(total, desc="validate", unit="trial") as bar:
         report = validate(
-            runs=runs, styles=styles, quick=quick, out_dir=out_dir, seed=seed, progress=progress
+            runs=runs,
+            styles=styles,
+            quick=quick,
+            out_dir=out_dir,
+            seed=seed,
+            progress=lambda _done, _total, name: bar.update(1, last=name),
         )
-    finally:
-        bar.close()
     click.echo(format_table(report))
     if not report.passed:
         raise click.exceptions.Exit(1)
