@@ -281,7 +281,7 @@ def run_sweep(
     *,
     workers: int | None = None,
     scheduler: str | None = None,
-    progress: bool | None = None,
+    progress: bool = True,
     command: str | None = None,
 ) -> SweepReport:
     """Run (or resume) a sweep into ``out_dir``.
@@ -296,10 +296,9 @@ def run_sweep(
         Local Dask worker processes (default: core count; 1 runs in this process).
     scheduler : str, optional
         Address of an existing Dask scheduler (then ``workers`` is ignored).
-    progress : bool or None
-        False: none. Otherwise (default) progress on stderr as
-        :class:`clogkit.progress.Progress` shows it: a bar in a terminal, plain lines in
-        a log file.
+    progress : bool
+        Progress on stderr as :class:`clogkit.progress.Progress` shows it (a bar in a
+        terminal, plain lines in a log file); False: none.
     command : str, optional
         Command line recorded in ``sweep.json``.
 
@@ -363,7 +362,7 @@ def run_sweep(
         desc="sweep",
         unit="run",
         initial=report.already_done,
-        enabled=progress is not False,
+        enabled=progress,
     ) as bar:
         for task, row, error in run_tasks(run_one, todo, workers=workers, scheduler=scheduler):
             if error is not None:
