@@ -264,7 +264,7 @@ def test_pclog_rejects_other_tables(tmp_path, capsys):
     other = tmp_path / "other.csv"
     pd.DataFrame({"x": [1.0]}).to_csv(other, index=False)
     assert main(["pclog", str(other), "--out", str(tmp_path)]) == 2
-    assert "neither a trials table" in capsys.readouterr().err
+    assert "neither a per-trial table" in capsys.readouterr().err
 
 
 def test_softness_commands(capsys):
@@ -441,3 +441,77 @@ def test_commands_are_registered(capsys):
     listing = capsys.readouterr().out
     for name in ("pclog", "softness", "collapse", "plot"):
         assert name in listing
+
+
+def _table1_per_trial(path, *, as_flag=False):
+    """The paper's Table I (emulsions) as the smallest per-trial table: w/d and outcome."""
+    counts = pd.read_csv(TABLE1)
+    rows = []
+    for _, point in counts.iterrows():
+        k, n = int(point["n_clogged"]), int(point["n_trials"])
+        rows += [(point["w_over_d"], True)] * k + [(point["w_over_d"], False)] * (n - k)
+    if as_flag:
+        table = pd.DataFrame(rows, columns=["w_over_d", "clogged"])
+    else:
+        table = pd.DataFrame(
+            [(w, "clogged" if c else "drained") for w, c in rows], columns=["w_over_d", "outcome"]
+        )
+    table.to_csv(path, index=False)
+    return path
+
+
+@pytest.mark.parametrize("as_flag", [False, True])
+def test_pclog_fits_table1_given_as_a_minimal_per_trial_table(tmp_path, capsys, as_flag):
+    minimal = _table1_per_trial(tmp_path / "trials.csv", as_flag=as_flag)
+    assert list(pd.read_csv(minimal).columns) == (
+        ["w_over_d", "clogged"] if as_flag else ["w_over_d", "outcome"]
+    )
+    args = ["--method", "both", "--n-boot", "200", "--json"]
+    assert main(["pclog", str(minimal), *args]) == 0
+    from_trials = _json_lines(capsys.readouterr().out)
+    assert main(["pclog", str(TABLE1), *args]) == 0
+    from_counts = _json_lines(capsys.readouterr().out)
+    assert [r["method"] for r in from_trials] == ["ls", "mle"]
+    for mine, theirs in zip(from_trials, from_counts):
+        # same fit up to the optimiser tolerance (w/d is a mean of 50 equal floats here)
+        assert mine["a"] == pytest.approx(theirs["a"], rel=1e-6)
+        assert mine["b"] == pytest.approx(theirs["b"], rel=1e-6)
+        assert mine["n_trials"] == theirs["n_trials"] == 300
+
+
+def test_pclog_names_the_missing_column_of_a_per_trial_table(tmp_path, capsys):
+    minimal = _table1_per_trial(tmp_path / "trials.csv")
+    assert main(["pclog", str(minimal), "--by", "tilt_deg"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "missing column tilt_deg" in err[0]
+    pd.read_csv(minimal).drop(columns="w_over_d").to_csv(tmp_path / "no_w.csv", index=False)
+    assert main(["pclog", str(tmp_path / "no_w.csv")]) == 2
+    assert "missing column w_over_d" in capsys.readouterr().err
+    pd.DataFrame({"w_over_d": [1.0, 1.2], "clogged": ["yes", "perhaps"]}).to_csv(
+        tmp_path / "odd.csv", index=False
+    )
+    assert main(["pclog", str(tmp_path / "odd.csv")]) == 2
+    assert "column clogged must be true/false" in capsys.readouterr().err
+
+
+def test_pclog_without_out_leaves_the_working_directory_unchanged(tmp_path, monkeypatch, capsys):
+    minimal = _table1_per_trial(tmp_path / "trials.csv")
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    for extra in ([], ["--json"], ["--method", "mle"]):
+        assert main(["pclog", str(minimal), "--n-boot", "100", *extra]) == 0
+        out = capsys.readouterr()
+        assert "wrote" not in out.out + out.err
+    assert sorted(work.iterdir()) == []
+    # With --figure only the figure is written, and the command says so.
+    assert main(["pclog", str(minimal), "--n-boot", "100", "--figure", "fig.png"]) == 0
+    assert "wrote fig.png" in capsys.readouterr().out
+    assert sorted(p.name for p in work.iterdir()) == ["fig.png"]
+    # With --out the three files (and the provenance sidecars) go there, each named.
+    assert main(["pclog", str(minimal), "--n-boot", "100", "--out", "res"]) == 0
+    text = capsys.readouterr().out
+    written = sorted(p.name for p in (work / "res").iterdir())
+    for name in ("pclog.csv", "fits.csv", "pclog.png"):
+        assert name in written and f"wrote {Path('res') / name}" in text
+    assert sorted(p.name for p in work.iterdir()) == ["fig.png", "res"]

@@ -133,7 +133,7 @@ def test_group_by_condition_and_refuse_mixed_conditions():
         [0.01, 1.0, 9],
         [0.01, 2.0, 1],
     ]
-    with pytest.raises(TableError, match="no column tilt_deg"):
+    with pytest.raises(TableError, match="missing column tilt_deg"):
         pclog_table(trials, by=["tilt_deg"])
 
 

@@ -107,7 +107,13 @@ def poisson_error(n_clogged, n_trials) -> np.ndarray:
 
 
 def skipped_outcomes(trials: pd.DataFrame) -> dict[str, int]:
-    """Trials that do not count (outcome not drained/clogged), by outcome: ``{name: count}``."""
+    """Trials that do not count (outcome not drained/clogged), by outcome: ``{name: count}``.
+
+    ``trials`` as :func:`outcome_trials` returns it (a blank ``clogged`` with no outcome
+    column counts as ``unknown``).
+    """
+    if "outcome" not in trials.columns:
+        trials = outcome_trials(trials)
     outcome = trials["outcome"].astype(str)
     skipped = outcome[~outcome.isin(FINISHED)]
     return {str(k): int(v) for k, v in skipped.value_counts().sort_index().items()}
@@ -222,22 +228,158 @@ def _resolve_bins(bins, n_trials: int, n_distinct: int):
         raise ParameterError(f"bins must be 'auto', 'exact' or a number, got {bins!r}") from None
 
 
-def _finished_trials(trials: pd.DataFrame, name: str) -> pd.DataFrame:
-    tables.validate(trials, "trials", name=name)
-    done = trials[trials["outcome"].astype(str).isin(FINISHED)].copy()
-    clogged = done["outcome"].astype(str) == "clogged"
+#: Values a per-trial ``outcome`` column may hold.
+OUTCOMES = ("drained", "clogged", "unfinished", "ambiguous")
+
+
+_BAD = object()
+_TRUE = ("true", "1", "yes", "clogged")
+_FALSE = ("false", "0", "no", "drained")
+
+
+def _flag(value):
+    """A boolean from a ``clogged`` cell (bool, 0/1, true/false, yes/no); NA if blank."""
+    if value is None or value is pd.NA or (isinstance(value, float) and np.isnan(value)):
+        return pd.NA
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer, float, np.floating)):
+        return bool(value) if value in (0, 1) else _BAD
+    text = str(value).strip().lower()
+    if text == "":
+        return pd.NA
+    if text in _TRUE:
+        return True
+    if text in _FALSE:
+        return False
+    return _BAD
+
+
+def _trial_ids(df: pd.DataFrame, mask) -> str:
+    ids = df["trial"] if "trial" in df.columns else pd.Series(df.index, index=df.index)
+    return ", ".join(map(str, ids[np.asarray(mask)].head(5)))
+
+
+def outcome_trials(
+    trials: pd.DataFrame, *, columns: Sequence[str] = (), name: str = "trials table"
+) -> pd.DataFrame:
+    """A per-trial table checked for the columns P_clog needs, and only those.
+
+    Any table will do that has ``w_over_d`` and the outcome of each trial, as an
+    ``outcome`` column (drained | clogged | unfinished | ambiguous) or as a boolean
+    ``clogged`` column (True: clogged, False: drained, blank: no outcome, skipped), plus
+    the further ``columns`` the caller uses (the ``--by`` columns, ``n_initial`` and
+    ``n_remaining`` for the per-particle measure). Other columns pass through untouched;
+    a full clogkit trials table is one such table.
+
+    Parameters
+    ----------
+    trials : pandas.DataFrame
+        One row per trial.
+    columns : sequence of str
+        Further columns that must be present.
+    name : str
+        The table's name in error messages (e.g. its file name).
+
+    Returns
+    -------
+    pandas.DataFrame
+        A copy with ``outcome`` (str; derived from ``clogged`` when absent), ``w_over_d``
+        (float) and, where present, ``clogged`` (nullable boolean) and ``n_initial,
+        n_remaining`` (Int64).
+
+    Raises
+    ------
+    TableError
+        Naming the missing column, or the column whose values cannot be read.
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> t = outcome_trials(pd.DataFrame({"w_over_d": [1.0, 1.2], "clogged": [True, False]}))
+    >>> t["outcome"].tolist()
+    ['clogged', 'drained']
+    """
+    if not isinstance(trials, pd.DataFrame):
+        raise TableError(f"{name}: expected a table, got {type(trials).__name__}")
+    df = trials.copy()
+    if "outcome" not in df.columns and "clogged" not in df.columns:
+        raise TableError(
+            f"{name}: missing column outcome (drained|clogged per trial) or a boolean "
+            f"clogged column (columns: {', '.join(map(str, df.columns))})"
+        )
+    missing = [c for c in dict.fromkeys(["w_over_d", *columns]) if c not in df.columns]
+    if missing:
+        raise TableError(
+            f"{name}: missing column{'s' if len(missing) > 1 else ''} {', '.join(missing)} "
+            f"(columns: {', '.join(map(str, df.columns))})"
+        )
+    if "clogged" in df.columns:
+        flags = df["clogged"].map(_flag)
+        unreadable = flags.map(lambda v: v is _BAD)
+        if unreadable.any():
+            shown = ", ".join(map(repr, df.loc[unreadable, "clogged"].astype(str).unique()[:3]))
+            raise TableError(
+                f"{name}: column clogged must be true/false (or blank), got {shown} "
+                f"for trial(s) {_trial_ids(df, unreadable)}"
+            )
+        df["clogged"] = flags.astype("boolean")
+    if "outcome" in df.columns:
+        df["outcome"] = df["outcome"].astype(object).where(df["outcome"].notna(), "")
+        df["outcome"] = df["outcome"].astype(str).str.strip()
+        bad = sorted(set(df["outcome"]) - set(OUTCOMES))
+        if bad:
+            raise TableError(
+                f"{name}: column outcome has unknown value(s) {', '.join(map(repr, bad))} "
+                f"(allowed: {', '.join(OUTCOMES)})"
+            )
+    else:
+        flag = df["clogged"]
+        df["outcome"] = np.where(
+            flag.isna(), "unknown", np.where(flag.fillna(False), "clogged", "drained")
+        )
+    w = pd.to_numeric(df["w_over_d"], errors="coerce")
+    unreadable = w.isna() & df["w_over_d"].notna()
+    if unreadable.any():
+        raise TableError(
+            f"{name}: column w_over_d is not a number for trial(s) {_trial_ids(df, unreadable)}"
+        )
+    df["w_over_d"] = w.astype(float)
+    for column in ("n_initial", "n_remaining"):
+        if column not in df.columns:
+            continue
+        values = pd.to_numeric(df[column], errors="coerce")
+        bad = (values.isna() & df[column].notna()) | (values < 0) | (np.mod(values, 1) != 0)
+        if bad.fillna(False).any():
+            raise TableError(
+                f"{name}: column {column} must hold whole numbers >= 0 "
+                f"(trial(s) {_trial_ids(df, bad.fillna(False))})"
+            )
+        df[column] = values.astype("Int64")
+    if {"n_initial", "n_remaining"} <= set(df.columns):
+        over = (df["n_remaining"] > df["n_initial"]).fillna(False)
+        if over.any():
+            raise TableError(
+                f"{name}: n_remaining exceeds n_initial for trial(s) {_trial_ids(df, over)}"
+            )
+    return df
+
+
+def _finished_trials(trials: pd.DataFrame, name: str, columns=()) -> pd.DataFrame:
+    trials = outcome_trials(trials, columns=columns, name=name)
+    done = trials[trials["outcome"].isin(FINISHED)].copy()
+    clogged = done["outcome"] == "clogged"
     if "clogged" in done.columns:
         flag = done["clogged"]
-        conflict = flag.notna() & (flag.astype("boolean") != clogged)
+        conflict = (flag.notna() & (flag != clogged)).fillna(False)
         if conflict.any():
-            ids = ", ".join(map(str, done.loc[conflict.to_numpy(), "trial"].head(5)))
             raise TableError(
-                f"{name}: the clogged column contradicts the outcome for trial(s) {ids}"
+                f"{name}: the clogged column contradicts the outcome for trial(s) "
+                f"{_trial_ids(done, conflict)}"
             )
     missing = done["w_over_d"].isna()
     if missing.any():
-        ids = ", ".join(map(str, done.loc[missing.to_numpy(), "trial"].head(5)))
-        raise TableError(f"{name}: finished trial(s) {ids} have no w_over_d")
+        raise TableError(f"{name}: finished trial(s) {_trial_ids(done, missing)} have no w_over_d")
     done["_clogged"] = clogged.to_numpy()
     return done
 
@@ -289,7 +431,7 @@ def pclog_table(
     ParameterError
         For an unknown CI method or a condition varying within a series.
     """
-    done = _finished_trials(trials, name)
+    done = _finished_trials(trials, name, columns=by)
     if done.empty:
         raise TableError(f"{name}: no finished trials (outcome drained or clogged) to count")
     columns = series_conditions(done, by, name=name)

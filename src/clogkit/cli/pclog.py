@@ -7,25 +7,30 @@ import json
 import click
 
 
-def _read_inputs(paths):
-    """Split the inputs into trials tables and ready P_clog (counts) tables."""
+def _read_inputs(paths, columns=()):
+    """Split the inputs into per-trial tables and ready P_clog (counts) tables.
+
+    A per-trial table needs only ``w_over_d``, ``outcome`` (or a boolean ``clogged``) and
+    the further ``columns`` used (the --by columns, n_initial/n_remaining for
+    --per-particle); the message names the one missing.
+    """
     import pandas as pd
 
     from clogkit import tables
-    from clogkit.analysis.pclog import is_counts_table
+    from clogkit.analysis.pclog import is_counts_table, outcome_trials
     from clogkit.errors import InputError
 
     trials, counts = [], []
     for path in paths:
         df = tables.read_table(path)
-        if is_counts_table(df):
+        if is_counts_table(df) and "clogged" not in df.columns:
             counts.append(df)
-        elif "outcome" in df.columns:
-            trials.append(tables.read_table(path, "trials"))
+        elif "outcome" in df.columns or "clogged" in df.columns:
+            trials.append(outcome_trials(df, columns=columns, name=str(path)))
         else:
             raise InputError(
                 path,
-                "neither a trials table (no outcome column) nor a P_clog "
+                "neither a per-trial table (no outcome or clogged column) nor a P_clog "
                 "table (w_over_d, n_trials, n_clogged)",
             )
     trials_df = pd.concat(trials, ignore_index=True) if trials else None
@@ -110,16 +115,16 @@ def _merge(points, counts, by, ci, level):
     "--out",
     "out_dir",
     type=click.Path(file_okay=False),
-    default=".",
-    show_default=True,
-    help="Folder for pclog.csv, fits.csv and pclog.png.",
+    default=None,
+    help="Folder for pclog.csv, fits.csv and pclog.png (default: write no files, print "
+    "the fits only).",
 )
 @click.option(
     "--figure",
     "figure_path",
     type=click.Path(dir_okay=False),
     default=None,
-    help="Where to write the figure (default OUT/pclog.png).",
+    help="Where to write the figure (default OUT/pclog.png; without --out, only here).",
 )
 @click.option(
     "--json",
@@ -145,10 +150,12 @@ def command(
 ):
     """P_clog per series and w/d from TRIALS tables (or ready P_clog tables), and fits.
 
-    Each input is a trials table (one row per trial; only drained/clogged trials count) or
-    a P_clog table with columns w_over_d, n_trials, n_clogged. Writes OUT/pclog.csv,
-    OUT/fits.csv and the figure; prints each series' a (w/d at P_clog = 1/2) and width b
-    with their confidence intervals.
+    Each input is a per-trial table (one row per trial with w_over_d and outcome, or a
+    boolean clogged column, plus the --by columns; only drained/clogged trials count) or
+    a P_clog table with columns w_over_d, n_trials, n_clogged. Prints each series' a (w/d
+    at P_clog = 1/2) and width b with their confidence intervals; with --out also writes
+    OUT/pclog.csv, OUT/fits.csv and OUT/pclog.png (or the figure at --figure), and
+    names every file it wrote.
     """
     from pathlib import Path
 
@@ -172,7 +179,7 @@ def command(
     from clogkit.io.atomic import to_jsonable
 
     by = list(by)
-    trials, counts = _read_inputs(inputs)
+    trials, counts = _read_inputs(inputs, columns=by)
     skipped = skipped_outcomes(trials) if trials is not None else {}
     note = click.echo if not as_json else (lambda text: click.echo(text, err=True))
     if skipped:
@@ -227,16 +234,26 @@ def command(
         "seed": seed,
         "skipped": skipped,
     }
-    out = Path(out_dir)
-    written = [tables.write_table(pclog, out / "pclog.csv", kind="pclog", parameters=parameters)]
-    if fits is not None:
+    # Files only where asked: under --out, and the figure also at --figure.
+    written = []
+    if out_dir is not None:
+        out = Path(out_dir)
         written.append(
-            tables.write_table(fits, out / "fits.csv", kind="fits", parameters=parameters)
+            tables.write_table(pclog, out / "pclog.csv", kind="pclog", parameters=parameters)
         )
-    ax = plot_pclog(pclog, fits, by=by, errors=errors)
-    figure = Path(figure_path) if figure_path else out / "pclog.png"
-    written.append(save_figure(ax.figure, figure))
-    plt.close(ax.figure)
+        if fits is not None:
+            written.append(
+                tables.write_table(fits, out / "fits.csv", kind="fits", parameters=parameters)
+            )
+    figure = Path(figure_path) if figure_path else None
+    if figure is None and out_dir is not None:
+        figure = Path(out_dir) / "pclog.png"
+    if figure is not None:
+        ax = plot_pclog(pclog, fits, by=by, errors=errors)
+        written.append(save_figure(ax.figure, figure))
+        plt.close(ax.figure)
+    for path in written:
+        note(f"wrote {path}")
 
     for name, condition, reason in failures:
         label = series_label(condition) or "all trials"
@@ -259,5 +276,3 @@ def command(
                 f" ({ci_text}; {row['n_points']} points, {row['n_trials']} trials)"
                 + (f"; note: {row['message']}" if row["message"] else "")
             )
-    for path in written:
-        note(f"wrote {path}")
