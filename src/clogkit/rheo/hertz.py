@@ -328,10 +328,17 @@ def fit_hertz(
 
     def linear(x0: float, mask: np.ndarray) -> tuple[float, float, float]:
         g = k * np.clip(x[mask] - x0, 0.0, None) ** 1.5
-        design = np.column_stack([g, np.ones_like(g)])
+        # Columns scaled to unit size, so that the rank decision of lstsq does not depend
+        # on the units of force and length (g is ~1e-13 for nm and nN in SI units).
+        g_scale = float(g.max()) if g.size else 0.0
+        if not g_scale > 0:
+            b = float(f[mask].mean())
+            resid = f[mask] - b
+            return 0.0, b, float(resid @ resid)
+        design = np.column_stack([g / g_scale, np.ones_like(g)])
         coef, *_ = np.linalg.lstsq(design, f[mask], rcond=None)
         resid = f[mask] - design @ coef
-        return float(coef[0]), float(coef[1]), float(resid @ resid)
+        return float(coef[0]) / g_scale, float(coef[1]), float(resid @ resid)
 
     def profile_min(mask: np.ndarray) -> float:
         grid = np.linspace(x0_lo, x0_hi, 241)
@@ -414,12 +421,13 @@ def fit_hertz(
     )
     if result.status <= 0 or not np.all(np.isfinite(result.x)):
         raise FitError(f"{_prefix(source)}Hertz fit did not converge ({result.message})")
-    E, x0, b = (result.x[0] * e_scale, result.x[1] * span, result.x[2] * f_scale)
+    params = _gauss_newton_polish(residual, jacobian, result.x)
+    E, x0, b = (params[0] * e_scale, params[1] * span, params[2] * f_scale)
     resid = fm - hertz_force(
         xm, E=E, nu=nu, geometry=geometry, diameter=diameter, contact_point=x0, baseline=b
     )
     dof = xm.size - 3
-    jac = jacobian(result.x)
+    jac = jacobian(params)
     try:
         cov = np.linalg.inv(jac.T @ jac) * (float(resid @ resid) / f_scale**2 / dof)
     except np.linalg.LinAlgError:
@@ -452,6 +460,32 @@ def fit_hertz(
         force=fm,
         residuals=resid,
     )
+
+
+def _gauss_newton_polish(residual, jacobian, start: np.ndarray, steps: int = 20) -> np.ndarray:
+    """Gauss–Newton steps from a converged Levenberg–Marquardt point.
+
+    Levenberg–Marquardt stops on a relative change of the cost, which near a flat minimum
+    is at the level of rounding, so where it stops depends (at 1e-9) on the units of the
+    data. Steps solved from the Jacobian pin the minimum to rounding in the parameters
+    instead; a step that raises the cost beyond rounding ends the polish.
+    """
+    p = np.array(start, dtype=float)
+    r = residual(p)
+    cost = float(r @ r)
+    for _ in range(steps):
+        step, *_ = np.linalg.lstsq(jacobian(p), -r, rcond=None)
+        if not np.all(np.isfinite(step)):
+            break
+        trial = p + step
+        r_trial = residual(trial)
+        cost_trial = float(r_trial @ r_trial)
+        if not cost_trial <= cost * (1.0 + 1e-12) + 1e-300:
+            break
+        p, r, cost = trial, r_trial, cost_trial
+        if np.all(np.abs(step) <= 1e-15 * np.maximum(np.abs(p), 1.0)):
+            break
+    return p
 
 
 def compression_curve(
