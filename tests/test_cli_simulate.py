@@ -76,9 +76,49 @@ def test_out_writes_every_file_and_the_run_loads_back(tmp_path, capsys):
         (["--g", "0.1", "--w-over-d", "1", "--angle", "90"], "wall_angle"),
         (["--g", "0.1", "--w-over-d", "1", "--angle", "-5"], "wall_angle"),
         (["--g", "0.1", "--w-over-d", "1", "--trajectory"], "--out"),
+        (["--g", "0.1", "--w-over-d", "1", "--dt", "100"], "stability bound"),
+        (["--g", "0.1", "--w-over-d", "1e9", "--n", "5"], "cells"),
     ],
 )
 def test_bad_parameters_are_one_line_errors(args, word, capsys):
     assert main(["simulate", *args]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and word in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (["--dt", "100", "--w-over-d", "1"], ("dt = 100", "stability bound", "use dt <=")),
+        (["--w-over-d", "1e9", "--n", "5"], ("w_over_d = 1e+09", "cells", "GiB")),
+    ],
+)
+def test_unstable_or_absurd_runs_answer_at_once_with_one_line(tmp_path, args, words):
+    # The two cases: dt = 100 used to "drain" 800 droplets through the walls, and
+    # w/d = 1e9 hung building its placement grid. Both are refused before any step (the
+    # timeout only guards against a hang), and no output folder is made.
+    import subprocess
+    import sys
+
+    out = tmp_path / "run"
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "clogkit.cli.main",
+            "simulate",
+            "--g",
+            "0.1",
+            *args,
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 2
+    err = result.stderr.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    assert all(word in err for word in words), err
+    assert not out.exists()

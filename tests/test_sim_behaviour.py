@@ -153,21 +153,132 @@ def test_arch_early_stop_gives_the_same_outcome_as_the_exact_criterion():
     assert outcomes["clogged"] >= 3 and outcomes["drained"] >= 3
 
 
-def test_normal_wall_reading_is_recorded_and_runs():
-    res = run_simulation(SimParams(g=0.1, w_over_d=0.5, n=40, seed=2, wall_force="normal"))
-    assert res.trial_row["wall_force"] == "normal"
-    assert res.trial_row["outcome"] == "clogged"
+def test_normal_wall_reading_is_recorded_and_acts():
+    # Same seed, both readings: the pile ends differently, and in the normal run every
+    # wall contact of a droplet above the exit line pushes along that wall's normal.
+    from clogkit.sim import kernels
+
+    base = {"g": 0.1, "w_over_d": 0.75, "n": 40, "seed": 2}
+    corner = run_simulation(SimParams(**base))
+    normal = run_simulation(SimParams(**base, wall_force="normal"))
+    assert normal.trial_row["wall_force"] == "normal"
+    assert corner.trial_row["wall_force"] == "corner"
+    assert not np.allclose(normal.final[["x", "y"]], corner.final[["x", "y"]])
+    final, hopper = normal.final, normal.hopper
+    x, y, r = (np.ascontiguousarray(final[c], dtype=float) for c in ("x", "y", "r"))
+    alive = final["in_hopper"].to_numpy()
+    _, walls = kernels.contact_forces(
+        x, y, r, alive, hopper.segments, hopper.inward_normals, kernels.WALL_NORMAL, 0.0, 1.0
+    )
+    assert len(walls) > 5
+    for i, k, _, _, fx, fy, mag in walls:
+        if y[int(i)] > 0.0:
+            assert np.allclose([fx, fy], mag * hopper.inward_normals[int(k)], atol=1e-12)
 
 
 def test_hopper_holds_the_pile_and_has_a_lid():
-    params = SimParams(g=0.1, w_over_d=0.87)
-    hopper = params.hopper()
+    # The lid: with gravity reversed the droplets pack against it and none passes it
+    # (the state right after the relaxation is the final state of a run stopped at once).
+    params = SimParams(g=0.1, w_over_d=0.6, n=200, seed=4)
+    start = run_simulation(params.__class__(**{**params.to_dict(), "max_time": 0.1}))
+    hopper = start.hopper
     assert hopper.lid and hopper.box_height > 0
-    assert hopper.exit_width == pytest.approx(1.74)
-    assert hopper.wall_angle_deg == 34.0
-    # The funnel's area holds the 800 droplets at an area fraction below 0.9.
-    area = hopper.funnel_height * (hopper.exit_width + hopper.width_at(hopper.funnel_height)) / 2
-    assert 800 * np.pi * 1.01 / area == pytest.approx(0.85, rel=1e-9)
+    top = (start.final["y"] + start.final["r"]).to_numpy()
+    assert start.final["y"].max() < hopper.top_y - 0.5  # centres held below the lid
+    assert top.max() > hopper.top_y - 0.1  # packed against it (touching or pressing)
+    assert start.final["in_hopper"].all()
+    # The funnel: once the pile has settled on a clog, it lies inside the funnel (what the
+    # sizing is for: the pile's weight presses on the exit as in the experiments).
+    clogged = run_simulation(params)
+    assert clogged.trial_row["outcome"] == "clogged"
+    left = clogged.final[clogged.final["in_hopper"]]
+    assert left["y"].max() < hopper.funnel_height
+    assert hopper.contains(left[["x", "y"]].to_numpy()).all()
+    # and the start box really is above the funnel: the relaxed pile lies in it
+    assert start.final["y"].min() > hopper.funnel_height
+
+
+def test_a_missing_wall_stops_the_run_with_the_invariant_error():
+    from clogkit.sim.run import InvariantError
+
+    params = SimParams(g=0.1, w_over_d=0.8, n=100, seed=1)
+    for wall, where in (("left_wall", "left_wall"), ("lid", "lid")):
+        with pytest.raises(InvariantError, match=f"beyond the {where}.*Reduce dt"):
+            run_simulation(params, _without_walls=(wall,))
+    # the same run with every wall completes
+    assert run_simulation(params).trial_row["outcome"] in ("clogged", "drained")
+
+
+def test_invariants_catch_a_droplet_that_leaves_outside_the_exit():
+    from clogkit.sim.run import check_invariants
+
+    hopper = SimParams(g=0.1, w_over_d=1.0).hopper()
+    (xl, _), (xr, _) = hopper.exit_corners
+    x = np.array([0.0, xr + 3.0, 0.0])
+    y = np.array([5.0, -1.5, -1.2])
+    r = np.ones(3)
+    alive = np.array([True, False, False])
+    assert check_invariants(x, y, r, alive, np.array([False, False, True]), hopper) is None
+    i, what = check_invariants(x, y, r, alive, np.array([False, True, True]), hopper)
+    assert i == 1 and "outside the exit" in what
+    x_out = np.array([xl - 10.0])
+    i, what = check_invariants(x_out, np.array([3.0]), r[:1], alive[:1], ~alive[:1], hopper)
+    assert i == 0 and "left_wall" in what
+    i, what = check_invariants(
+        np.array([np.nan]), np.array([3.0]), r[:1], alive[:1], ~alive[:1], hopper
+    )
+    assert "non-finite" in what
+
+
+def test_dt_above_the_stability_bound_is_refused_with_the_bound():
+    params = SimParams(g=0.1, w_over_d=1.0)
+    bound = params.dt_bound
+    assert 0.1 < bound < 2.0
+    with pytest.raises(ParameterError, match=rf"stability bound {bound:.3g}.*dt <= {bound:.3g}"):
+        SimParams(g=0.1, w_over_d=1.0, dt=100.0)
+    with pytest.raises(ParameterError, match="stability bound"):
+        SimParams(g=0.1, w_over_d=1.0, dt=1.01 * bound)
+    assert SimParams(g=0.1, w_over_d=1.0, dt=0.99 * bound).time_step == 0.99 * bound
+    # stiffer contacts and less drag lower the bound
+    assert SimParams(g=0.1, w_over_d=1.0, f0=4.0).dt_bound < bound / 3
+    assert SimParams(g=0.1, w_over_d=1.0, c=0.25).dt_bound < bound / 2
+
+
+def test_a_chamber_far_larger_than_its_pile_is_refused_with_the_estimate():
+    with pytest.raises(ParameterError, match=r"w_over_d = 1e\+09 .* cells \(.* GiB\)"):
+        SimParams(g=0.1, w_over_d=1e9, n=5)
+    with pytest.raises(ParameterError, match=r"n = 1000000000000 .* GiB of memory"):
+        SimParams(g=0.1, w_over_d=1.0, n=10**12)
+    SimParams(g=0.1, w_over_d=100.0, n=5)  # wide, but nothing unreasonable
+
+
+def test_g_over_f0_is_the_model_parameter_rho_g_r2_over_f0():
+    from clogkit.analysis.softness import bubble_delta_over_d
+
+    heavy = SimParams(g=0.1, w_over_d=2.0, n=20, rho=2.0, radius_mean=2.0, radius_sd=0.2)
+    assert heavy.g_over_f0 == pytest.approx(0.8)  # rho g <R>^2 / F0 = 2 * 0.1 * 4
+    res = run_simulation(heavy)
+    row = res.trial_row
+    assert row["g_over_f0"] == pytest.approx(0.8)
+    assert row["trial"].startswith("sim-g0.8-")
+    # delta/d follows the row's parameter: the same as a run at g = 0.8, rho = <R> = 1
+    same = SimParams(g=0.8, w_over_d=2.0, n=20, radius_sd=0.1)
+    assert bubble_delta_over_d(row["g_over_f0"]) == pytest.approx(
+        bubble_delta_over_d(same.g_over_f0)
+    )
+    # the time-step rule reads the model parameter too: g/F0 = 5e-5 alone would pick the
+    # paper's low-gravity step, rho g <R>^2 / F0 = 4e-4 does not
+    light = SimParams(g=5e-5, w_over_d=2.0, n=20, rho=2.0, radius_mean=2.0, radius_sd=0.0)
+    assert light.g_over_f0 == pytest.approx(4e-4)
+    assert light.time_step == pytest.approx(0.1 * 2.0**3)
+
+
+def test_trial_row_records_whether_the_relaxation_converged():
+    done = run_simulation(SimParams(g=0.1, w_over_d=4.0, n=30, seed=1))
+    assert done.trial_row["relaxed"] is True
+    capped = run_simulation(SimParams(g=0.1, w_over_d=4.0, n=30, seed=1, relax_max_time=1.0))
+    assert capped.trial_row["relaxed"] is False
+    assert capped.info["relaxed"] is False
 
 
 @pytest.mark.parametrize(
@@ -193,8 +304,12 @@ def test_bad_parameters_are_a_clear_error(kwargs, word):
         SimParams(**{**base, **kwargs})
 
 
-def test_default_time_step_follows_the_paper():
+def test_default_time_step_follows_the_paper_within_the_stability_bound():
     assert SimParams(g=0.1, w_over_d=1.0).time_step == 0.1
     assert SimParams(g=1e-3, w_over_d=1.0).time_step == 0.1
-    assert SimParams(g=1e-4, w_over_d=1.0).time_step == 1.0
-    assert SimParams(g=1e-4, w_over_d=1.0, dt=0.5).time_step == 0.5
+    # The paper's 1.0 at g = 1e-4 for equal droplets (bound 2.785 for R = 1) ...
+    assert SimParams(g=1e-4, w_over_d=1.0, radius_sd=0.0).time_step == 1.0
+    # ... capped where the smallest droplet of a polydisperse pile would be unstable
+    low = SimParams(g=1e-4, w_over_d=1.0)
+    assert low.time_step == low.dt_bound < 1.0
+    assert SimParams(g=1e-4, w_over_d=1.0, dt=0.3).time_step == 0.3

@@ -67,7 +67,9 @@ def advance(
     return x, y, vx, vy, code, done
 
 
-def kernel_velocities(x, y, r, vx_prev, vy_prev, segs, normals, *, wall_mode, f0, gravity, b, c):
+def kernel_velocities(
+    x, y, r, vx_prev, vy_prev, segs, normals, *, wall_mode, f0, gravity, b, c, exit_y=0.0
+):
     n = len(x)
     act = np.arange(n, dtype=np.int64)
     lists = kernels.build_lists(x, y, r, act, segs, 0.3)
@@ -84,6 +86,7 @@ def kernel_velocities(x, y, r, vx_prev, vy_prev, segs, normals, *, wall_mode, f0
         segs,
         normals,
         wall_mode,
+        exit_y,
         f0,
         gravity,
         b,
@@ -168,7 +171,7 @@ def test_contact_forces_sum_to_zero_newtons_third_law():
     assert abs(fx.sum()) < 1e-13 * scale and abs(fy.sum()) < 1e-13 * scale
     # And the contacts table of the same state pairs equal and opposite forces.
     pairs, _ = kernels.contact_forces(
-        x, y, r, np.ones(len(x), dtype=np.bool_), NO_WALLS, NO_NORMALS, 0, 1.0
+        x, y, r, np.ones(len(x), dtype=np.bool_), NO_WALLS, NO_NORMALS, 0, 0.0, 1.0
     )
     net = np.zeros((len(x), 2))
     np.add.at(net, pairs[:, 0].astype(int), pairs[:, 2:4])
@@ -216,7 +219,10 @@ def test_kernel_forces_match_the_naive_all_pairs_version(wall_mode):
     model = {"f0": 1.3, "gravity": -0.05, "b": 0.7, "c": 1.1}
     mode = {"corner": kernels.WALL_CORNER, "normal": kernels.WALL_NORMAL}[wall_mode]
     got = kernel_velocities(x, y, r, vx, vy, segs, normals, wall_mode=mode, **model)
-    want = reference.velocities(x, y, r, vx, vy, segs, normals, wall_mode=wall_mode, **model)
+    want = reference.velocities(
+        x, y, r, vx, vy, segs, normals, wall_mode=wall_mode, exit_y=hopper.exit_y, **model
+    )
+    assert (y < hopper.exit_y).sum() > 3  # some droplets below the exit line, at the corners
     assert np.allclose(got[0], want[0], rtol=1e-12, atol=1e-12)
     assert np.allclose(got[1], want[1], rtol=1e-12, atol=1e-12)
 
@@ -339,3 +345,70 @@ def test_lagged_pair_viscosity_makes_the_scheme_first_order():
     errors = _errors(b=1.0, dts=[0.1, 0.05, 0.025, 0.0125])
     ratios = errors[:-1] / errors[1:]
     assert np.all((ratios > 1.8) & (ratios < 2.2)), ratios
+
+
+def test_normal_reading_does_not_push_a_droplet_below_the_exit_back_up():
+    # A droplet whose centre is already below the exit line, touching the left exit corner
+    # from below and inside the exit: only the corner can touch it. The normal reading
+    # used to push it along the left wall's inward normal (up and right, vy > 0) back
+    # into the hopper; below the exit line it must act like the corner reading (away
+    # from the corner: down and right).
+    hopper = Hopper(exit_width=1.8, wall_angle_deg=34.0, funnel_height=12.0)
+    (xl, _), _ = hopper.exit_corners
+    x, y, r = np.array([xl + 0.4]), np.array([-0.5]), np.array([1.0])
+    segs, normals = hopper.segments, hopper.inward_normals
+    zero = np.zeros(1)
+    model = {"f0": 1.0, "gravity": -0.1, "b": 1.0, "c": 1.0}
+    got = {
+        mode: kernel_velocities(
+            x, y, r, zero, zero, segs, normals, wall_mode=code, exit_y=hopper.exit_y, **model
+        )
+        for mode, code in (("corner", kernels.WALL_CORNER), ("normal", kernels.WALL_NORMAL))
+    }
+    assert got["corner"][1][0] < 0.0
+    assert got["normal"][0][0] == pytest.approx(got["corner"][0][0], rel=1e-12)
+    assert got["normal"][1][0] == pytest.approx(got["corner"][1][0], rel=1e-12)
+    # Above the exit line the two readings do differ near the corner.
+    y_up = np.array([0.3])
+    above = [
+        kernel_velocities(
+            x, y_up, r, zero, zero, segs, normals, wall_mode=code, exit_y=hopper.exit_y, **model
+        )
+        for code in (kernels.WALL_CORNER, kernels.WALL_NORMAL)
+    ]
+    assert abs(above[0][1][0] - above[1][1][0]) > 0.1
+
+
+def _rk4_amplification(z):
+    return 1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24
+
+
+def test_stability_bound_is_where_rk4_stops_damping_the_wall_mode():
+    # An isolated small droplet resting on a flat wall: the stiffest mode of the bound
+    # (n = 0 contacts). Just below the bound a small displacement decays; just above it
+    # grows, step after step (the amplification factor passes -1 at dt lam = 2.785).
+    from clogkit.sim.model import RK4_STABILITY, stability_bound
+
+    assert abs(_rk4_amplification(-RK4_STABILITY)) == pytest.approx(1.0, abs=1e-12)
+    radius, g = 0.7, 1e-3
+    bound = stability_bound(radius, f0=1.0, b=1.0, c=1.0, weight=g)
+    h = 1.0 / (1.0 / radius + g * radius**2)  # where its weight holds it on the wall
+    segs = np.array([[-20.0, 0.0, 20.0, 0.0]])
+    normals = np.array([[0.0, 1.0]])
+    amplitude = {}
+    for factor in (0.95, 1.05):
+        y = h + 1e-9
+        for _ in range(60):
+            _, (y,), _, _, _, _ = advance(
+                [0.0],
+                [y],
+                [radius],
+                steps=1,
+                dt=factor * bound,
+                gravity=-g,
+                segs=segs,
+                normals=normals,
+            )
+        amplitude[factor] = abs(y - h)
+    assert amplitude[0.95] < 1e-9 * 0.5
+    assert amplitude[1.05] > 1e-9 * 2.0

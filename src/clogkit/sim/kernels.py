@@ -12,7 +12,9 @@ The force on droplet i (sign conventions: y up; ``r_i - r_j`` points from j to i
   ``F0 (1 - d/(R_i + R_j)) (r_i - r_j)/d`` (repulsive),
 * wall, for each segment within ``h < R_i``: ``F0 (1/h - 1/R_i) u`` with ``u`` the unit
   vector from the closest point of the segment to the centre (``WALL_CORNER``) or the
-  segment's inward normal (``WALL_NORMAL``),
+  segment's inward normal (``WALL_NORMAL``; for a droplet whose centre is below the exit
+  line, where only an exit corner can touch it, the normal reading does not act and the
+  force points away from the closest point, as in the corner reading),
 * gravity ``gravity * R_i**2`` along +y (``gravity = -rho*g`` normally, ``+rho*g`` while it
   is reversed),
 * pair viscosity ``b (v_j - v_i)`` with v_j from the previous step, plate drag
@@ -211,6 +213,7 @@ def velocities(
     segs,
     normals,
     wall_mode,
+    exit_y,
     f0,
     gravity,
     b,
@@ -227,7 +230,8 @@ def velocities(
 
     ``out_vx, out_vy`` receive the velocities; ``fx, fy, nb, svx, svy`` are work arrays
     (length N) for the force, neighbour count and neighbour-velocity sums. Only pairs and
-    walls in the candidate lists are considered; those that overlap act.
+    walls in the candidate lists are considered; those that overlap act. ``exit_y`` is the
+    height of the exit line (below it the normal reading gives way to the corner's).
     """
     n_act = act.shape[0]
     for k in range(n_act):
@@ -265,7 +269,7 @@ def velocities(
         )
         if h < r[i] and h > 0.0:
             mag = f0 * (1.0 / h - 1.0 / r[i])
-            if wall_mode == WALL_CORNER:
+            if wall_mode == WALL_CORNER or py[i] < exit_y:
                 fx[i] += mag * (px[i] - qx) / h
                 fy[i] += mag * (py[i] - qy) / h
             else:
@@ -415,6 +419,7 @@ def advance(
                 segs,
                 normals,
                 wall_mode,
+                exit_y,
                 f0,
                 gravity,
                 b,
@@ -473,8 +478,9 @@ def advance(
 
 
 @numba.njit(**_JIT)
-def contact_forces(x, y, r, alive, segs, normals, wall_mode, f0):
-    """Every active contact of a configuration and its force.
+def contact_forces(x, y, r, alive, segs, normals, wall_mode, exit_y, f0):
+    """Every active contact of a configuration and its force (the wall force as in
+    :func:`velocities`, ``exit_y`` the height of the exit line).
 
     Returns
     -------
@@ -513,7 +519,7 @@ def contact_forces(x, y, r, alive, segs, normals, wall_mode, f0):
         )
         if h < r[i] and h > 0.0:
             mag = f0 * (1.0 / h - 1.0 / r[i])
-            if wall_mode == WALL_CORNER:
+            if wall_mode == WALL_CORNER or y[i] < exit_y:
                 ux = (x[i] - qx) / h
                 uy = (y[i] - qy) / h
             else:

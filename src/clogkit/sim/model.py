@@ -10,15 +10,20 @@ Examples
 >>> p = SimParams(g=0.1, w_over_d=0.87)
 >>> p.time_step, p.exit_width
 (0.1, 1.74)
->>> SimParams(g=1e-4, w_over_d=3.0).time_step
+>>> SimParams(g=1e-4, w_over_d=3.0, radius_sd=0.0).time_step
 1.0
+>>> round(SimParams(g=1e-4, w_over_d=3.0).time_step, 3)  # the paper's 1.0, capped
+0.386
 """
 
 from __future__ import annotations
 
 import math
 import numbers
+import os
 from dataclasses import asdict, dataclass, fields
+
+import numpy as np
 
 from clogkit.errors import ParameterError
 from clogkit.hopper import Hopper
@@ -32,6 +37,84 @@ STOP_RULES = ("exact", "arch")
 PILE_PACKING = 0.85
 #: Area fraction of the random start in the box above the funnel.
 PLACEMENT_PACKING = 0.30
+
+#: Real-axis stability limit of the classical RK4 scheme: ``y' = -lam y`` is integrated
+#: stably while ``lam dt < 2.7853`` (the real root of ``|1 + z + z^2/2 + z^3/6 + z^4/24|
+#: = 1``).
+RK4_STABILITY = 2.785293563405282
+#: Most contacts of one droplet counted in the stability bound (hexagonal coordination).
+MAX_CONTACTS = 6
+#: Most cells of a neighbour grid over the chamber, beyond ``GRID_CELLS_PER_DROPLET`` per
+#: droplet, that a run may need (a chamber far larger than its pile is refused).
+GRID_CELLS_BASE = 1_000_000
+GRID_CELLS_PER_DROPLET = 1000
+#: Upper estimate of the memory one droplet costs a run, bytes: the placement candidates
+#: (up to 200 per droplet, x and y), the kernel's ~25 work arrays, the pair lists and the
+#: output tables.
+BYTES_PER_DROPLET = 4096
+
+
+def draw_radii(n: int, mean: float, sd: float, rng: np.random.Generator) -> np.ndarray:
+    """``n`` Gaussian radii (mean, sd), every draw <= 0 redrawn."""
+    r = rng.normal(mean, sd, size=n)
+    bad = r <= 0
+    while bad.any():
+        r[bad] = rng.normal(mean, sd, size=int(bad.sum()))
+        bad = r <= 0
+    return r
+
+
+def stability_bound(r_min: float, *, f0: float, b: float, c: float, weight: float) -> float:
+    """Largest stable RK4 time step of the model for droplets no smaller than ``r_min``.
+
+    The model is overdamped, ``v_i = F_i / (c R_i^2 + b n_i)``, so a small displacement
+    relaxes at the rate of the linearised force over the mobility. The stiffest contact
+    is that of the smallest droplet: a pair contact (``F0 (1 - d/s)``, ``s = R_i + R_j >=
+    2 r_min``) has normal stiffness ``F0 / s``; a wall (``F0 (1/h - 1/R)``) has ``F0 /
+    h^2``, taken at the height ``h = 1 / (1/r_min + weight r_min^2 / F0)`` at which the
+    droplet's own weight holds it on the wall. With ``n`` pair contacts and one wall,
+    Gershgorin's theorem bounds the largest relaxation rate by::
+
+        lam(n) = (n F0 / r_min + F0 / h^2) / (c r_min^2 + b n)
+
+    (the pair viscosity ``b`` only adds damping: its lagged part contracts by
+    ``b n / (c R^2 + b n) < 1``). The bound is :data:`RK4_STABILITY` over the largest
+    ``lam(n)``, ``n = 0 .. MAX_CONTACTS``.
+
+    Parameters
+    ----------
+    r_min : float
+        Smallest radius of the run (length units R).
+    f0, b, c : float
+        Contact stiffness, pair viscosity and plate drag.
+    weight : float
+        Gravity per R**2, ``rho g``.
+
+    Returns
+    -------
+    float
+        The time-step bound (model time units).
+
+    Examples
+    --------
+    >>> round(stability_bound(1.0, f0=1.0, b=1.0, c=1.0, weight=0.0), 4)  # lam = 1
+    2.7853
+    """
+    h = 1.0 / (1.0 / r_min + weight * r_min**2 / f0)
+    n = np.arange(MAX_CONTACTS + 1)
+    lam = (n * f0 / r_min + f0 / h**2) / (c * r_min**2 + b * n)
+    return float(RK4_STABILITY / lam.max())
+
+
+def _physical_memory() -> int | None:
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - not POSIX
+        return None
+
+
+def _gib(n_bytes: float) -> str:
+    return f"{n_bytes / 2**30:.3g} GiB"
 
 
 def _finite_positive(name: str, value, *, allow_zero: bool = False) -> None:
@@ -48,7 +131,8 @@ class SimParams:
     Parameters
     ----------
     g : float
-        Gravity (force per R**2 and per rho); the control parameter is ``g / f0``.
+        Gravity (force per R**2 and per rho); the control parameter is
+        ``rho g <R>^2 / F0`` (:attr:`g_over_f0`).
     w_over_d : float
         Exit width over the nominal mean diameter ``d = 2 radius_mean``.
     f0 : float
@@ -60,8 +144,10 @@ class SimParams:
     seed : int
         Seed of the radii and the random start.
     dt : float, optional
-        RK4 time step. Default: ``0.1 c / f0``, or ``1.0 c / f0`` when
-        ``g / f0 <= 1e-4`` (the paper's 0.1, and 1.0 at g = 1e-4, for F0 = c = 1).
+        RK4 time step. Default: ``0.1 c <R>^3 / F0``, or ``1.0 c <R>^3 / F0`` when
+        :attr:`g_over_f0` ``<= 1e-4`` (the paper's 0.1, and 1.0 at g = 1e-4, for
+        F0 = c = <R> = 1), capped at the stability bound :attr:`dt_bound`. A ``dt`` above
+        that bound is refused.
     max_time : float, optional
         Cap on the simulated time after gravity is switched toward the exit; a run
         stopped by it is ``unfinished``.
@@ -159,20 +245,77 @@ class SimParams:
             _finite_positive(name, getattr(self, name))
         if self.relax_max_time is not None:
             _finite_positive("relax_max_time", self.relax_max_time)
+        self._check_size()
+        bound = self.dt_bound
+        if self.dt is not None and self.dt > bound:
+            r_min = float(self.radii().min())
+            raise ParameterError(
+                f"dt = {self.dt:g} is above the stability bound {bound:.3g} of this run: RK4 "
+                f"needs dt * lam < {RK4_STABILITY:.4g}, and the smallest droplet (R = "
+                f"{r_min:.3g}) on a wall relaxes at lam = {RK4_STABILITY / bound:.3g} "
+                f"(F0 = {self.f0:g}, c = {self.c:g}, b = {self.b:g}); use dt <= "
+                f"{bound:.3g} or leave dt at its default"
+            )
+
+    def _check_size(self) -> None:
+        """Refuse a run whose memory or neighbour grid would be unreasonable."""
+        n_bytes = BYTES_PER_DROPLET * self.n
+        memory = _physical_memory()
+        if memory is not None and n_bytes > memory // 2:
+            raise ParameterError(
+                f"n = {self.n} droplets would need about {_gib(n_bytes)} of memory, more "
+                f"than half of this machine's {_gib(memory)}; use fewer droplets"
+            )
+        hopper = self.hopper()
+        width = hopper.width_at(hopper.funnel_height)
+        height = hopper.funnel_height + hopper.box_height
+        cell = 2.0 * (self.radius_mean + 4.0 * self.radius_sd)
+        cells = (width / cell + 1.0) * (height / cell + 1.0)
+        limit = GRID_CELLS_BASE + GRID_CELLS_PER_DROPLET * self.n
+        if cells > limit:
+            raise ParameterError(
+                f"w_over_d = {self.w_over_d:g} with n = {self.n} makes a chamber of "
+                f"{width:.3g} x {height:.3g} R for the pile: its neighbour grid would have "
+                f"{cells:.3g} cells ({_gib(8.0 * cells)}), more than the {limit:.3g} allowed "
+                f"for {self.n} droplets; use a smaller w_over_d or more droplets"
+            )
 
     # -- derived quantities ---------------------------------------------------------------
     @property
     def g_over_f0(self) -> float:
-        """The control parameter g / F0."""
-        return self.g / self.f0
+        """The model's control parameter ``rho g <R>^2 / F0`` (weight of a mean droplet
+        over the contact stiffness); ``g / F0`` at the paper's rho = <R> = 1."""
+        return self.rho * self.g * self.radius_mean**2 / self.f0
+
+    def radii(self) -> np.ndarray:
+        """The radii of this run: the first draws of the run's random stream (seed)."""
+        rng = np.random.default_rng(self.seed)
+        return draw_radii(self.n, self.radius_mean, self.radius_sd, rng)
+
+    @property
+    def dt_bound(self) -> float:
+        """The RK4 stability bound of this run's time step (:func:`stability_bound` for
+        its smallest radius)."""
+        cached = self.__dict__.get("_dt_bound")
+        if cached is None:
+            cached = stability_bound(
+                float(self.radii().min()),
+                f0=self.f0,
+                b=self.b,
+                c=self.c,
+                weight=self.rho * self.g,
+            )
+            object.__setattr__(self, "_dt_bound", cached)
+        return cached
 
     @property
     def time_step(self) -> float:
-        """The RK4 time step used (``dt``, or the paper's default)."""
+        """The RK4 time step used: ``dt``, or the paper's default capped at
+        :attr:`dt_bound`."""
         if self.dt is not None:
             return float(self.dt)
         base = 1.0 if self.g_over_f0 <= 1e-4 else 0.1
-        return base * self.c / self.f0
+        return min(base * self.c * self.radius_mean**3 / self.f0, self.dt_bound)
 
     @property
     def terminal_speed(self) -> float:

@@ -21,6 +21,7 @@ def velocities(
     normals: np.ndarray,
     *,
     wall_mode: str = "corner",
+    exit_y: float = -np.inf,
     f0: float = 1.0,
     gravity: float = -1.0,
     b: float = 1.0,
@@ -36,6 +37,9 @@ def velocities(
     segs, normals : ndarray (M, 4), (M, 2)
         Wall segments and inward normals (``Hopper.segments``, ``Hopper.inward_normals``).
     wall_mode : {"corner", "normal"}
+    exit_y : float
+        Height of the exit line: below it the normal reading gives way to the corner's
+        (default: no exit line, the normal reading everywhere).
     f0, gravity, b, c : float
         ``gravity`` is the signed ``-rho g`` (toward -y).
 
@@ -64,11 +68,12 @@ def velocities(
         touching = (h < r) & (h > 0)
         with np.errstate(divide="ignore", invalid="ignore"):
             mag = np.where(touching, f0 * (1.0 / h - 1.0 / r), 0.0)
-            if wall_mode == "corner":
-                ux = np.where(touching, (x - qx) / h, 0.0)
-                uy = np.where(touching, (y - qy) / h, 0.0)
-            else:
-                ux, uy = normals[k, 0], normals[k, 1]
+            ux = np.where(touching, (x - qx) / h, 0.0)
+            uy = np.where(touching, (y - qy) / h, 0.0)
+            if wall_mode != "corner":
+                # the normal reading, for droplets above the exit line only
+                ux = np.where(y < exit_y, ux, normals[k, 0])
+                uy = np.where(y < exit_y, uy, normals[k, 1])
         fx = fx + mag * ux
         fy = fy + mag * uy
     denom = c * r**2 + b * n_nb

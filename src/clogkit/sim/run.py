@@ -15,6 +15,10 @@ The protocol (the paper's Methods, "Simulations"):
    moves slower than ``arch_speed * rho g / c``), and as ``unfinished`` when ``max_time``
    is reached first.
 
+Every run checks the model's invariants after each kernel call (:func:`check_invariants`):
+droplets leave only through the exit, and none sits beyond a wall. A run that breaks them
+stops with :class:`InvariantError` (it never gives a trial row).
+
 All numerics are in :mod:`clogkit.sim.kernels`; this module calls them in chunks of
 steps and assembles the tables.
 """
@@ -31,10 +35,10 @@ import numpy as np
 import pandas as pd
 
 from clogkit.arch import find_arch
-from clogkit.errors import InputError
+from clogkit.errors import ClogkitError, InputError
 from clogkit.hopper import Hopper
 from clogkit.sim import kernels
-from clogkit.sim.model import PLACEMENT_PACKING, SimParams
+from clogkit.sim.model import PLACEMENT_PACKING, SimParams, draw_radii
 
 #: Verlet skin, in units of radius_mean (a speed/memory trade-off, no physics).
 SKIN = 0.3
@@ -50,17 +54,12 @@ TRAJECTORY_FILE = "trajectory.parquet"
 _WALL_MODES = {"corner": kernels.WALL_CORNER, "normal": kernels.WALL_NORMAL}
 
 
+class InvariantError(ClogkitError):
+    """A run broke the model's invariants (a droplet through a wall, or not leaving
+    through the exit): its result would be wrong, so it has none."""
+
+
 # -- initial state ----------------------------------------------------------------------
-def draw_radii(n: int, mean: float, sd: float, rng: np.random.Generator) -> np.ndarray:
-    """``n`` Gaussian radii (mean, sd), every draw <= 0 redrawn."""
-    r = rng.normal(mean, sd, size=n)
-    bad = r <= 0
-    while bad.any():
-        r[bad] = rng.normal(mean, sd, size=int(bad.sum()))
-        bad = r <= 0
-    return r
-
-
 def initial_positions(
     r: np.ndarray, hopper: Hopper, rng: np.random.Generator
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -209,7 +208,15 @@ def contacts_table(
 ) -> pd.DataFrame:
     """Contacts of a configuration and their force magnitudes (see :class:`SimResult`)."""
     pairs, walls = kernels.contact_forces(
-        x, y, r, alive, hopper.segments, hopper.inward_normals, _WALL_MODES[wall_force], f0
+        x,
+        y,
+        r,
+        alive,
+        hopper.segments,
+        hopper.inward_normals,
+        _WALL_MODES[wall_force],
+        float(hopper.exit_y),
+        f0,
     )
     names = np.asarray(hopper.segment_names, dtype=object)
     pi = pairs[:, 0].astype(np.int64)
@@ -259,10 +266,14 @@ def trial_row(
     arch_size: int | None,
     t_end: float,
     steps: int,
+    relaxed: bool | None = None,
 ) -> dict:
     """The trials-contract row of a run (plus ``g_over_f0, f0, seed, dt, steps,
-    wall_force, stop``). ``d`` and ``d_std`` are of the realised radii;
-    ``w_over_d`` is the requested exit width over the nominal ``2 radius_mean``."""
+    wall_force, stop, relaxed``). ``d`` and ``d_std`` are of the realised radii;
+    ``w_over_d`` is the requested exit width over the nominal ``2 radius_mean``;
+    ``g_over_f0`` is the model's control parameter ``rho g <R>^2 / F0``; ``relaxed``
+    says whether the reversed-gravity relaxation converged before its time cap (a run
+    that starts unrelaxed starts from another state than the protocol's)."""
     clogged = {"clogged": True, "drained": False}.get(outcome)
     return {
         "trial": f"sim-g{params.g_over_f0:g}-w{params.w_over_d:g}-s{params.seed}",
@@ -288,7 +299,88 @@ def trial_row(
         "steps": int(steps),
         "wall_force": params.wall_force,
         "stop": params.stop,
+        "relaxed": None if relaxed is None else bool(relaxed),
     }
+
+
+# -- invariants -----------------------------------------------------------------------
+def check_invariants(
+    x: np.ndarray,
+    y: np.ndarray,
+    r: np.ndarray,
+    alive: np.ndarray,
+    left: np.ndarray,
+    hopper: Hopper,
+) -> tuple[int, str] | None:
+    """The first droplet that breaks the model's invariants, and how; None if none does.
+
+    * A droplet still in the hopper whose centre lies above the exit line must be inside
+      the chamber: on the inward side of every wall segment's line (the chamber is
+      convex) and below the lid. Its position must be finite.
+    * A droplet that has left (``left``: removed since the last check) must have left
+      through the exit: its centre, where it was removed (``R_i`` below the exit line),
+      lies within ``R_i`` of the exit's span.
+
+    Parameters
+    ----------
+    x, y, r : ndarray (N,)
+    alive : ndarray of bool (N,)
+        Droplets still in the hopper.
+    left : ndarray of bool (N,)
+        Droplets removed since the last check.
+    hopper : Hopper
+        The whole chamber (every wall, whatever exerted forces).
+
+    Returns
+    -------
+    (int, str) or None
+        Droplet index and a description of what it did.
+    """
+    idx = np.flatnonzero(alive)
+    bad = ~(np.isfinite(x[idx]) & np.isfinite(y[idx]))
+    if bad.any():
+        i = int(idx[np.argmax(bad)])
+        return i, f"has a non-finite position ({x[i]:g}, {y[i]:g})"
+    above = idx[y[idx] > hopper.exit_y]
+    if len(above):
+        segs = hopper.segments
+        normals = hopper.inward_normals
+        side = (x[above, None] - segs[None, :, 0]) * normals[None, :, 0] + (
+            y[above, None] - segs[None, :, 1]
+        ) * normals[None, :, 1]
+        outside = (side <= 0.0).any(axis=1)
+        if outside.any():
+            row = int(np.argmax(outside))
+            i = int(above[row])
+            wall = hopper.segment_names[int(np.argmax(side[row] <= 0.0))]
+            return i, f"sits beyond the {wall} at ({x[i]:.4g}, {y[i]:.4g})"
+    gone = np.flatnonzero(left)
+    if len(gone):
+        (xl, _), (xr, _) = hopper.exit_corners
+        off = (x[gone] < xl - r[gone]) | (x[gone] > xr + r[gone]) | ~np.isfinite(x[gone])
+        if off.any():
+            i = int(gone[np.argmax(off)])
+            return i, (
+                f"left the hopper outside the exit, at ({x[i]:.4g}, {y[i]:.4g}) with the "
+                f"exit between x = {xl:.4g} and {xr:.4g}"
+            )
+    return None
+
+
+def _enforce(state, hopper, alive_before, params, *, t, phase):
+    """Raise :class:`InvariantError` if the state breaks :func:`check_invariants`."""
+    broken = check_invariants(
+        state.x, state.y, state.r, state.alive, alive_before & ~state.alive, hopper
+    )
+    if broken is None:
+        return
+    i, what = broken
+    raise InvariantError(
+        f"simulation stopped ({phase}, t = {t:.4g}): droplet {i} (R = {state.r[i]:.3g}) "
+        f"{what}; the integration broke the walls, so no result is given. Reduce dt "
+        f"(now {params.time_step:g}; stability bound {params.dt_bound:.3g}) or g "
+        f"(rho g <R>^2 / F0 = {params.g_over_f0:g})"
+    )
 
 
 # -- the run --------------------------------------------------------------------------
@@ -305,7 +397,10 @@ class _State:
 
 
 def _advance(state, params, hopper, *, gravity, remove, n_steps, still_speed, step0, speed_every):
-    """One kernel call; returns (code, steps, speed-log rows, max speed)."""
+    """One kernel call; returns (code, steps, speed-log rows, max speed).
+
+    ``hopper`` gives the walls that exert forces (the invariants are checked against the
+    whole chamber by the caller)."""
     log = np.empty((n_steps // speed_every + 2, 4))
     code, steps, n_logged, max_speed, _ = kernels.advance(
         state.x,
@@ -357,7 +452,30 @@ def _speed_row(state, t):
     return [t, float(speed.max()), float(speed.mean()), len(idx)]
 
 
-def run_simulation(params: SimParams, *, progress: bool = False) -> SimResult:
+def _without(hopper: Hopper, walls: tuple[str, ...]) -> _Walls:
+    unknown = sorted(set(walls) - set(hopper.segment_names))
+    if unknown:
+        raise ValueError(f"no wall(s) {', '.join(unknown)} in {hopper.segment_names}")
+    keep = np.array([name not in walls for name in hopper.segment_names])
+    return _Walls(
+        np.ascontiguousarray(hopper.segments[keep]),
+        np.ascontiguousarray(hopper.inward_normals[keep]),
+        hopper.exit_y,
+    )
+
+
+@dataclass(frozen=True)
+class _Walls:
+    """The wall segments that exert forces (all of the hopper's, but for the test hook)."""
+
+    segments: np.ndarray
+    inward_normals: np.ndarray
+    exit_y: float
+
+
+def run_simulation(
+    params: SimParams, *, progress: bool = False, _without_walls: tuple[str, ...] = ()
+) -> SimResult:
     """Run one bubble-model hopper simulation with the paper's protocol.
 
     Parameters
@@ -366,10 +484,19 @@ def run_simulation(params: SimParams, *, progress: bool = False) -> SimResult:
     progress : bool
         Show a progress bar on stderr (droplets drained; off when stderr is not a
         terminal).
+    _without_walls : tuple of str
+        Test hook: these segments of the hopper (``"left_wall"``, ...) exert no force,
+        while the invariants are still checked against the whole chamber; a run with a
+        wall missing must stop with :class:`InvariantError`.
 
     Returns
     -------
     SimResult
+
+    Raises
+    ------
+    InvariantError
+        If a droplet went through a wall or left the hopper other than through the exit.
 
     Examples
     --------
@@ -380,7 +507,9 @@ def run_simulation(params: SimParams, *, progress: bool = False) -> SimResult:
     from tqdm import tqdm
 
     hopper = params.hopper()
+    walls = _without(hopper, tuple(_without_walls))
     rng = np.random.default_rng(params.seed)
+    # the same draws as params.radii() (the first of the run's random stream)
     r = draw_radii(params.n, params.radius_mean, params.radius_sd, rng)
     x, y = initial_positions(r, hopper, rng)
     state = _State(x, y, r)
@@ -401,7 +530,7 @@ def run_simulation(params: SimParams, *, progress: bool = False) -> SimResult:
         code, steps, _, _ = _advance(
             state,
             params,
-            hopper,
+            walls,
             gravity=+rho_g,
             remove=False,
             n_steps=n_steps,
@@ -410,6 +539,7 @@ def run_simulation(params: SimParams, *, progress: bool = False) -> SimResult:
             speed_every=n_steps + 1,
         )
         relax_steps += steps
+        _enforce(state, hopper, state.alive, params, t=relax_steps * dt, phase="relaxation")
         if code == kernels.STILL:
             relaxed = True
             break
@@ -443,10 +573,11 @@ def run_simulation(params: SimParams, *, progress: bool = False) -> SimResult:
                     target = min(target, (step // every + 1) * every)
             if max_steps is not None:
                 target = min(target, max_steps)
+            alive_before = state.alive.copy()
             code, steps, log, _ = _advance(
                 state,
                 params,
-                hopper,
+                walls,
                 gravity=-rho_g,
                 remove=True,
                 n_steps=target - step,
@@ -455,6 +586,7 @@ def run_simulation(params: SimParams, *, progress: bool = False) -> SimResult:
                 speed_every=speed_every,
             )
             step += steps
+            _enforce(state, hopper, alive_before, params, t=step * dt, phase="draining")
             speed_rows.extend(log.tolist())
             now_left = int(state.alive.sum())
             bar.update(n_left - now_left)
@@ -499,6 +631,7 @@ def run_simulation(params: SimParams, *, progress: bool = False) -> SimResult:
         arch_size=arch_size,
         t_end=step * dt,
         steps=step,
+        relaxed=relaxed,
     )
     final = pd.DataFrame(
         {
