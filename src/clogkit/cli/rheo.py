@@ -141,19 +141,45 @@ def command() -> None:
 @click.option("--max-force", help="Cap the fit range at this force above baseline, e.g. 0.5N.")
 @click.option("--step", help="Step to fit, by name or 0-based index.")
 @click.option(
+    "--spring-constant",
+    type=float,
+    help="AFM: cantilever spring constant (N/m), for files that do not record it.",
+)
+@click.option(
+    "--sensitivity",
+    type=float,
+    help="AFM: deflection sensitivity (m/V), for files with deflection in volts.",
+)
+@click.option(
     "--out",
     type=click.Path(file_okay=False, path_type=Path),
     help="Folder for plots (<file>_hertz.png), plateau tables "
-    "(<file>_plateau.csv) and hertz.json.",
+    "(<file>_plateau.csv), AFM maps (<file>_map.csv, <file>_map.png) and hertz.json.",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print JSON lines.")
 def hertz_command(
-    files, nu, geometry, diameter, radius, max_strain, max_force, step, out, as_json
+    files,
+    nu,
+    geometry,
+    diameter,
+    radius,
+    max_strain,
+    max_force,
+    step,
+    spring_constant,
+    sensitivity,
+    out,
+    as_json,
 ):
-    """Young's modulus from Hertz fits of sphere-compression curves.
+    """Young's modulus from Hertz fits of sphere-compression or AFM indentation curves.
 
     Prints per file E ± standard error, the contact point, the fit range and the rms
-    residual; then E as mean ± sample sd over the files.
+    residual; then E as mean ± sample sd over the files (over the curves, for AFM maps).
+
+    AFM files (JPK .jpk-force/.jpk-force-map/.jpk-qi-data, AFM Workshop .csv/.zip,
+    NT-MDT .txt, .tab, .h5, .ibw; read by afmformats) are fitted on the approach
+    segment of the tip-sample separation with --geometry sphere-on-flat --radius R (the
+    tip radius); a force map gives a table of E per curve and a map figure under --out.
     """
     import matplotlib
 
@@ -173,9 +199,33 @@ def hertz_command(
     force_cap = _force(max_force, "--max-force")
     if max_strain is not None and not max_strain > 0:
         raise click.BadParameter("must be positive", param_hint="--max-strain")
+    from clogkit.io.afm import is_afm_file
+
     stems = _unique_stems(list(files))
     results, values = [], []
     for path, stem in zip(files, stems):
+        if is_afm_file(path):
+            if geometry != "sphere-on-flat":
+                raise click.BadParameter(
+                    f"{path} is an AFM indentation curve: one contact, so use "
+                    "--geometry sphere-on-flat with --radius the tip radius",
+                    param_hint="--geometry",
+                )
+            afm_results = _hertz_afm(
+                path,
+                stem,
+                nu=nu,
+                size=size,
+                max_strain=max_strain,
+                max_force=force_cap,
+                spring_constant=spring_constant,
+                sensitivity=sensitivity,
+                out=out,
+                as_json=as_json,
+            )
+            results.extend(afm_results)
+            values.extend(r["E"] for r in afm_results if r.get("E") is not None)
+            continue
         table = read_rheometer(path, step=step, require=("normal_force", "gap|displacement"))
         travel, force, reference_gap = compression_curve(table)
         options = dict(
@@ -231,8 +281,103 @@ def hertz_command(
             "max_strain": max_strain,
             "max_force": force_cap,
             "step": step,
+            "spring_constant": spring_constant,
+            "sensitivity": sensitivity,
         },
     )
+
+
+def _si_text(value: float, unit: str, digits: int = 4) -> str:
+    from clogkit.rheo.plots import si_scale
+
+    scale, label = si_scale([value], unit)
+    return f"{value / scale:.{digits}g} {label}"
+
+
+def _hertz_afm(
+    path: Path,
+    stem: str,
+    *,
+    nu: float,
+    size: dict,
+    max_strain,
+    max_force,
+    spring_constant,
+    sensitivity,
+    out: Path | None,
+    as_json: bool,
+) -> list[dict]:
+    """Fit every curve of one AFM file; print and write its results; return the records."""
+    import math
+
+    from clogkit.errors import FitError
+    from clogkit.io.afm import read_afm
+    from clogkit.io.atomic import atomic_path
+    from clogkit.rheo.afm import fit_afm_curve, fit_afm_curves
+    from clogkit.rheo.plots import plot_modulus_map
+
+    curves = read_afm(path, spring_constant=spring_constant, sensitivity=sensitivity)
+    radius = size["radius"] if "radius" in size else size["diameter"] / 2.0
+    options = dict(nu=nu, radius=radius, max_strain=max_strain, max_force=max_force)
+    meta = {
+        "format": curves[0].attrs.get("format"),
+        "spring_constant": curves[0].attrs.get("spring_constant"),
+        "preprocessing": "tip-sample separation (height + force/k), approach segment, "
+        "baseline and contact point fitted jointly with E",
+    }
+    if len(curves) == 1:
+        fit, contact = fit_afm_curve(curves[0], source=str(path), **options)
+        record = {
+            **fit.to_dict(),
+            "contact_separation": contact,
+            "curve": 0,
+            "layout": "afm",
+            **meta,
+        }
+        if out is not None:
+            _save_figure(fit.plot(), out / f"{stem}_hertz.png")
+        if as_json:
+            _emit_json(record)
+        else:
+            click.echo(
+                f"{path}: E = {_si_text(fit.E, 'Pa')} ± {_si_text(fit.E_err, 'Pa', 2)}, "
+                f"contact at separation {_si_text(contact, 'm')}, {fit.n_points} "
+                f"approach points, max strain {fit.max_strain:.3g}, rms residual "
+                f"{_si_text(fit.rms_residual, 'N', 3)}"
+            )
+        return [record]
+
+    table = fit_afm_curves(curves, **options)
+    fitted = table[table["E"].notna()]
+    if fitted.empty:
+        raise FitError(
+            f"{path}: none of the {len(table)} curves could be fitted ({table['error'].iloc[0]})"
+        )
+    if out is not None:
+        with atomic_path(out / f"{stem}_map.csv") as tmp:
+            table.to_csv(tmp, index=False)
+        _save_figure(
+            plot_modulus_map(table, title=f"{path.name}: Hertz E per curve"),
+            out / f"{stem}_map.png",
+        )
+    records = []
+    for row in table.to_dict(orient="records"):
+        record = {"file": str(path), **row, "layout": "afm-map", **meta}
+        if isinstance(record["E"], float) and math.isnan(record["E"]):
+            record["E"] = None
+        records.append(record)
+        if as_json:
+            _emit_json(record)
+    if not as_json:
+        median = float(fitted["E"].median())
+        q1, q3 = (float(v) for v in fitted["E"].quantile([0.25, 0.75]))
+        written = f"; table and map in {out}" if out is not None else ""
+        click.echo(
+            f"{path}: force map of {len(table)} curves, {len(fitted)} fitted: E median "
+            f"{_si_text(median, 'Pa')} (quartiles {_si_text(q1, 'Pa')} to "
+            f"{_si_text(q3, 'Pa')}){written}"
+        )
+    return records
 
 
 def _poisson_one(path: Path, progress: bool):

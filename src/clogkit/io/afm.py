@@ -58,13 +58,20 @@ _META_KEYS = {
 def _quiet_afmformats():
     # afmformats logs a full traceback (logger.exception) before re-raising; the user gets
     # our one line instead.
-    logger = logging.getLogger("afmformats")
-    was = logger.disabled
-    logger.disabled = True
+    import afmformats.formats  # noqa: F401 - creates its loggers
+
+    names = ["afmformats"] + [
+        name for name in logging.root.manager.loggerDict if name.startswith("afmformats.")
+    ]
+    loggers = [logging.getLogger(name) for name in names]
+    was = [logger.disabled for logger in loggers]
+    for logger in loggers:
+        logger.disabled = True
     try:
         yield
     finally:
-        logger.disabled = was
+        for logger, disabled in zip(loggers, was):
+            logger.disabled = disabled
 
 
 def _suffix(path: Path) -> str:
@@ -82,7 +89,8 @@ def is_afm_file(path: str | os.PathLike) -> bool:
     an AFM Workshop map; a ZIP that is neither is refused by :func:`read_afm`); for
     ``.csv`` and ``.txt``, true when the file is no rheometer export that
     :func:`clogkit.io.rheometer.detect_layout` recognises and afmformats has a recipe for
-    it (AFM Workshop CSV, NT-MDT Nova or Optics11 text).
+    it: an AFM Workshop CSV (first line ``Force-Distance Curve``), an NT-MDT Nova or
+    Optics11 text export.
     """
     path = Path(path)
     suffix = _suffix(path)
@@ -98,6 +106,12 @@ def is_afm_file(path: str | os.PathLike) -> bool:
         return False
     except ClogkitError:
         pass
+    if suffix == ".csv":
+        # afmformats' AFM Workshop recipe takes any .csv; the instrument's files open
+        # with this title line.
+        with open(path, "rb") as handle:
+            head = handle.read(256).decode("latin-1")
+        return head.lstrip("\ufeff\r\n ").startswith("Force-Distance Curve")
     import afmformats.formats
 
     try:

@@ -31,6 +31,7 @@ from __future__ import annotations
 import codecs
 import csv
 import io
+import math
 import os
 import re
 import unicodedata
@@ -139,19 +140,39 @@ def _normalise(name: str) -> str:
 
 
 def _read_text(path: Path) -> str:
-    raw = path.read_bytes()
-    if raw.startswith((codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE)):
-        return raw.decode("utf-16")
-    if raw.startswith(codecs.BOM_UTF8):
-        return raw[len(codecs.BOM_UTF8) :].decode("utf-8")
-    if b"\x00" in raw[:200]:
-        # UTF-16 without a BOM: every other byte of ASCII text is zero.
-        return raw.decode("utf-16-le" if raw[1:2] == b"\x00" else "utf-16-be")
+    """The file's text, whatever its encoding; an InputError for bytes that are no text."""
     try:
-        return raw.decode("utf-8")
-    except UnicodeDecodeError:
-        # Older Windows exports write µ and ° in cp1252.
-        return raw.decode("cp1252", errors="replace")
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise InputError(path, f"cannot be read ({exc.strerror or exc})") from None
+    if raw.startswith((b"PK\x03\x04", b"PK\x05\x06")):
+        raise InputError(
+            path,
+            "a ZIP archive (an AFM .jpk-force or map file?), not a rheometer text export",
+        )
+    try:
+        if raw.startswith((codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE)):
+            text = raw.decode("utf-16")
+        elif raw.startswith(codecs.BOM_UTF8):
+            text = raw[len(codecs.BOM_UTF8) :].decode("utf-8")
+        elif b"\x00" in raw[:200]:
+            # UTF-16 without a BOM: every other byte of ASCII text is zero.
+            text = raw.decode("utf-16-le" if raw[1:2] == b"\x00" else "utf-16-be")
+        else:
+            try:
+                text = raw.decode("utf-8")
+            except UnicodeDecodeError:
+                # Older Windows exports write µ and ° in cp1252.
+                text = raw.decode("cp1252", errors="replace")
+    except UnicodeDecodeError as exc:
+        raise InputError(
+            path,
+            f"not a text export: the bytes look like {exc.encoding.upper()} but byte "
+            f"{exc.start} is not valid {exc.encoding.upper()}",
+        ) from None
+    if "\x00" in text:
+        raise InputError(path, "not a text export: it holds NUL characters (a binary file?)")
+    return text
 
 
 def detect_layout(path: str | os.PathLike) -> str:
@@ -202,7 +223,12 @@ def _sniff_delimiter(line: str) -> str:
 
 
 def _split(line: str, delimiter: str) -> list[str]:
-    return next(csv.reader(io.StringIO(line), delimiter=delimiter), [])
+    try:
+        return next(csv.reader(io.StringIO(line), delimiter=delimiter), [])
+    except csv.Error:
+        # A field over the csv module's size limit (a 1 MB line): no quoting to honour
+        # in a cell that long, so a plain split reads it the same.
+        return line.split(delimiter)
 
 
 def _parse_trios_lims(lines: list[str], path: Path) -> tuple[list[_Block], dict]:
@@ -384,7 +410,8 @@ def _column_values(block: _Block, j: int) -> np.ndarray:
     for k, row in enumerate(block.rows):
         if j < len(row):
             value = _to_float(row[j], decimal_comma=block.decimal_comma)
-            if value is not None:
+            # "inf" and overflowing numbers are no measurement: read as missing.
+            if value is not None and math.isfinite(value):
                 values[k] = value
     return values
 

@@ -24,6 +24,30 @@ def _new_axes(ax, *, residuals: bool = False):
     return axes, None
 
 
+_PREFIXES = (
+    (1e9, "G"),
+    (1e6, "M"),
+    (1e3, "k"),
+    (1.0, ""),
+    (1e-3, "m"),
+    (1e-6, "µ"),
+    (1e-9, "n"),
+    (1e-12, "p"),
+    (1e-15, "f"),
+)
+
+
+def si_scale(values, unit: str) -> tuple[float, str]:
+    """A power of 1000 and the prefixed unit that put ``max |values|`` in [1, 1000)."""
+    values = np.asarray(values, dtype=float)
+    finite = np.abs(values[np.isfinite(values)])
+    top = float(finite.max()) if finite.size else 0.0
+    for scale, prefix in _PREFIXES:
+        if top >= scale:
+            return scale, prefix + unit
+    return (1.0, unit) if top == 0.0 else (_PREFIXES[-1][0], _PREFIXES[-1][1] + unit)
+
+
 def plot_hertz_fit(fit, ax=None, *, residual_ax=None):
     """Force against plate travel with the Hertz fit, and the residuals below.
 
@@ -47,25 +71,29 @@ def plot_hertz_fit(fit, ax=None, *, residual_ax=None):
     ax = made_ax
     if residual_ax is None:
         residual_ax = made_residual or ax.inset_axes([0.55, 0.08, 0.42, 0.25])
-    travel_mm = (fit.travel - fit.contact_point) * 1e3
-    ax.plot(travel_mm, fit.force, ".", ms=3, color="0.4", label="data")
+    depth = fit.travel - fit.contact_point
+    length_scale, length_unit = si_scale(depth, "m")
+    force_scale, force_unit = si_scale(fit.force - fit.baseline, "N")
+    modulus_scale, modulus_unit = si_scale(np.array([fit.E]), "Pa")
+    ax.plot(depth / length_scale, fit.force / force_scale, ".", ms=3, color="0.4", label="data")
     grid = np.linspace(fit.travel.min(), fit.travel.max(), 400)
     ax.plot(
-        (grid - fit.contact_point) * 1e3,
-        fit.model(grid),
+        (grid - fit.contact_point) / length_scale,
+        fit.model(grid) / force_scale,
         "-",
         color="C3",
-        label=f"Hertz ({fit.geometry}): E = {fit.E / 1e3:.4g} ± {fit.E_err / 1e3:.2g} kPa",
+        label=f"Hertz ({fit.geometry}): E = {fit.E / modulus_scale:.4g} ± "
+        f"{fit.E_err / modulus_scale:.2g} {modulus_unit}",
     )
     ax.axvline(0.0, color="0.7", lw=0.8, ls=":")
-    ax.set_ylabel("normal force (N)")
+    ax.set_ylabel(f"force ({force_unit})")
     ax.legend(loc="upper left", fontsize="small", frameon=False)
     if fit.source:
         ax.set_title(fit.source, fontsize="small")
     residual_ax.axhline(0.0, color="0.7", lw=0.8)
-    residual_ax.plot(travel_mm, fit.residuals * 1e3, ".", ms=2, color="C0")
-    residual_ax.set_ylabel("resid. (mN)")
-    residual_ax.set_xlabel("plate travel past contact (mm)")
+    residual_ax.plot(depth / length_scale, fit.residuals / force_scale, ".", ms=2, color="C0")
+    residual_ax.set_ylabel(f"resid. ({force_unit})")
+    residual_ax.set_xlabel(f"travel past contact ({length_unit})")
     if made_residual is None and residual_ax is not None and ax is not residual_ax:
         residual_ax.tick_params(labelsize="x-small")
     return ax
@@ -135,4 +163,48 @@ def plot_friction_fit(fit, ax=None):
     ax.set_xlabel("time (s)")
     ax.set_ylabel("μ")
     ax.legend(fontsize="small", frameon=False)
+    return ax
+
+
+def plot_modulus_map(table: pd.DataFrame, ax=None, *, title: str | None = None):
+    """Young's modulus of each curve of an AFM force map, on the map grid.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        From :func:`clogkit.rheo.afm.fit_afm_curves`. With grid indices, E is drawn as an
+        image over the measured index range (pixels not measured or not fitted blank);
+        without them, E against the curve index.
+    ax : matplotlib.axes.Axes, optional
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
+    from clogkit.rheo.afm import modulus_grid
+
+    ax, _ = _new_axes(ax)
+    scale, unit = si_scale(table["E"], "Pa")
+    gridded = (
+        len(table) and (table["grid_index_x"] >= 0).all() and (table["grid_index_y"] >= 0).all()
+    )
+    if gridded:
+        grid, (x0, y0) = modulus_grid(table)
+        image = ax.imshow(
+            grid / scale,
+            origin="lower",
+            extent=(x0 - 0.5, x0 + grid.shape[1] - 0.5, y0 - 0.5, y0 + grid.shape[0] - 0.5),
+            cmap="viridis",
+            interpolation="nearest",
+        )
+        ax.figure.colorbar(image, ax=ax, label=f"E ({unit})")
+        ax.set_xlabel("grid index x")
+        ax.set_ylabel("grid index y")
+    else:
+        ax.errorbar(table["curve"], table["E"] / scale, yerr=table["E_err"] / scale, fmt="o")
+        ax.set_xlabel("curve")
+        ax.set_ylabel(f"E ({unit})")
+    fitted = int(table["E"].notna().sum())
+    ax.set_title(title or f"Hertz E per curve ({fitted} of {len(table)} fitted)", fontsize="small")
     return ax
