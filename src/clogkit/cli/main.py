@@ -8,6 +8,11 @@ User errors (:class:`clogkit.errors.ClogkitError`, bad options) print one line o
 and exit with status 2; ``--debug`` shows the traceback instead. Notes
 (:class:`clogkit.errors.ClogkitWarning`, e.g. input that was skipped) print one
 ``clogkit: note: ...`` line each and do not change the exit status.
+
+Messages go through :mod:`logging` (the ``clogkit`` logger, see
+:mod:`clogkit.progress`). Every command, and the group itself, takes ``-q/--quiet``
+(errors only: no progress, no notes; results on stdout are kept) and ``-v/--verbose``
+(also ``clogkit: time: STAGE 1.23 s`` lines, the time each stage took).
 """
 
 from __future__ import annotations
@@ -36,9 +41,54 @@ SUBCOMMANDS = [
     "analyze",
     "demo",
     "validate",
+    "review",
 ]
 
 EXIT_USER_ERROR = 2
+
+
+def _set_verbosity(ctx: click.Context, param: click.Parameter, value: bool) -> None:
+    if not value:
+        return
+    from clogkit.progress import configure_logging
+
+    level = -1 if param.name == "quiet" else 1
+    root = ctx.find_root()
+    chosen = root.meta.get("clogkit.verbosity", 0)
+    if chosen and chosen != level:
+        raise click.UsageError("-q/--quiet and -v/--verbose cannot be used together", ctx=ctx)
+    root.meta["clogkit.verbosity"] = level
+    configure_logging(level)
+
+
+def verbosity_options() -> list[click.Option]:
+    """The ``-q/--quiet`` and ``-v/--verbose`` options every command gets."""
+    common = {"is_flag": True, "expose_value": False, "is_eager": True}
+    return [
+        click.Option(
+            ["-q", "--quiet"],
+            callback=_set_verbosity,
+            help="Errors only: no progress, no notes.",
+            **common,
+        ),
+        click.Option(
+            ["-v", "--verbose"],
+            callback=_set_verbosity,
+            help="Also print the time each stage took.",
+            **common,
+        ),
+    ]
+
+
+def with_verbosity(command: click.Command) -> click.Command:
+    """Add :func:`verbosity_options` to ``command`` (and, for a group, to every
+    subcommand), once."""
+    if not any(p.name in ("quiet", "verbose") for p in command.params):
+        command.params.extend(verbosity_options())
+    if isinstance(command, click.Group):
+        for sub in command.commands.values():
+            with_verbosity(sub)
+    return command
 
 
 class _LazyGroup(click.Group):
@@ -52,12 +102,30 @@ class _LazyGroup(click.Group):
         if module_name not in SUBCOMMANDS:
             return None
         module = importlib.import_module(f"clogkit.cli.{module_name}")
-        return module.command
+        return with_verbosity(module.command)
 
 
 @click.group(cls=_LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, "--version", "-V", prog_name="clogkit")
 @click.option("--debug", is_flag=True, help="Show full tracebacks for errors.")
+@click.option(
+    "-q",
+    "--quiet",
+    is_flag=True,
+    expose_value=False,
+    is_eager=True,
+    callback=_set_verbosity,
+    help="Errors only: no progress, no notes (also after the command name).",
+)
+@click.option(
+    "-v",
+    "--verbose",
+    is_flag=True,
+    expose_value=False,
+    is_eager=True,
+    callback=_set_verbosity,
+    help="Also print the time each stage took.",
+)
 @click.pass_context
 def cli(ctx: click.Context, debug: bool) -> None:
     """clogkit: clogging of soft particles in 2D hoppers.
@@ -82,13 +150,16 @@ def _one_line(message: str) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; returns the exit status (0 ok, 1 a check failed, 2 a user error)."""
+    from clogkit.progress import configure_logging, logger
+
     args = sys.argv[1:] if argv is None else list(argv)
+    configure_logging(0)  # progress and notes, until -q or -v says otherwise
     with warnings.catch_warnings():
         show_others = warnings.showwarning
 
         def show(message, category, filename, lineno, file=None, line=None):
             if issubclass(category, ClogkitWarning):
-                click.echo(f"clogkit: note: {_one_line(message)}", err=True)
+                logger.warning("%s", _one_line(message))
             else:
                 show_others(message, category, filename, lineno, file, line)
 
@@ -99,10 +170,14 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _run(args: list[str]) -> int:
+    from clogkit.progress import stage
+
     debug = "--debug" in args
+    name = next((a for a in args if not a.startswith("-")), "clogkit")
     try:
         # Without standalone mode click returns ctx.exit()'s code instead of raising.
-        status = cli.main(args=args, prog_name="clogkit", standalone_mode=False)
+        with stage(f"clogkit {name} (whole command)"):
+            status = cli.main(args=args, prog_name="clogkit", standalone_mode=False)
     except click.exceptions.Exit as exc:
         return exc.exit_code
     except click.exceptions.Abort:

@@ -12,20 +12,25 @@ def _read_inputs(paths, columns=()):
 
     A per-trial table needs only ``w_over_d``, ``outcome`` (or a boolean ``clogged``) and
     the further ``columns`` used (the --by columns, n_initial/n_remaining for
-    --per-particle); the message names the one missing.
+    --per-particle); the message names the one missing. A ``trials.csv`` gets the
+    ``corrections.csv`` beside it applied; the third value lists what each applied.
     """
     import pandas as pd
 
     from clogkit import tables
     from clogkit.analysis.pclog import is_counts_table, outcome_trials
+    from clogkit.corrections import apply_beside
     from clogkit.errors import InputError
 
-    trials, counts = [], []
+    trials, counts, corrected = [], [], []
     for path in paths:
         df = tables.read_table(path)
         if is_counts_table(df) and "clogged" not in df.columns:
             counts.append(df)
         elif "outcome" in df.columns or "clogged" in df.columns:
+            df, report = apply_beside(path, df)  # the corrections.csv beside trials.csv
+            if report.path is not None:
+                corrected.append(report)
             trials.append(outcome_trials(df, columns=columns, name=str(path)))
         else:
             raise InputError(
@@ -35,7 +40,7 @@ def _read_inputs(paths, columns=()):
             )
     trials_df = pd.concat(trials, ignore_index=True) if trials else None
     counts_df = pd.concat(counts, ignore_index=True) if counts else None
-    return trials_df, counts_df
+    return trials_df, counts_df, corrected
 
 
 def _merge(points, counts, by, ci, level):
@@ -179,9 +184,11 @@ def command(
     from clogkit.io.atomic import to_jsonable
 
     by = list(by)
-    trials, counts = _read_inputs(inputs, columns=by)
+    trials, counts, corrected = _read_inputs(inputs, columns=by)
     skipped = skipped_outcomes(trials) if trials is not None else {}
     note = click.echo if not as_json else (lambda text: click.echo(text, err=True))
+    for report in corrected:
+        note(report.summary())
     if skipped:
         note(
             "skipped "
@@ -233,6 +240,7 @@ def command(
         "n_boot": n_boot,
         "seed": seed,
         "skipped": skipped,
+        "corrections": [report.record() for report in corrected],
     }
     # Files only where asked: under --out, and the figure also at --figure.
     written = []
