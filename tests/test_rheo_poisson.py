@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import matplotlib
@@ -118,3 +119,83 @@ def test_poisson_plot():
     assert ax.get_xlabel() == "vertical strain"
     assert len(ax.lines) == 2
     plt.close(ax.figure)
+
+
+# --- strain sign conventions (issue 20) ---------------------------------------------------
+
+NU_TRUE = 0.31
+_EV = np.linspace(0.0, -0.08, 9)  # signed vertical strain of a compression
+
+
+def _strain_file(tmp_path, name, header, vertical, horizontal):
+    path = tmp_path / name
+    rows = "".join(f"{v:.6g},{h:.6g}\n" for v, h in zip(vertical, horizontal))
+    path.write_text(f"{header}\n{rows}")
+    return path
+
+
+@pytest.mark.parametrize(
+    "header, vertical, horizontal, convention, reason",
+    [
+        ("vertical strain,horizontal strain", _EV, -NU_TRUE * _EV, "signed", "negative"),
+        ("vertical strain,horizontal strain", -_EV, -NU_TRUE * _EV, "magnitudes", "positive"),
+        # the column names say so, whatever the signs
+        (
+            "compressive vertical strain,lateral strain magnitude",
+            -_EV,
+            -NU_TRUE * _EV,
+            "magnitudes",
+            "compressive",
+        ),
+        # a stretched sample, signed
+        ("axial strain,lateral strain", -_EV, NU_TRUE * _EV, "signed", "stretched"),
+    ],
+    ids=["signed", "magnitudes", "named-magnitudes", "signed-tension"],
+)
+def test_both_strain_conventions_give_the_positive_nu(
+    tmp_path, capsys, header, vertical, horizontal, convention, reason
+):
+    from clogkit.cli.main import main
+
+    path = _strain_file(tmp_path, "strains.csv", header, vertical, horizontal)
+    fit = fit_poisson_table(read_strain_table(path), allow_auxetic=False)
+    assert fit.nu == pytest.approx(NU_TRUE, abs=1e-5)
+    assert fit.convention == convention and reason in fit.convention_reason
+    out = tmp_path / "out"
+    assert main(["rheo", "poisson", str(path), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert f"strains read as {convention}" in printed
+    record = json.loads((out / "poisson.json").read_text())
+    assert record["results"][0]["convention"] == convention
+    assert record["results"][0]["nu"] == pytest.approx(NU_TRUE, abs=1e-5)
+
+
+def test_auxetic_table_is_refused_with_its_reason(tmp_path, capsys):
+    from clogkit.cli.main import main
+
+    # both strains negative under compression: nu = -0.31 in the signed reading
+    path = _strain_file(
+        tmp_path, "auxetic.csv", "vertical strain,horizontal strain", _EV, NU_TRUE * _EV
+    )
+    assert main(["rheo", "poisson", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and str(path) in err
+    assert "negative (auxetic)" in err and "strains read as signed" in err
+    assert "--allow-auxetic" in err
+    assert main(["rheo", "poisson", str(path), "--allow-auxetic", "--json"]) == 0
+    first = json.loads(capsys.readouterr().out.splitlines()[0])
+    assert first["nu"] == pytest.approx(-NU_TRUE, abs=1e-5)
+
+
+def test_magnitudes_named_but_auxetic_and_nu_above_half_are_refused(tmp_path):
+    named = _strain_file(
+        tmp_path, "named.csv", "compressive strain,lateral strain", -_EV, NU_TRUE * _EV
+    )
+    with pytest.raises(FitError, match="auxetic"):
+        fit_poisson_table(read_strain_table(named), allow_auxetic=False)
+    big = _strain_file(tmp_path, "big.csv", "vertical strain,horizontal strain", _EV, -0.7 * _EV)
+    with pytest.raises(FitError, match=r"above 0\.5"):
+        fit_poisson_table(read_strain_table(big), allow_auxetic=True)
+    # told the convention, the reader does not guess
+    told = fit_poisson_table(read_strain_table(big), convention="magnitudes")
+    assert told.convention == "magnitudes" and told.nu == pytest.approx(-0.7, abs=1e-6)

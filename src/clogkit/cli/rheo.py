@@ -380,34 +380,56 @@ def _hertz_afm(
     return records
 
 
-def _poisson_one(path: Path, progress: bool):
-    from clogkit.rheo.poisson import fit_poisson_table, poisson_from_frames
+def _poisson_one(path: Path, progress: bool, convention: str, allow_auxetic: bool):
+    from clogkit.rheo.poisson import check_poisson_range, fit_poisson_table, poisson_from_frames
 
     if path.is_dir() or path.suffix.lower() in _IMAGE_SUFFIXES:
         from clogkit.io.video import open_video
 
         with open_video(path) as frames:
             fit, _table = poisson_from_frames(frames, progress=progress, source=str(path))
-        return fit, "images"
+        return check_poisson_range(fit, allow_auxetic=allow_auxetic), "images"
     from clogkit.io.rheometer import read_strain_table
 
-    return fit_poisson_table(read_strain_table(path), source=str(path)), "table"
+    fit = fit_poisson_table(
+        read_strain_table(path),
+        source=str(path),
+        convention=convention,
+        allow_auxetic=allow_auxetic,
+    )
+    return fit, "table"
 
 
 @command.command(name="poisson")
 @click.argument("files", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option(
+    "--strain-convention",
+    type=click.Choice(["auto", "signed", "magnitudes"]),
+    default="auto",
+    show_default=True,
+    help="How strain columns give compression: signed (vertical strain negative) or "
+    "magnitudes (both positive). auto: from column names ('compressive', 'magnitude') "
+    "and the signs of the data; the one used is printed and recorded.",
+)
+@click.option(
+    "--allow-auxetic",
+    is_flag=True,
+    help="Accept a negative Poisson ratio (down to -1); without it nu < 0 is an error.",
+)
 @click.option(
     "--out",
     type=click.Path(file_okay=False, path_type=Path),
     help="Folder for plots (<file>_poisson.png) and poisson.json.",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print JSON lines.")
-def poisson_command(files, out, as_json):
+def poisson_command(files, strain_convention, allow_auxetic, out, as_json):
     """Poisson ratio from strain tables or side-view images of a compressed cube.
 
     A FILE is a CSV with vertical and horizontal strain columns (or height and width
     columns), or an image folder, TIFF stack or video of the cube between the plates
     (height and width measured by edge detection, strains relative to the first frame).
+    nu outside [0, 0.5] (by more than twice its standard error) is an error with the
+    reason, unless --allow-auxetic (then [-1, 0.5]).
     """
     import matplotlib
 
@@ -416,7 +438,9 @@ def poisson_command(files, out, as_json):
     stems = _unique_stems(list(files))
     results, values = [], []
     for path, stem in zip(files, stems):
-        fit, kind = _poisson_one(path, progress=not as_json)
+        fit, kind = _poisson_one(
+            path, progress=not as_json, convention=strain_convention, allow_auxetic=allow_auxetic
+        )
         record = {**fit.to_dict(), "input": kind}
         results.append(record)
         values.append(fit.nu)
@@ -428,14 +452,25 @@ def poisson_command(files, out, as_json):
             click.echo(
                 f"{path}: nu = {fit.nu:.4g} ± {fit.nu_err:.2g} ({fit.n_points} points "
                 f"from {kind}, max strain {fit.max_strain:.3g}, "
-                f"R² = {fit.r_squared:.4f})"
+                f"R² = {fit.r_squared:.4f}; strains read as {fit.convention}: "
+                f"{fit.convention_reason})"
             )
     summary = _summary_record("nu", values, "")
     if as_json:
         _emit_json(summary)
     else:
         click.echo(_summary_text("nu", values, 1.0, ""))
-    _write_record(out, "poisson.json", results, summary, {"files": [str(f) for f in files]})
+    _write_record(
+        out,
+        "poisson.json",
+        results,
+        summary,
+        {
+            "files": [str(f) for f in files],
+            "strain_convention": strain_convention,
+            "allow_auxetic": allow_auxetic,
+        },
+    )
 
 
 @command.command(name="friction")

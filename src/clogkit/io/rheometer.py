@@ -660,6 +660,7 @@ STRAIN_NAMES = {
         "eps v",
         "epsilon v",
         "vertical",
+        "strain",
     ],
     "horizontal_strain": [
         "horizontal strain",
@@ -690,9 +691,11 @@ def read_strain_table(path: str | os.PathLike) -> pd.DataFrame:
     Returns
     -------
     pandas.DataFrame
-        ``vertical_strain, horizontal_strain`` (dimensionless, percent converted), or
-        ``height, width`` (in metres when a unit was given, else as written). Rows where
-        either value is missing are dropped.
+        ``vertical_strain, horizontal_strain`` (dimensionless, percent converted, **with
+        the file's signs**: :func:`clogkit.rheo.poisson.strain_convention` decides
+        whether they are signed or magnitudes), or ``height, width`` (in metres when a
+        unit was given, else as written). Rows where either value is missing are
+        dropped. ``attrs`` holds ``source`` and ``columns`` (tidy name → header).
 
     Raises
     ------
@@ -728,10 +731,16 @@ def read_strain_table(path: str | os.PathLike) -> pd.DataFrame:
         [_split(line, delimiter) for line in lines[1:]],
         decimal_comma=delimiter != ",",
     )
+    from clogkit.rheo.poisson import MAGNITUDE_WORDS
+
+    # "compressive vertical strain", "lateral strain magnitude": the qualifier says how
+    # the strain is given (see strain_convention), not which strain it is.
+    qualifiers = {*MAGNITUDE_WORDS, "of", "the"}
+    cores = [" ".join(w for w in name.split() if w not in qualifiers) for name, _u in parsed]
     found: dict[str, int] = {}
     for key, candidates in STRAIN_NAMES.items():
         for candidate in candidates:
-            hit = next((j for j, (name, _u) in enumerate(parsed) if name == candidate), None)
+            hit = next((j for j, core in enumerate(cores) if core == candidate), None)
             if hit is not None:
                 found[key] = hit
                 break
@@ -771,5 +780,5 @@ def read_strain_table(path: str | os.PathLike) -> pd.DataFrame:
     ):
         raise InputError(path, "give height and width both with a length unit or both without one")
     table = pd.DataFrame(data).dropna().reset_index(drop=True)
-    table.attrs = {"source": str(path)}
+    table.attrs = {"source": str(path), "columns": {key: header[found[key]] for key in keys}}
     return table

@@ -43,8 +43,14 @@ class PoissonFit:
         Largest |ε_v| fitted.
     source : str
         File or folder the data came from.
+    convention : str
+        How the strains were read: ``"signed"`` (compression negative) or
+        ``"magnitudes"`` (both given as positive magnitudes under compression); see
+        :func:`strain_convention`.
+    convention_reason : str
+        Why that convention was used (column names, signs of the data, or asked for).
     vertical_strain, horizontal_strain, residuals : numpy.ndarray
-        The fitted points and ε_h − line.
+        The fitted points (signed engineering strains) and ε_h − line.
     """
 
     nu: float
@@ -55,6 +61,8 @@ class PoissonFit:
     rms_residual: float
     max_strain: float
     source: str = ""
+    convention: str = "signed"
+    convention_reason: str = ""
     vertical_strain: np.ndarray = field(
         default_factory=lambda: np.empty(0), repr=False, compare=False
     )
@@ -74,6 +82,8 @@ class PoissonFit:
             "r_squared": self.r_squared,
             "rms_residual": self.rms_residual,
             "max_strain": self.max_strain,
+            "convention": self.convention,
+            "convention_reason": self.convention_reason,
         }
 
     def plot(self, ax=None):
@@ -159,21 +169,199 @@ def strains_from_dimensions(height, width, *, reference: int = 0) -> tuple[np.nd
     return h / h[reference] - 1.0, w / w[reference] - 1.0
 
 
-def fit_poisson_table(table: pd.DataFrame, *, source: str | None = None) -> PoissonFit:
+#: Strain sign conventions :func:`strain_convention` can choose or be told.
+STRAIN_CONVENTIONS = ("auto", "signed", "magnitudes")
+
+#: Words in a column name that say the strains are given as magnitudes.
+MAGNITUDE_WORDS = ("compressive", "compression", "magnitude", "absolute", "abs")
+
+
+def _majority_sign(values: np.ndarray) -> float:
+    values = values[np.isfinite(values) & (values != 0)]
+    if values.size == 0:
+        return 0.0
+    return 1.0 if np.sum(values > 0) >= np.sum(values < 0) else -1.0
+
+
+def strain_convention(
+    vertical_strain,
+    horizontal_strain,
+    *,
+    names: tuple[str, str] = ("", ""),
+    convention: str = "auto",
+) -> tuple[str, str]:
+    """Decide how a strain table gives its strains: signed, or as magnitudes.
+
+    Under compression the signed (engineering) strains are ε_v < 0 and, for ν > 0,
+    ε_h > 0; many people record both as positive magnitudes instead. Fitting magnitudes
+    as signed strains turns ν = 0.31 into −0.31, so the convention is decided and stated:
+
+    1. ``convention`` other than ``"auto"``: that one (the user said so).
+    2. A column name containing one of :data:`MAGNITUDE_WORDS` (``"compressive strain"``,
+       ``"lateral strain magnitude"``): magnitudes.
+    3. The signs of the data (the majority sign of each column): vertical negative →
+       signed (compression negative); vertical and horizontal both positive →
+       magnitudes of a compression; vertical positive, horizontal negative → signed
+       strains of a stretched sample.
+
+    Both columns negative stays signed, which makes ν negative: an auxetic reading that
+    :func:`check_poisson_range` refuses unless allowed.
+
+    Parameters
+    ----------
+    vertical_strain, horizontal_strain : array_like
+        The two columns as written.
+    names : (str, str)
+        Their header names.
+    convention : {"auto", "signed", "magnitudes"}
+
+    Returns
+    -------
+    convention : str
+        ``"signed"`` or ``"magnitudes"``.
+    reason : str
+        One phrase saying why.
+    """
+    from clogkit.errors import ParameterError
+
+    if convention not in STRAIN_CONVENTIONS:
+        raise ParameterError(
+            f"unknown strain convention {convention!r}; "
+            f"choose from {', '.join(STRAIN_CONVENTIONS)}"
+        )
+    if convention != "auto":
+        return convention, "as asked (--strain-convention)"
+    for name in names:
+        words = name.lower().replace("_", " ").replace("(", " ").replace(")", " ").split()
+        hit = next((w for w in MAGNITUDE_WORDS if w in words), None)
+        if hit:
+            return "magnitudes", f"column name {name!r} says {hit!r}"
+    sv = _majority_sign(np.asarray(vertical_strain, dtype=float))
+    sh = _majority_sign(np.asarray(horizontal_strain, dtype=float))
+    if sv < 0:
+        return "signed", "vertical strain negative: compression negative"
+    if sv > 0 and sh > 0:
+        return "magnitudes", "both strains positive: magnitudes of a compression"
+    if sv > 0 and sh < 0:
+        return "signed", "vertical strain positive, horizontal negative: a stretched sample"
+    return "signed", "no sign to go by"
+
+
+def signed_strains(vertical_strain, horizontal_strain, convention: str):
+    """Signed engineering strains (compression negative) from a table's columns.
+
+    Magnitudes of a compression become ``(−|ε_v|, ε_h)``: the height shrinks, the width
+    grows by the given amount.
+    """
+    ev = np.asarray(vertical_strain, dtype=float)
+    eh = np.asarray(horizontal_strain, dtype=float)
+    if convention == "magnitudes":
+        return -ev, eh
+    return ev, eh
+
+
+def check_poisson_range(fit: PoissonFit, *, allow_auxetic: bool = False) -> PoissonFit:
+    """Refuse a ν that no isotropic elastic solid has, or an auxetic one unless allowed.
+
+    An isotropic elastic solid has −1 ≤ ν ≤ 0.5 (outside, its bulk or shear modulus is
+    negative), and the particles clogkit studies (hydrogels, emulsion droplets) have
+    0 ≤ ν ≤ 0.5: a negative ν nearly always means the strain convention or the columns
+    were read wrong. ν is refused when it lies outside the allowed range by more than
+    twice its standard error (so that a near-incompressible gel measured at
+    0.51 ± 0.01 is kept).
+
+    Parameters
+    ----------
+    fit : PoissonFit
+    allow_auxetic : bool
+        Allow −1 ≤ ν < 0 (an auxetic material, e.g. a re-entrant foam).
+
+    Returns
+    -------
+    PoissonFit
+        ``fit`` itself, when accepted.
+
+    Raises
+    ------
+    FitError
+        Naming the source, the value, the bound and the convention used.
+    """
+    prefix = f"{fit.source}: " if fit.source else ""
+    margin = 2.0 * (fit.nu_err if np.isfinite(fit.nu_err) else 0.0)
+    read = f"strains read as {fit.convention} ({fit.convention_reason})"
+    value = f"nu = {fit.nu:.3g} ± {fit.nu_err:.2g}"
+    if fit.nu - margin > 0.5:
+        raise FitError(
+            f"{prefix}{value} is above 0.5, which no isotropic elastic solid has (its "
+            f"bulk modulus would be negative); {read}: check the columns"
+        )
+    lower = -1.0 if allow_auxetic else 0.0
+    if fit.nu + margin < lower:
+        if allow_auxetic:
+            raise FitError(
+                f"{prefix}{value} is below -1, which no isotropic elastic solid has (its "
+                f"shear modulus would be negative); {read}"
+            )
+        raise FitError(
+            f"{prefix}{value} is negative (auxetic) with {read}; hydrogels and droplets "
+            "are not auxetic, so the strain convention is likely wrong: give "
+            "--strain-convention signed|magnitudes, or --allow-auxetic if the material "
+            "really is auxetic"
+        )
+    return fit
+
+
+def fit_poisson_table(
+    table: pd.DataFrame,
+    *,
+    source: str | None = None,
+    convention: str = "auto",
+    allow_auxetic: bool | None = None,
+) -> PoissonFit:
     """Fit ν from a table with ``vertical_strain, horizontal_strain`` or ``height, width``.
 
-    Heights and widths are turned into strains relative to the first row.
+    Strain columns are read in the convention :func:`strain_convention` decides (from
+    ``convention``, the header names in ``table.attrs["columns"]`` and the signs);
+    heights and widths are turned into signed strains relative to the first row.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        From :func:`clogkit.io.rheometer.read_strain_table`, or any table with those
+        columns.
+    source : str, optional
+        Name for messages; default ``table.attrs["source"]``.
+    convention : {"auto", "signed", "magnitudes"}
+        See :func:`strain_convention`.
+    allow_auxetic : bool, optional
+        None (default): no range check. Otherwise :func:`check_poisson_range` with it.
     """
+    from dataclasses import replace
+
     source = source or table.attrs.get("source")
     if {"vertical_strain", "horizontal_strain"} <= set(table.columns):
-        return fit_poisson(table["vertical_strain"], table["horizontal_strain"], source=source)
-    if {"height", "width"} <= set(table.columns):
+        names = table.attrs.get("columns", {})
+        chosen, reason = strain_convention(
+            table["vertical_strain"],
+            table["horizontal_strain"],
+            names=(names.get("vertical_strain", ""), names.get("horizontal_strain", "")),
+            convention=convention,
+        )
+        ev, eh = signed_strains(table["vertical_strain"], table["horizontal_strain"], chosen)
+        fit = fit_poisson(ev, eh, source=source)
+        fit = replace(fit, convention=chosen, convention_reason=reason)
+    elif {"height", "width"} <= set(table.columns):
         ev, eh = strains_from_dimensions(table["height"], table["width"])
-        return fit_poisson(ev, eh, source=source)
-    raise TableError(
-        "a Poisson table needs vertical_strain and horizontal_strain, or "
-        f"height and width; it has {', '.join(map(str, table.columns))}"
-    )
+        fit = fit_poisson(ev, eh, source=source)
+        fit = replace(fit, convention="signed", convention_reason="from heights and widths")
+    else:
+        raise TableError(
+            "a Poisson table needs vertical_strain and horizontal_strain, or "
+            f"height and width; it has {', '.join(map(str, table.columns))}"
+        )
+    if allow_auxetic is not None:
+        check_poisson_range(fit, allow_auxetic=allow_auxetic)
+    return fit
 
 
 def _subpixel_peak(values: np.ndarray, index: int) -> float:
@@ -323,4 +511,9 @@ def poisson_from_frames(
     ev, eh = strains_from_dimensions(table["height"], table["width"])
     table["vertical_strain"] = ev
     table["horizontal_strain"] = eh
-    return fit_poisson(ev, eh, source=source), table
+    fit = fit_poisson(ev, eh, source=source)
+    from dataclasses import replace
+
+    return replace(
+        fit, convention="signed", convention_reason="from image heights and widths"
+    ), table
