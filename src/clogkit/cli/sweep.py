@@ -73,6 +73,18 @@ from clogkit.errors import ClogkitError
     help="Wall-force reading at the exit corners (default corner).",
 )
 @click.option("--stop", default=None, help="Stop rule (default exact: max speed < 1e-10 ρg/c).")
+@click.option(
+    "--adaptive",
+    is_flag=True,
+    help="Adaptive sweep at one --g: batches placed on the --w-over-d grid where they pin "
+    "the P_clog centre best, until its 95% CI half-width <= --target-ci (--runs: the most "
+    "runs in all). See docs/sweeps.md.",
+)
+@click.option("--target-ci", type=float, default=None, help="Adaptive: centre CI half-width.")
+@click.option("--batch", type=int, default=4, show_default=True, help="Adaptive: runs per batch.")
+@click.option(
+    "--start", type=float, default=None, help="Adaptive: prior centre (default: grid middle)."
+)
 def command(
     g_values,
     f0,
@@ -88,6 +100,10 @@ def command(
     max_time,
     wall_force,
     stop,
+    adaptive,
+    target_ci,
+    batch,
+    start,
 ):
     """Run every (g, w/d, run) simulation and record each trial row as it completes.
 
@@ -98,6 +114,15 @@ def command(
     """
     from clogkit.sim.sweep import parse_widths, run_sweep, sweep_from_options
 
+    if adaptive or target_ci is not None:
+        from clogkit.sim.adaptive import adaptive_command
+
+        sim = dict(wall_angle_deg=wall_angle_deg, dt=dt, max_time=max_time)
+        sim.update(wall_force=wall_force, stop=stop)
+        return adaptive_command(
+            g_values, f0, parse_widths(widths), runs, n, seed, out_dir, workers, scheduler,
+            sim, target_ci=target_ci, batch=batch, start=start, adaptive=adaptive,
+        )  # fmt: skip
     spec = sweep_from_options(
         g=g_values,
         w_over_d=parse_widths(widths),
