@@ -45,9 +45,10 @@ DETECTION_COLUMNS = ("frame", "x", "y", "r", "score", "contrast", "rms", "edge")
 
 N_RAYS = 32
 
-#: Particle looks: plain disks, ringed disks (outer edge), ringed disks sized from the
-#: rim's inner edge (grey emulsion videos), translucent coloured beads (hydrogel videos).
-LOOKS = ("disk", "ring", "core", "bead")
+#: Particle looks (:mod:`clogkit.vision.looks`): ``auto`` (any round particle, each at its
+#: own scale), plain disks, ringed disks (outer edge), ringed disks sized from the rim's
+#: inner edge (grey emulsion videos), translucent coloured beads (hydrogel videos).
+LOOKS = ("auto", "disk", "ring", "core", "bead")
 
 #: Smallest median edge drop of a core-look particle, normalised intensity per px.
 MIN_CORE_CONTRAST = 0.15
@@ -106,6 +107,11 @@ class DetectorSettings:
         ``look="core"``: particles are found and fitted on the inner edge of their dark
         rim (typical radius ``inner_radius``, px) and the outer radius is that edge's
         radius times ``outer_fraction`` (see :func:`calibrate_core`).
+    r_min, r_max : float
+        ``look="auto"``: the radius range searched, px (``diameter`` is then the median
+        diameter found on the calibration frame).
+    quantum : float
+        ``look="auto"``: quantisation step of the channel (floor of the noise estimate).
     """
 
     diameter: float
@@ -121,6 +127,9 @@ class DetectorSettings:
     interior_tol: float = 0.0
     outer_fraction: float = 0.0
     inner_radius: float = 0.0
+    r_min: float = 0.0
+    r_max: float = 0.0
+    quantum: float = 0.0
 
     def to_dict(self) -> dict:
         """Plain-dict form (for provenance)."""
@@ -701,9 +710,9 @@ def to_channel_from_raw(raw: np.ndarray, settings: DetectorSettings) -> np.ndarr
 def calibrate(
     image: np.ndarray,
     *,
-    diameter: float | None = None,
+    diameter: float | tuple[float, float] | None = None,
     polarity: str = "auto",
-    look: str = "disk",
+    look: str = "auto",
     n_rays: int = N_RAYS,
 ) -> DetectorSettings:
     """Decide the detector's settings from one representative frame.
@@ -712,25 +721,40 @@ def calibrate(
     ----------
     image : ndarray
         Grey (H, W) or RGB (H, W, 3) frame showing particles.
-    diameter : float, optional
-        Particle diameter, px (default: estimated).
+    diameter : float or (float, float), optional
+        Particle diameter, px (default: estimated). For ``look="auto"`` a hint: a value
+        (searched within a factor 1.5) or a ``(d_min, d_max)`` range; the single-scale
+        looks take a range's geometric mean.
     polarity : {"auto", "bright", "dark"}
         ``"auto"`` tries both and keeps the one that finds more well-fitted circles.
-    look : {"disk", "ring"}
+    look : str
+        One of :data:`LOOKS` (see :mod:`clogkit.vision.looks`).
 
     Raises
     ------
     ParameterError
         If no particle can be found.
     """
+    from clogkit.vision.looks import get_look
+
     if polarity not in ("auto", "bright", "dark"):
         raise ParameterError(f"polarity must be auto, bright or dark, got {polarity!r}")
-    if look not in LOOKS:
-        raise ParameterError(f"look must be one of {', '.join(LOOKS)}, got {look!r}")
-    if look == "core":
-        return calibrate_core(image, diameter=diameter, polarity=polarity, n_rays=n_rays)
-    if look == "bead":
-        return calibrate_bead(image, diameter=diameter, polarity=polarity, n_rays=n_rays)
+    module = get_look(look)
+    if look != "auto" and diameter is not None and np.ndim(diameter) == 1:
+        lo, hi = (float(v) for v in diameter)
+        diameter = math.sqrt(lo * hi) if lo > 0 and hi > 0 else lo
+    return module.calibrate(image, diameter=diameter, polarity=polarity, n_rays=n_rays)
+
+
+def calibrate_single_scale(
+    image: np.ndarray,
+    *,
+    diameter: float | None = None,
+    polarity: str = "auto",
+    look: str = "disk",
+    n_rays: int = N_RAYS,
+) -> DetectorSettings:
+    """Settings of the single-scale ``disk`` and ``ring`` looks (see :func:`calibrate`)."""
     if diameter is not None and not diameter > 2:
         raise ParameterError(f"diameter must be > 2 px, got {diameter!r}")
     projection, raw = _calibration_input(image)
@@ -762,7 +786,7 @@ class Detector:
     --------
     >>> from clogkit.artificial import synthetic_frame
     >>> sf = synthetic_frame((256, 256), look="hydrogel", diameter=24.0, seed=2)
-    >>> det = Detector()
+    >>> det = Detector(look="ring")
     >>> found = det(sf.image)
     >>> abs(len(found) - len(sf.truth)) <= 2
     True
@@ -771,9 +795,9 @@ class Detector:
     def __init__(
         self,
         *,
-        diameter: float | None = None,
+        diameter: float | tuple[float, float] | None = None,
         polarity: str = "auto",
-        look: str = "disk",
+        look: str = "auto",
         settings: DetectorSettings | None = None,
         n_rays: int = N_RAYS,
     ):
@@ -801,22 +825,29 @@ class Detector:
         fraction of rays on the fitted circle; ``contrast``: median edge drop; ``rms``:
         circle-fit residual, px; ``edge``: the circle is cut by the image border.
         """
+        from clogkit.vision.looks import get_look
+
         if self.settings is None:
+            module = get_look(self.look)
+            both = getattr(module, "calibrate_detect", None)
+            if both is not None:
+                # a look that finds the particles while calibrating returns them too
+                self.settings, found = both(
+                    image, diameter=self.diameter, polarity=self.polarity, frame=frame
+                )
+                return found
             self.calibrate(image)
         channel = to_channel(image, self.settings)
-        if self.settings.look == "core":
-            return _detect_core(channel, self.settings, frame, n_rays=self.n_rays)
-        if self.settings.look == "bead":
-            return _detect_bead(channel, self.settings, frame, n_rays=self.n_rays)
-        return _detect_channel(channel, self.settings, frame, n_rays=self.n_rays)
+        module = get_look(self.settings.look)
+        return module.detect(channel, self.settings, frame, n_rays=self.n_rays)
 
 
 def locate(
     image: np.ndarray,
     *,
-    diameter: float | None = None,
+    diameter: float | tuple[float, float] | None = None,
     polarity: str = "auto",
-    look: str = "disk",
+    look: str = "auto",
     frame: int = 0,
     settings: DetectorSettings | None = None,
 ) -> pd.DataFrame:
@@ -826,10 +857,11 @@ def locate(
     ----------
     image : ndarray
         Grey (H, W) or RGB (H, W, 3).
-    diameter : float, optional
-        Particle diameter, px (estimated when omitted).
+    diameter : float or (float, float), optional
+        Particle diameter or range, px (estimated when omitted; see :func:`calibrate`).
     polarity : {"auto", "bright", "dark"}
-    look : {"disk", "ring"}
+    look : str
+        One of :data:`LOOKS`; ``"auto"`` (default) for any round particle.
     frame : int
         Frame number written in the ``frame`` column.
     settings : DetectorSettings, optional

@@ -1,0 +1,199 @@
+"""Per-particle evidence shared by the looks: ray edges at each particle's own scale,
+the robust circle fit, and a test of how much of the rim is seen above the local noise.
+
+Each circle is refined on the pyramid level (``INTER_AREA`` halvings) at which its radius
+is 16-32 px, so a particle's refinement costs the same at any size and does not depend on
+what else is in the frame; centres and radii come back in full-resolution px.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+
+from clogkit.vision.detect import N_RAYS
+
+#: A ray sees the rim if its edge lies within this many px (level px) of the fitted
+#: circle, or this fraction of the radius, whichever is larger.
+RIM_TOLERANCE_PX = 1.0
+RIM_TOLERANCE_FRACTION = 0.08
+
+#: ... and if its edge drop exceeds this many standard deviations of the derivative of
+#: the local noise (the steepest of ~30 samples of pure noise rarely reaches 3.5 σ).
+RAY_SIGMAS = 4.0
+
+#: Radius (level px) above which a circle is refined on the next pyramid level.
+LEVEL_RADIUS = 32.0
+
+#: Gaussian smoothing of the ray profiles, in units of the radius on its level (an edge's
+#: steepest point wanders along a blurred or block-compressed edge; smoothing in
+#: proportion to the particle holds it, at a bias of about σ²/2r), at least 0.7 px.
+RAY_SMOOTHING = 0.1
+
+_IMMERKAER = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
+
+
+class Pyramid:
+    """A channel and its halvings, each lightly smoothed, with a local noise map.
+
+    Parameters
+    ----------
+    channel : ndarray (H, W) float32
+        Particles-bright channel.
+    max_radius : float
+        Largest radius that will be refined, full-resolution px.
+    quantum : float
+        Quantisation step of the channel (e.g. gain / 255 for 8-bit frames): the noise is
+        never taken below a uniform quantisation error, quantum / √12 (flat, saturated or
+        JPEG-flattened regions otherwise have zero noise and every wiggle is significant).
+    """
+
+    def __init__(self, channel: np.ndarray, max_radius: float, *, quantum: float = 0.0):
+        import cv2
+
+        self.raw = []
+        self.noise = []
+        self._smooth = {}
+        img = np.ascontiguousarray(channel, np.float32)
+        f = 1
+        while True:
+            self.raw.append(img)
+            self.noise.append(np.maximum(_noise_map(img), quantum / math.sqrt(12.0) / f))
+            if max_radius / f < LEVEL_RADIUS or min(img.shape) < 64:
+                break
+            img = cv2.resize(
+                img, (img.shape[1] // 2, img.shape[0] // 2), interpolation=cv2.INTER_AREA
+            )
+            f *= 2
+
+    def level_of(self, r: np.ndarray) -> np.ndarray:
+        """Pyramid level on which a circle of radius ``r`` (full-res px) is refined."""
+        lv = np.floor(np.log2(np.maximum(np.asarray(r, float), 1e-3) / (LEVEL_RADIUS / 2.0)))
+        return np.clip(lv, 0, len(self.raw) - 1).astype(int)
+
+    def smoothing_of(self, r_level: np.ndarray) -> np.ndarray:
+        """Ray smoothing σ (level px) for radii ``r_level`` (level px), in √2 steps."""
+        s = np.maximum(RAY_SMOOTHING * np.asarray(r_level, float), 0.7)
+        return 0.7 * np.sqrt(2.0) ** np.round(np.log2(s / 0.7) * 2.0)
+
+    def smoothed(self, level: int, sigma: float) -> np.ndarray:
+        import cv2
+
+        key = (int(level), round(float(sigma), 3))
+        if key not in self._smooth:
+            self._smooth[key] = cv2.GaussianBlur(
+                self.raw[level], (0, 0), float(sigma), borderType=cv2.BORDER_REPLICATE
+            )
+        return self._smooth[key]
+
+
+def _noise_map(img: np.ndarray, tile: int = 32) -> np.ndarray:
+    """Pixel-noise σ per ``tile``×``tile`` block (Immerkær, median form), smoothed."""
+    import cv2
+
+    resp = np.abs(cv2.filter2D(img, cv2.CV_32F, _IMMERKAER, borderType=cv2.BORDER_REPLICATE))
+    h, w = resp.shape
+    th, tw = max(1, h // tile), max(1, w // tile)
+    blocks = resp[: th * tile, : tw * tile].reshape(th, min(tile, h), tw, min(tile, w))
+    med = np.median(blocks, axis=(1, 3)).astype(np.float32) / (0.6745 * 6.0)
+    if med.size > 1:
+        med = cv2.GaussianBlur(med, (0, 0), 1.0, borderType=cv2.BORDER_REPLICATE)
+    return med
+
+
+def _noise_at(noise_map: np.ndarray, x, y, tile: int = 32) -> np.ndarray:
+    th, tw = noise_map.shape
+    x = np.nan_to_num(np.asarray(x, float))
+    y = np.nan_to_num(np.asarray(y, float))
+    i = np.clip((np.asarray(y) / tile).astype(int), 0, th - 1)
+    j = np.clip((np.asarray(x) / tile).astype(int), 0, tw - 1)
+    return noise_map[i, j]
+
+
+def refine_at_scale(
+    pyr: Pyramid,
+    x: np.ndarray,
+    y: np.ndarray,
+    r: np.ndarray,
+    *,
+    span: tuple[float, float] = (0.6, 1.5),
+    n_rays: int = N_RAYS,
+    passes: int = 2,
+) -> dict[str, np.ndarray]:
+    """Refine circles (full-res px) each on its own pyramid level; measure their evidence.
+
+    Returns
+    -------
+    dict of (P,) arrays: ``x, y, r`` (full-res px, nan where no fit), ``seen`` (fraction of
+    rays whose edge is on the circle and above ``RAY_SIGMAS`` noise), ``snr`` (median edge
+    drop of those rays / derivative noise), ``contrast`` (their median drop, channel units
+    per full-res px), ``rms`` (fit residual / r), ``moved`` (centre shift / initial r).
+    """
+    from clogkit.vision.kernels import fit_circles, ray_edges
+
+    x = np.asarray(x, float)
+    y = np.asarray(y, float)
+    r = np.asarray(r, float)
+    n = len(x)
+    out = {k: np.full(n, np.nan) for k in ("x", "y", "r", "seen", "snr", "contrast", "rms")}
+    out["seen"][:] = 0.0
+    lv = pyr.level_of(r)
+    sm = pyr.smoothing_of(r / 2.0**lv)
+    theta = 2.0 * np.pi * np.arange(n_rays) / n_rays
+    for level, sigma_s in sorted(set(zip(lv.tolist(), sm.tolist()))):
+        sel = np.flatnonzero((lv == level) & (sm == sigma_s))
+        f = float(2**level)
+        img = pyr.smoothed(level, sigma_s)
+        cx = np.ascontiguousarray((x[sel] + 0.5) / f - 0.5)
+        cy = np.ascontiguousarray((y[sel] + 0.5) / f - 0.5)
+        r0 = r[sel] / f
+        lo, hi = span
+        for k in range(passes):
+            step = 0.5 if level > 0 else float(np.clip(np.median(r0) / 16.0, 0.25, 0.5))
+            edge, strength, _, _ = ray_edges(
+                img,
+                cx,
+                cy,
+                np.ascontiguousarray(lo * r0),
+                np.ascontiguousarray(hi * r0),
+                n_rays,
+                step,
+                False,
+            )
+            fx, fy, fr, _, _ = fit_circles(cx, cy, edge, 3, max(0.6, 0.5 * step))
+            good = np.isfinite(fr) & (fr > lo * r0) & (fr < hi * r0)
+            if k < passes - 1:
+                cx = np.ascontiguousarray(np.where(good, fx, cx))
+                cy = np.ascontiguousarray(np.where(good, fy, cy))
+                r0 = np.where(good, fr, r0)
+                lo, hi = 0.8, 1.25
+        # evidence, from the last pass's rays (origin cx, cy)
+        px = edge * np.cos(theta)[None, :]
+        py = edge * np.sin(theta)[None, :]
+        res = np.abs(np.hypot(px - (fx - cx)[:, None], py - (fy - cy)[:, None]) - fr[:, None])
+        tol = np.maximum(RIM_TOLERANCE_PX, RIM_TOLERANCE_FRACTION * fr)[:, None]
+        sigma_n = _noise_at(pyr.noise[level], fx, fy)
+        # derivative of Gaussian-smoothed white noise: sd = σ_n / (σ_s² √(8π))
+        sigma_d = np.maximum(sigma_n, 1e-6) / (sigma_s**2 * math.sqrt(8.0 * math.pi))
+        with np.errstate(invalid="ignore"):
+            snr_ray = strength / sigma_d[:, None]
+            on = (res <= tol) & (snr_ray >= RAY_SIGMAS)
+            resid = np.where(res <= tol, res, np.nan)
+        seen = on.sum(axis=1) / n_rays
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            snr = np.nanmedian(np.where(on, snr_ray, np.nan), axis=1)
+            con = np.nanmedian(np.where(on, strength, np.nan), axis=1)
+            rms = np.sqrt(np.nanmean(resid**2, axis=1))
+        good &= seen > 0
+        out["x"][sel] = np.where(good, (fx + 0.5) * f - 0.5, np.nan)
+        out["y"][sel] = np.where(good, (fy + 0.5) * f - 0.5, np.nan)
+        out["r"][sel] = np.where(good, fr * f, np.nan)
+        out["seen"][sel] = np.where(good, seen, 0.0)
+        out["snr"][sel] = snr
+        out["contrast"][sel] = con / f
+        out["rms"][sel] = rms / fr
+    out["moved"] = np.hypot(out["x"] - x, out["y"] - y) / r
+    return out

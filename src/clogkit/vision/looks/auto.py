@@ -1,0 +1,259 @@
+"""The ``auto`` look: any round particle, each sized at its own scale.
+
+1. Candidates: maxima of the scale-normalised LoG at every scale of a scale space over the
+   radius range (:func:`clogkit.vision.scale_space.scale_space_candidates`), bright and
+   dark blobs alike; each carries its own first radius.
+2. Each candidate is refined in both orientations of the channel (edge = steepest drop
+   outward, or steepest rise) on its own pyramid level by the shared ray edges and robust
+   circle fit, and given its evidence (:func:`clogkit.vision.evidence.refine_at_scale`).
+3. A circle is a particle candidate if its evidence passes three tests, each with a
+   reason: ``seen`` ≥ ``MIN_SEEN`` (most of the rim is an edge on the circle, above the
+   local noise), ``rms`` ≤ ``MAX_RMS`` (circular), ``snr`` ≥ ``MIN_SNR``.
+4. Circles compete as particles of a monolayer do: a circle enclosing two or more
+   passing circles that fill much of it is a cluster outline (dropped); a circle inside a
+   larger passing one is that particle's core, fringe or highlight (dropped: a
+   particle's boundary is its outermost closed edge); of two that still overlap by more
+   than ``MAX_OVERLAP`` of the smaller radius, the one with more evidence stays.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from clogkit.vision.evidence import Pyramid, refine_at_scale
+from clogkit.vision.scale_space import noise_level, scale_space_candidates
+
+MIN_SEEN = 0.6
+MAX_RMS = 0.06
+MIN_SNR = 6.0
+MAX_OVERLAP = 0.5
+#: A circle enclosing passing circles that fill this fraction of its area is a cluster.
+CLUSTER_FILL = 0.4
+#: Radius ratio above which an enclosed circle is another edge of the same particle.
+NEST_RATIO = 1.15
+
+
+def default_range(shape) -> tuple[float, float]:
+    return 4.0, max(min(shape[:2]) / 4.0, 5.0)
+
+
+def circles(channel, r_range, noise=None, signs=(1.0, -1.0), quantum=0.0):
+    """All passing circles (in the orientations ``signs``), before competition."""
+    if noise is None:
+        noise = noise_level(channel)
+    h, w = channel.shape
+    parts = []
+    for sign in signs:
+        cand = scale_space_candidates(
+            channel, r_range, noise=noise, polarity="bright" if sign > 0 else "dark"
+        )
+        pyr = Pyramid(sign * channel, 1.5 * r_range[1], quantum=quantum)
+        ev = refine_at_scale(pyr, cand["x"].to_numpy(), cand["y"].to_numpy(), cand["r"].to_numpy())
+        with np.errstate(invalid="ignore"):
+            ok = (ev["seen"] >= MIN_SEEN) & (ev["rms"] <= MAX_RMS) & (ev["snr"] >= MIN_SNR)
+            ok &= ev["moved"] < 0.5
+            ok &= (ev["r"] >= r_range[0]) & (ev["r"] <= r_range[1])
+            ok &= (ev["x"] >= -0.5) & (ev["x"] <= w - 0.5)
+            ok &= (ev["y"] >= -0.5) & (ev["y"] <= h - 0.5)
+        df = pd.DataFrame(
+            {k: ev[k][ok] for k in ("x", "y", "r", "seen", "snr", "contrast", "rms")}
+        )
+        df["sign"] = sign
+        parts.append(df)
+    df = pd.concat(parts, ignore_index=True)
+    return _merge_same(df)
+
+
+def _merge_same(df):
+    """One row per circle found from several candidates (centres and radii within 10 %)."""
+    from scipy.spatial import cKDTree
+
+    if len(df) < 2:
+        return df
+    df = df.iloc[np.argsort(-(df["seen"] * df["snr"]).to_numpy(), kind="stable")].reset_index(
+        drop=True
+    )
+    xy = df[["x", "y"]].to_numpy()
+    r = df["r"].to_numpy()
+    keep = np.ones(len(df), bool)
+    for i, j in cKDTree(xy).query_pairs(0.1 * r.max()):
+        a, b = min(i, j), max(i, j)
+        if (
+            keep[a]
+            and keep[b]
+            and np.hypot(*(xy[a] - xy[b])) < 0.1 * min(r[a], r[b])
+            and abs(r[a] - r[b]) < 0.1 * min(r[a], r[b])
+        ):
+            keep[b] = False
+    return df[keep].reset_index(drop=True)
+
+
+def compete(df: pd.DataFrame) -> pd.DataFrame:
+    from scipy.spatial import cKDTree
+
+    if len(df) < 2:
+        return df.reset_index(drop=True)
+    xy = df[["x", "y"]].to_numpy()
+    r = df["r"].to_numpy()
+    ev = (df["seen"] * df["snr"]).to_numpy()
+    tree = cKDTree(xy)
+    n = len(df)
+    inside = [[] for _ in range(n)]  # circles enclosed by i
+    for i in range(n):
+        for j in tree.query_ball_point(xy[i], r[i]):
+            if j != i and r[i] >= NEST_RATIO * r[j]:
+                d = np.hypot(*(xy[i] - xy[j]))
+                if d + r[j] <= r[i] * 1.05:
+                    inside[i].append(j)
+    alive = np.ones(n, bool)
+    # clusters: enclosing several non-overlapping circles that fill much of it
+    for i in np.argsort(-r):
+        js = [j for j in inside[i] if alive[j]]
+        if len(js) < 2:
+            continue
+        js = sorted(js, key=lambda j: -ev[j])
+        chosen = []
+        for j in js:
+            if all(np.hypot(*(xy[j] - xy[k])) >= 0.8 * (r[j] + r[k]) for k in chosen):
+                chosen.append(j)
+        if len(chosen) >= 2 and np.sum(r[chosen] ** 2) >= CLUSTER_FILL * r[i] ** 2:
+            alive[i] = False
+    # cores: inside a larger surviving circle
+    for i in range(n):
+        if alive[i]:
+            for j in inside[i]:
+                alive[j] = False
+    order = [i for i in np.argsort(-ev, kind="stable") if alive[i]]
+    keep = np.zeros(n, bool)
+    rmax = r.max()
+    for i in order:
+        clash = False
+        for j in tree.query_ball_point(xy[i], r[i] + rmax):
+            if keep[j]:
+                overlap = r[i] + r[j] - np.hypot(*(xy[i] - xy[j]))
+                if overlap > MAX_OVERLAP * min(r[i], r[j]):
+                    clash = True
+                    break
+        keep[i] = not clash
+    return df[keep].reset_index(drop=True)
+
+
+# ---------------------------------------------------------------------------------------
+# the look's two entry points (see clogkit.vision.looks)
+# ---------------------------------------------------------------------------------------
+def _found(channel, r_range, quantum, sign, noise=None):
+    return compete(circles(channel, r_range, noise=noise, signs=(sign,), quantum=quantum))
+
+
+def calibrate(image, *, diameter=None, polarity="auto", n_rays=None):
+    """Settings (see :func:`calibrate_detect`)."""
+    return calibrate_detect(image, diameter=diameter, polarity=polarity)[0]
+
+
+def calibrate_detect(image, *, diameter=None, polarity="auto", frame=0):
+    """Settings of the ``auto`` look from one frame: the channel, the polarity and the
+    radius range that later frames search.
+
+    ``diameter`` is a hint: a float (searched within a factor 1.5 either side) or a
+    ``(d_min, d_max)`` range, px. ``polarity="auto"`` keeps the orientation whose
+    particles explain the most image area with rim seen (Σ seen × r²).
+
+    Returns
+    -------
+    (DetectorSettings, DataFrame)
+        The settings and the detections of this frame.
+    """
+    from dataclasses import replace
+
+    from clogkit.errors import ParameterError
+    from clogkit.vision.detect import (
+        DetectorSettings,
+        _calibration_input,
+        _channel_levels,
+        to_channel_from_raw,
+    )
+
+    projection, raw = _calibration_input(image)
+    offset, gain = _channel_levels(raw)
+    r_range = radius_range(diameter, raw.shape)
+    base = DetectorSettings(
+        diameter=0.0,
+        polarity="bright",
+        look="auto",
+        projection=projection,
+        offset=offset,
+        gain=gain,
+        r_min=r_range[0],
+        r_max=r_range[1],
+        quantum=_quantum(image, gain),
+    )
+    channel = to_channel_from_raw(raw, base)
+    noise = noise_level(channel)
+    tries = {"bright": (1.0,), "dark": (-1.0,), "auto": (1.0, -1.0)}[polarity]
+    best = None
+    for sign in tries:
+        found = _found(channel, r_range, base.quantum, sign, noise)
+        area = float(np.sum(found["seen"] * found["r"] ** 2)) if len(found) else 0.0
+        if best is None or area > best[0]:
+            best = (area, sign, found)
+    area, sign, found = best
+    if area <= 0:
+        raise ParameterError("no particles found in the image")
+    d = float(2.0 * np.median(found["r"]))
+    settings = replace(base, polarity="bright" if sign > 0 else "dark", diameter=d)
+    return settings, _table(found, channel.shape, frame)
+
+
+def radius_range(diameter, shape) -> tuple[float, float]:
+    """Radius range (px) searched for a diameter hint (None, a float or a pair)."""
+    from clogkit.errors import ParameterError
+
+    if diameter is None:
+        return default_range(shape)
+    if np.ndim(diameter) == 0:
+        d = float(diameter)
+        lo, hi = d / 1.5, d * 1.5
+    else:
+        lo, hi = (float(v) for v in diameter)
+    if not (lo > 2.0 and hi >= lo):
+        raise ParameterError(
+            f"diameter must be > 2 px (a value or a min-max range), got {diameter!r}"
+        )
+    return max(lo / 2.0, 1.5), hi / 2.0
+
+
+def _quantum(image, gain) -> float:
+    dt = np.asarray(image).dtype
+    if dt == np.uint8:
+        return gain / 255.0
+    if dt == np.uint16:
+        return gain / 65535.0
+    return 0.0
+
+
+def detect(channel, settings, frame: int, *, n_rays=None) -> pd.DataFrame:
+    """Detections of one frame (particles-bright ``channel``) with ``settings``."""
+
+    found = _found(channel, (settings.r_min, settings.r_max), settings.quantum, 1.0)
+    return _table(found, channel.shape, frame)
+
+
+def _table(found, shape, frame):
+    from clogkit.vision.detect import DETECTION_COLUMNS
+
+    h, w = shape
+    x, y, r = found["x"].to_numpy(), found["y"].to_numpy(), found["r"].to_numpy()
+    df = pd.DataFrame(
+        {
+            "frame": np.full(len(found), int(frame), dtype=np.int64),
+            "x": x,
+            "y": y,
+            "r": r,
+            "score": found["seen"].to_numpy(),
+            "contrast": found["contrast"].to_numpy(),
+            "rms": found["rms"].to_numpy() * r,
+            "edge": (x - r < -0.5) | (y - r < -0.5) | (x + r > w - 0.5) | (y + r > h - 0.5),
+        }
+    )
+    return df.sort_values(["y", "x"]).reset_index(drop=True)[list(DETECTION_COLUMNS)]

@@ -1,0 +1,195 @@
+"""Candidates with their own scale: maxima of a scale-normalised LoG scale space.
+
+Each particle is a maximum of ``-σ² ∇² (G_σ * I)`` in position *and* scale; for a disk of
+radius r the maximum is at σ = r / √2, whatever else is in the image, so each candidate
+carries its own first radius and a distant part of the frame cannot change it (a
+per-image size estimate can). The scale space is built octave by octave on a pyramid
+(OpenCV: ``INTER_AREA`` halving, Gaussian blurs), as in Lindeberg's blob detector and
+SIFT; the image noise (Immerkær's estimate, robust form) sets the response that pure noise
+reaches at each scale.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+#: Scales per octave of the scale space.
+SCALES_PER_OCTAVE = 4
+
+#: Smallest blur (px of the octave's image) at which an octave's scales start; below it
+#: the discrete Laplacian is no longer a good approximation of the continuous one.
+OCTAVE_SIGMA0 = 1.6
+
+#: A candidate's LoG response must exceed this many standard deviations of the response
+#: of white noise of the image's noise level at its scale.
+CANDIDATE_SIGMAS = 5.0
+
+
+def noise_level(channel: np.ndarray) -> float:
+    """Standard deviation of the pixel noise, robustly (Immerkær 1996, median form).
+
+    The 3×3 kernel ``[[1,-2,1],[-2,4,-2],[1,-2,1]]`` cancels smooth image structure up to
+    second order; the median absolute response over the image, divided by its value for
+    unit white noise (0.6745 × 6), is the noise σ. Edges occupy few pixels and do not move
+    the median.
+    """
+    import cv2
+
+    k = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
+    resp = cv2.filter2D(np.ascontiguousarray(channel, np.float32), cv2.CV_32F, k)
+    core = np.abs(resp[1:-1, 1:-1])
+    return float(np.median(core) / (0.6745 * 6.0)) if core.size else 0.0
+
+
+def local_noise(channel: np.ndarray, x, y, r) -> np.ndarray:
+    """Pixel-noise σ around each particle: the robust estimate of :func:`noise_level` in
+    a square of half-width 2 r about its centre (at least 16 px)."""
+    import cv2
+
+    k = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
+    resp = np.abs(cv2.filter2D(np.ascontiguousarray(channel, np.float32), cv2.CV_32F, k))
+    h, w = resp.shape
+    out = np.empty(len(x))
+    for i, (xi, yi, ri) in enumerate(zip(x, y, r)):
+        half = max(2.0 * ri, 16.0)
+        j0, j1 = int(max(xi - half, 1)), int(min(xi + half + 1, w - 1))
+        i0, i1 = int(max(yi - half, 1)), int(min(yi + half + 1, h - 1))
+        patch = resp[i0:i1, j0:j1]
+        if patch.size < 16:
+            patch = resp[1:-1, 1:-1]
+        step = max(1, int(patch.size // 4096) // 2)
+        out[i] = float(np.median(patch[::step, ::step])) / (0.6745 * 6.0)
+    return out
+
+
+def _octave_layers(img: np.ndarray, sigmas: np.ndarray) -> np.ndarray:
+    import cv2
+
+    layers = np.empty((len(sigmas), *img.shape), np.float32)
+    for k, s in enumerate(sigmas):
+        blurred = cv2.GaussianBlur(img, (0, 0), float(s), borderType=cv2.BORDER_REPLICATE)
+        lap = cv2.Laplacian(blurred, cv2.CV_32F, ksize=1, borderType=cv2.BORDER_REPLICATE)
+        layers[k] = -(float(s) ** 2) * lap
+    return layers
+
+
+def _maxima_3d(layers: np.ndarray, threshold: np.ndarray):
+    """(k, i, j) of strict local maxima over 3×3×3 neighbours above ``threshold[k]``,
+    for the inner layers only."""
+    import cv2
+
+    kernel = np.ones((3, 3), np.uint8)
+    dil = np.stack([cv2.dilate(layer, kernel) for layer in layers])
+    out = []
+    for k in range(1, len(layers) - 1):
+        cur = layers[k]
+        m = (cur >= dil[k]) & (cur > threshold[k])
+        m[0, :] = m[-1, :] = False
+        m[:, 0] = m[:, -1] = False
+        ii, jj = np.nonzero(m)
+        out.append((np.full(len(ii), k), ii, jj))
+    if not out:
+        return np.zeros(0, int), np.zeros(0, int), np.zeros(0, int)
+    return tuple(np.concatenate(a) for a in zip(*out))
+
+
+def scale_space_candidates(
+    channel: np.ndarray,
+    r_range: tuple[float, float],
+    *,
+    noise: float | None = None,
+    polarity: str = "bright",
+    n_sigmas: float = CANDIDATE_SIGMAS,
+) -> pd.DataFrame:
+    """Blob candidates with their own radius from a scale-normalised LoG scale space.
+
+    Parameters
+    ----------
+    channel : ndarray (H, W), float32
+        One channel (any sign convention; ``polarity`` picks the sign).
+    r_range : (float, float)
+        Smallest and largest particle radius searched, px.
+    noise : float, optional
+        Pixel-noise σ of ``channel`` (default: :func:`noise_level`).
+    polarity : {"bright", "dark"}
+        Look for maxima of bright blobs (``"bright"``) or of dark ones.
+    n_sigmas : float
+        Threshold on the response, in standard deviations of white noise's response
+        (``noise / (σ √(2π))`` for the σ²-normalised LoG of white noise).
+
+    Returns
+    -------
+    DataFrame with ``x, y`` (px, full resolution), ``r`` (√2 σ at the maximum, refined by a
+    parabola in log σ), ``peak`` (response) and ``snr`` (response / noise response).
+    """
+    import cv2
+
+    r_lo, r_hi = float(r_range[0]), float(r_range[1])
+    sign = 1.0 if polarity == "bright" else -1.0
+    img = np.ascontiguousarray(sign * channel, np.float32)
+    if noise is None:
+        noise = noise_level(img)
+    noise = max(float(noise), 1e-4)
+    s_lo, s_hi = r_lo / math.sqrt(2.0), r_hi / math.sqrt(2.0)
+    ratio = 2.0 ** (1.0 / SCALES_PER_OCTAVE)
+    rows = []
+    factor = 1
+    # start at the coarsest pyramid level whose px still resolve the smallest scale
+    while s_lo / (2 * factor) >= OCTAVE_SIGMA0 and min(img.shape) > 32:
+        img = cv2.resize(img, (img.shape[1] // 2, img.shape[0] // 2), interpolation=cv2.INTER_AREA)
+        factor *= 2
+    # block averaging by f divides white noise by f
+    level_noise = noise / factor
+    s_start = s_lo
+    while s_start <= s_hi * ratio:
+        # scales (full-resolution px) of this octave, one below and one above
+        n = SCALES_PER_OCTAVE
+        full = s_start * ratio ** np.arange(-1, n + 1)
+        local = full / factor
+        if min(img.shape) < 4 * local[-1] and rows:
+            break
+        layers = _octave_layers(img, local)
+        thr = n_sigmas * level_noise / (local * math.sqrt(2.0 * math.pi))
+        kk, ii, jj = _maxima_3d(layers, thr)
+        if len(kk):
+            val = layers[kk, ii, jj]
+            a = layers[kk - 1, ii, jj]
+            c = layers[kk + 1, ii, jj]
+            den = a - 2 * val + c
+            with np.errstate(divide="ignore", invalid="ignore"):
+                off = np.where(den < 0, 0.5 * (a - c) / den, 0.0)
+            off = np.clip(np.nan_to_num(off), -0.5, 0.5)
+            sig = full[kk] * ratio**off
+            # position: parabola in the layer
+            dx = 0.5 * (layers[kk, ii, jj + 1] - layers[kk, ii, jj - 1])
+            dy = 0.5 * (layers[kk, ii + 1, jj] - layers[kk, ii - 1, jj])
+            dxx = layers[kk, ii, jj + 1] - 2 * val + layers[kk, ii, jj - 1]
+            dyy = layers[kk, ii + 1, jj] - 2 * val + layers[kk, ii - 1, jj]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ox = np.clip(np.nan_to_num(np.where(dxx < 0, -dx / dxx, 0.0)), -0.5, 0.5)
+                oy = np.clip(np.nan_to_num(np.where(dyy < 0, -dy / dyy, 0.0)), -0.5, 0.5)
+            keep = (sig >= s_lo / ratio) & (sig <= s_hi * ratio)
+            rows.append(
+                pd.DataFrame(
+                    {
+                        "x": ((jj + ox + 0.5) * factor - 0.5)[keep],
+                        "y": ((ii + oy + 0.5) * factor - 0.5)[keep],
+                        "r": (math.sqrt(2.0) * sig)[keep],
+                        "peak": val[keep],
+                        "snr": (val / thr[kk] * n_sigmas)[keep],
+                    }
+                )
+            )
+        s_start *= 2.0
+        if s_start / factor >= 2 * OCTAVE_SIGMA0 and min(img.shape) > 32:
+            img = cv2.resize(
+                img, (img.shape[1] // 2, img.shape[0] // 2), interpolation=cv2.INTER_AREA
+            )
+            factor *= 2
+            level_noise /= 2.0
+    if not rows:
+        return pd.DataFrame({c: np.zeros(0) for c in ("x", "y", "r", "peak", "snr")})
+    return pd.concat(rows, ignore_index=True)
