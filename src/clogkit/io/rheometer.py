@@ -489,8 +489,9 @@ def read_rheometer(
 
         and always ``step`` (str, the step's name) and ``step_index`` (int, 0-based).
         ``DataFrame.attrs`` holds ``source`` (the path), ``layout``, ``columns``
-        (tidy column → (header, unit) read) and ``metadata`` (the preamble's key–value
-        pairs).
+        (tidy column → (header, unit) read), ``metadata`` (the preamble's key–value
+        pairs) and ``steps`` (every step's name, by ``step_index``, also those with no
+        valid point).
 
     Raises
     ------
@@ -561,6 +562,7 @@ def read_rheometer(
         "layout": layout,
         "columns": merged_sources,
         "metadata": metadata,
+        "steps": [block.name for block in blocks],
     }
     return result
 
@@ -646,9 +648,9 @@ def _list_names(names: list[str]) -> str:
 
 
 def list_steps(path: str | os.PathLike) -> list[str]:
-    """Names of the steps in a rheometer export, in file order (index = ``step_index``)."""
-    table = read_rheometer(path)
-    return list(dict.fromkeys(table["step"]))
+    """Names of the steps in a rheometer export, in file order (index = ``step_index``),
+    steps without valid points included."""
+    return list(read_rheometer(path).attrs["steps"])
 
 
 #: Header names recognised by :func:`read_strain_table`.
