@@ -15,7 +15,16 @@ import pytest
 import clogkit.progress as progress_module
 from clogkit import tables
 from clogkit.errors import ClogkitWarning, ParameterError
-from clogkit.sim.sweep import SweepSpec, parse_widths, run_seed, run_sweep
+from clogkit.sim.sweep import (
+    LOG_FILE,
+    SweepSpec,
+    compact,
+    load_done,
+    parse_widths,
+    record_row,
+    run_seed,
+    run_sweep,
+)
 
 SMALL = {"n": 60, "f0": 1.0, "seed": 11}
 WIDTHS = (0.5, 3.0)  # one clogs quickly, one drains quickly at g/F0 = 0.1
@@ -149,10 +158,12 @@ def _sweep_cmd(out, runs, extra=()):
     ]
 
 
-def _rows(path):
-    if not path.exists():
+def _rows(out):
+    """Rows recorded so far (compacted table and results log); 0 before the first."""
+    try:
+        return len(load_done(out))
+    except Exception:  # the folder is being created
         return 0
-    return len(pd.read_csv(path))
 
 
 def test_sigkill_then_resume_finishes_without_duplicates(tmp_path):
@@ -167,11 +178,11 @@ def test_sigkill_then_resume_finishes_without_duplicates(tmp_path):
         start_new_session=True,
     )
     deadline = time.monotonic() + 240
-    while _rows(table) < 3 and proc.poll() is None and time.monotonic() < deadline:
+    while _rows(out) < 3 and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.02)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
-    before = pd.read_csv(table)
+    before = load_done(out)
     assert 3 <= len(before) < total, (
         "the sweep must be killed partway for this test to mean anything"
     )
@@ -186,6 +197,7 @@ def test_sigkill_then_resume_finishes_without_duplicates(tmp_path):
     assert len(merged) == len(before)
     for column in ["seed", "outcome", "n_remaining", "t_end", "steps"]:
         assert (merged[f"{column}_b"] == merged[f"{column}_a"]).all(), column
+    assert not (out / LOG_FILE).exists()  # folded into trials.csv
     leftovers = [p.name for p in out.iterdir() if "partial" in p.name]
     assert leftovers == []
 
@@ -250,5 +262,143 @@ def test_sweep_through_a_separate_dask_scheduler(tmp_path):
     finally:
         for proc in (worker, scheduler):
             if proc is not None:
+                os.killpg(proc.pid, signal.SIGTERM)
+                proc.wait(timeout=30)
+
+
+def test_results_log_survives_a_torn_line_and_compacts_into_trials_csv(tmp_path):
+    spec = small_spec(runs=2)
+    run_sweep(spec, tmp_path, workers=1, progress=False)
+    full = load_done(tmp_path)
+    assert not (tmp_path / LOG_FILE).exists() and len(full) == 4
+    # Keep two rows in the table and two in the log, the last of them cut mid-line as a
+    # kill during the append would leave it.
+    tables.write_table(full.iloc[:2], tmp_path / "trials.csv", kind="trials")
+    # the same run in table and log (a kill mid-compaction) is one run
+    record_row(tmp_path, full.iloc[0].to_dict())
+    for _, row in full.iloc[2:].iterrows():
+        record_row(tmp_path, row.to_dict())
+    raw = (tmp_path / LOG_FILE).read_bytes()
+    (tmp_path / LOG_FILE).write_bytes(raw[: len(raw) - 40])
+    seen = load_done(tmp_path)
+    assert len(seen) == 3 and not seen.duplicated(["w_over_d", "run"]).any()
+    # resuming reruns the torn run only, and leaves one compacted table
+    again = run_sweep(spec, tmp_path, workers=1, progress=False)
+    assert again.already_done == 3 and again.completed == 1
+    assert not (tmp_path / LOG_FILE).exists()
+    pd.testing.assert_frame_equal(tables.read_table(tmp_path / "trials.csv", "trials"), full)
+
+
+def test_a_log_line_that_is_not_a_row_is_an_error_naming_the_file(tmp_path):
+    (tmp_path / LOG_FILE).write_text('{"trial": 1}\nnot json\n{"a": 2}\n')
+    with pytest.raises(Exception, match=r"trials.log.jsonl: line 2 is not a JSON trial row"):
+        load_done(tmp_path)
+
+
+def test_a_folder_from_before_the_log_is_read_and_resumed_without_rewriting_rows(tmp_path):
+    # The committed g/F0 = 0.1 sweep (trials.csv only): read as it is, resuming it with
+    # its own parameters has nothing to do and leaves its files byte for byte.
+    source = Path(__file__).resolve().parents[1] / "results" / "paper_fig3c" / "g0.1"
+    folder = tmp_path / "g0.1"
+    folder.mkdir()
+    for name in ("trials.csv", "trials.csv.meta.json", "sweep.json"):
+        (folder / name).write_bytes((source / name).read_bytes())
+    spec = SweepSpec.from_dict(json.loads((folder / "sweep.json").read_text())["sweep"])
+    assert len(load_done(folder)) == 700
+    report = run_sweep(spec, folder, workers=1, progress=False)
+    assert report.already_done == 700 and report.completed == 0
+    for name in ("trials.csv", "trials.csv.meta.json", "sweep.json"):
+        assert (folder / name).read_bytes() == (source / name).read_bytes(), name
+    # An old-layout sweep cut short resumes: the rows it had keep their lines.
+    small = tmp_path / "old"
+    run_sweep(small_spec(runs=2), small, workers=1, progress=False)
+    lines = (small / "trials.csv").read_text().splitlines()
+    (small / "trials.csv").write_text("\n".join(lines[:3]) + "\n")
+    run_sweep(small_spec(runs=2), small, workers=1, progress=False)
+    assert (small / "trials.csv").read_text().splitlines() == lines
+
+
+def test_compact_without_a_log_leaves_the_table_alone(tmp_path):
+    run_sweep(small_spec(runs=1), tmp_path, workers=1, progress=False)
+    before = (tmp_path / "trials.csv").read_bytes()
+    rows = compact(tmp_path, small_spec(runs=1))
+    assert len(rows) == 2 and (tmp_path / "trials.csv").read_bytes() == before
+
+
+def _start(args, env):
+    return subprocess.Popen(
+        [sys.executable, "-m", *args],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env=env,
+        start_new_session=True,
+    )
+
+
+def test_a_killed_dask_worker_loses_and_doubles_no_run(tmp_path):
+    # A scheduler and two `dask worker` processes; one worker is SIGKILLed (with its
+    # nanny) once the sweep has recorded a few runs. The scheduler reruns what the dead
+    # worker held on the other; the sweep must end with every run exactly once.
+    scheduler_file = tmp_path / "scheduler.json"
+    env = {**os.environ, "DASK_DISTRIBUTED__WORKER__DAEMON": "False"}
+    procs = [
+        _start(
+            [
+                "distributed.cli.dask_scheduler",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                "0",
+                "--no-dashboard",
+                "--scheduler-file",
+                str(scheduler_file),
+            ],
+            env,
+        )
+    ]
+    try:
+        deadline = time.monotonic() + 60
+        while not scheduler_file.exists() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        address = json.loads(scheduler_file.read_text())["address"]
+        worker_args = [
+            "distributed.cli.dask_worker",
+            address,
+            "--nworkers",
+            "1",
+            "--nthreads",
+            "1",
+            "--no-dashboard",
+            "--host",
+            "127.0.0.1",
+        ]
+        workers = [_start(worker_args, env), _start(worker_args, env)]
+        procs += workers
+        out = tmp_path / "sweep"
+        runs = 8
+        sweep = subprocess.Popen(
+            _sweep_cmd(out, runs, ["--scheduler", address]),
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+            start_new_session=True,
+        )
+        procs.append(sweep)
+        deadline = time.monotonic() + 240
+        while _rows(out) < 3 and sweep.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert sweep.poll() is None, "the sweep must still be running when a worker dies"
+        os.killpg(workers[0].pid, signal.SIGKILL)
+        workers[0].wait()
+        _, err = sweep.communicate(timeout=300)
+        assert sweep.returncode == 0, err
+        table = tables.read_table(out / "trials.csv", "trials")
+        expected = sorted((w, r) for w in WIDTHS for r in range(runs))
+        assert sorted(zip(table["w_over_d"], table["run"])) == expected
+        assert not (out / LOG_FILE).exists()
+        assert "0 failed" in err
+    finally:
+        for proc in reversed(procs):
+            if proc.poll() is None:
                 os.killpg(proc.pid, signal.SIGTERM)
                 proc.wait(timeout=30)

@@ -107,8 +107,9 @@ def command(
 ):
     """Run every (g, w/d, run) simulation and record each trial row as it completes.
 
-    Rows go to OUT/trials.csv (trials contract plus run and seed), the parameters to
-    OUT/sweep.json. Killed or interrupted, rerun the same command: completed runs are
+    Each completed run is appended to OUT/trials.log.jsonl at once and folded into
+    OUT/trials.csv (trials contract plus run and seed) at least once a minute and at the
+    end; the parameters go to OUT/sweep.json. Killed or interrupted, rerun the same command: completed runs are
     skipped, none is repeated or duplicated. Other parameters against an existing OUT are
     refused, except a larger --runs, which extends the sweep and keeps what is recorded.
     """

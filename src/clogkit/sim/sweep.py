@@ -1,15 +1,37 @@
 """Parameter sweeps of the hopper simulator: many runs, resumable, on Dask.
 
 A sweep is every combination of gravity ``g`` (with ``F0`` fixed, so ``g/F0`` varies),
-exit width ``w/d`` and run index. Each finished run's trial row is recorded in
-``DIR/trials.csv`` as soon as it completes; ``DIR/sweep.json`` holds the full parameter
-set. Rerunning the same sweep on the same folder skips the runs already recorded.
+exit width ``w/d`` and run index. Each finished run's trial row is recorded as soon as it
+completes; ``DIR/sweep.json`` holds the full parameter set. Rerunning the same sweep on
+the same folder skips the runs already recorded.
+
+Storage (the folder's layout; :func:`load_done` reads it, :func:`record_row` and
+:func:`compact` write it):
+
+* ``DIR/trials.csv``: the compacted table users read (trials contract plus ``run``,
+  ``seed``; sorted by ``g_over_f0, w_over_d, run``), with its provenance sidecar. Written
+  only by :func:`compact`, atomically (temporary file, then rename).
+* ``DIR/trials.log.jsonl``: the append-only results log: one JSON object (a complete
+  trial row) per line, appended by :func:`record_row` as each run completes. Recording a
+  run is one ``write`` of one line, so it costs the same at row 100 000 as at row 10
+  (``benchmarks/bench_sweep_log.py``). A line cut short by a kill is ignored (that run
+  is simply run again).
+* :func:`compact` folds the log into ``trials.csv`` and then deletes the log: at the end
+  of every :func:`run_sweep`, when a sweep resumes on a folder with a log left over, and
+  during a sweep at most every :data:`COMPACT_EVERY_S` seconds (so ``trials.csv`` is
+  never more than that behind). A row found both in the table and in the log (a kill
+  between the two steps of a compaction) is the same run, kept once.
+* A folder written before the log existed (only ``trials.csv``) is read as it is; its
+  rows are rewritten only when a compaction has new rows to add.
 
 Guarantees:
 
-* **Nothing lost, nothing doubled.** ``trials.csv`` is rewritten atomically (temporary
-  file, then rename) after each completed run, so a sweep killed at any moment, even by
-  ``SIGKILL``, leaves a readable table holding only complete runs, each once.
+* **Nothing lost, nothing doubled.** Each completed run is on disk (log line, flushed and
+  fsynced) before the sweep moves on, and every reader (:func:`load_done`) deduplicates
+  by the run key (:data:`RUN_KEY`), so a sweep killed at any moment, even by ``SIGKILL``,
+  leaves only complete runs, each once. A Dask worker that dies mid-run loses nothing
+  either: the scheduler runs its task again elsewhere and the client records each task's
+  row once, when its future completes.
 * **Seeds independent of scheduling.** A run's seed is derived from (sweep seed, g, F0,
   w/d, run index) alone (:func:`run_seed`), so 1 worker and 8 give identical rows; the
   table is kept sorted by (g, w/d, run) so the files are identical too.
@@ -23,6 +45,7 @@ Guarantees:
 from __future__ import annotations
 
 import hashlib
+import json
 import math
 import os
 import time
@@ -43,8 +66,12 @@ from clogkit.io.atomic import (
 )
 
 TRIALS_FILE = "trials.csv"
+#: The append-only results log (JSON lines) that :func:`compact` folds into TRIALS_FILE.
+LOG_FILE = "trials.log.jsonl"
 SPEC_FILE = "sweep.json"
 ERRORS_FILE = "errors.log"
+#: Longest time between compactions while a sweep runs, seconds.
+COMPACT_EVERY_S = 60.0
 #: Columns that identify one run of a sweep.
 RUN_KEY = ("g_over_f0", "w_over_d", "run")
 _DECIMALS = 10  # w/d values from START:STOP:STEP are rounded to this many decimals
@@ -212,7 +239,10 @@ def _key(g_over_f0: float, w_over_d: float, run: int) -> tuple:
 
 
 def _task_key(task: dict) -> tuple:
-    return _key(task["g"] / task["f0"], task["w_over_d"], task["run"])
+    # the trial row's g_over_f0: the model parameter rho g <R>^2 / F0
+    sim = task.get("sim") or {}
+    control = sim.get("rho", 1.0) * task["g"] * sim.get("radius_mean", 1.0) ** 2 / task["f0"]
+    return _key(control, task["w_over_d"], task["run"])
 
 
 def _check_spec(out_dir: Path, spec: SweepSpec) -> dict | None:
@@ -224,8 +254,6 @@ def _check_spec(out_dir: Path, spec: SweepSpec) -> dict | None:
     spec_path = out_dir / SPEC_FILE
     if not spec_path.exists():
         return None
-    import json
-
     try:
         old = json.loads(spec_path.read_text())
         old_spec = SweepSpec.from_dict(old["sweep"])
@@ -245,19 +273,130 @@ def _check_spec(out_dir: Path, spec: SweepSpec) -> dict | None:
     return old
 
 
-def load_done(out_dir: Path) -> pd.DataFrame:
-    """The rows already recorded in ``out_dir/trials.csv`` (empty frame if none)."""
-    path = out_dir / TRIALS_FILE
+def _read_log(out_dir: Path) -> list[dict]:
+    """The complete lines of the results log (a last line cut short by a kill is left
+    out; any other unreadable line is an error naming the file and line)."""
+    path = out_dir / LOG_FILE
     if not path.exists():
-        return pd.DataFrame()
-    return tables.read_table(path, "trials")
+        return []
+    data = path.read_bytes()
+    lines = data.split(b"\n")
+    # the text after the last newline is a line still being written, or cut short
+    complete, tail = lines[:-1], lines[-1]
+    rows = []
+    for number, line in enumerate(complete, start=1):
+        if not line.strip():
+            continue
+        try:
+            row = json.loads(line)
+        except ValueError:
+            raise InputError(path, f"line {number} is not a JSON trial row") from None
+        if not isinstance(row, dict):
+            raise InputError(path, f"line {number} is not a JSON trial row")
+        rows.append(row)
+    if tail.strip():
+        try:
+            row = json.loads(tail)
+        except ValueError:
+            row = None
+        if isinstance(row, dict):
+            rows.append(row)
+    return rows
 
 
-def _write_rows(out_dir: Path, rows: pd.DataFrame, spec: SweepSpec) -> None:
-    ordered = rows.sort_values(list(RUN_KEY), kind="stable").reset_index(drop=True)
-    tables.write_table(
-        ordered, out_dir / TRIALS_FILE, kind="trials", parameters={"sweep": spec.to_dict()}
+def _dedupe_sorted(frame: pd.DataFrame) -> pd.DataFrame:
+    if not len(frame):
+        return frame
+    keys = pd.Series(
+        [_key(*k) for k in frame[list(RUN_KEY)].itertuples(index=False)], index=frame.index
     )
+    frame = frame[~keys.duplicated(keep="first")]
+    return frame.sort_values(list(RUN_KEY), kind="stable").reset_index(drop=True)
+
+
+def load_done(out_dir: str | os.PathLike) -> pd.DataFrame:
+    """Every row recorded in ``out_dir``: the compacted ``trials.csv`` and the results
+    log, each run once, sorted by :data:`RUN_KEY` (an empty frame if none).
+
+    Reads either layout: a folder with only ``trials.csv`` (written before the log
+    existed) is returned as it is.
+    """
+    out_dir = Path(out_dir)
+    path = out_dir / TRIALS_FILE
+    table = tables.read_table(path, "trials") if path.exists() else pd.DataFrame()
+    logged = _read_log(out_dir)
+    if not logged:
+        return table
+    log = tables.coerce(tables.validate(pd.DataFrame(logged), "trials"), "trials")
+    frames = [f for f in (table, log) if len(f)]
+    missing = [c for c in RUN_KEY if c not in log.columns]
+    if missing:
+        raise InputError(out_dir / LOG_FILE, f"not a sweep log (no {', '.join(missing)})")
+    return _dedupe_sorted(pd.concat(frames, ignore_index=True))
+
+
+def record_row(out_dir: str | os.PathLike, row: dict) -> None:
+    """Append one completed run's trial row to the results log, durably.
+
+    One ``write`` of one JSON line on a file opened for appending, then ``fsync``: the
+    cost does not depend on how many rows the sweep already holds.
+    """
+    from clogkit.io.atomic import to_jsonable
+
+    line = json.dumps(to_jsonable(row), allow_nan=False).encode() + b"\n"
+    fd = os.open(Path(out_dir) / LOG_FILE, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+    try:
+        os.write(fd, line)
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def compact(
+    out_dir: str | os.PathLike,
+    spec: SweepSpec,
+    *,
+    rows: pd.DataFrame | None = None,
+    command: str | None = None,
+) -> pd.DataFrame:
+    """Fold the results log into ``trials.csv`` (atomically), then delete the log.
+
+    Parameters
+    ----------
+    out_dir : path
+    spec : SweepSpec
+        Recorded in the table's provenance.
+    rows : pandas.DataFrame, optional
+        Every row of the folder, when the caller already holds them (what
+        :func:`load_done` would return); read from disk otherwise.
+    command : str, optional
+        Command line for the provenance.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The compacted table. Without a log there is nothing to fold: ``trials.csv`` is
+        left untouched (an old folder's rows are not rewritten).
+    """
+    out_dir = Path(out_dir)
+    log = out_dir / LOG_FILE
+    if rows is None:
+        rows = load_done(out_dir)
+    if not log.exists():
+        return rows
+    if len(rows):
+        ordered = _dedupe_sorted(rows)
+        tables.write_table(
+            ordered,
+            out_dir / TRIALS_FILE,
+            kind="trials",
+            parameters={"sweep": spec.to_dict()},
+            command=command,
+        )
+    else:
+        ordered = rows
+    log.unlink()
+    return ordered
 
 
 @dataclass
@@ -291,7 +430,9 @@ def run_sweep(
     spec : SweepSpec
     out_dir : path
         Output folder; created if needed. Holds ``sweep.json``, ``trials.csv`` (trials
-        contract plus ``run``, ``seed``) and, if any run failed, ``errors.log``.
+        contract plus ``run``, ``seed``; compacted when the call returns), while it runs
+        the results log ``trials.log.jsonl`` (see the module docstring) and, if any run
+        failed, ``errors.log``.
     workers : int, optional
         Local Dask worker processes (default: core count; 1 runs in this process).
     scheduler : str, optional
@@ -316,6 +457,8 @@ def run_sweep(
     # A sweep killed mid-write leaves its temporary file behind (never a partial table).
     remove_stale_partials(out_dir)
     done = load_done(out_dir)
+    if (out_dir / LOG_FILE).exists():  # a sweep killed before it compacted
+        done = compact(out_dir, spec, rows=done, command=command)
     done_keys = set()
     if len(done):
         missing = [c for c in RUN_KEY if c not in done.columns]
@@ -356,7 +499,17 @@ def run_sweep(
     new_rows: list[dict] = []
     clogs = int(done["clogged"].fillna(False).astype(bool).sum()) if len(done) else 0
     start = time.monotonic()
+    last_compaction = start
     errors = []
+
+    def fold() -> None:
+        nonlocal done, new_rows, last_compaction
+        if new_rows:
+            frames = [f for f in (done, pd.DataFrame(new_rows)) if len(f)]
+            done = compact(out_dir, spec, rows=pd.concat(frames, ignore_index=True))
+            new_rows = []
+        last_compaction = time.monotonic()
+
     with Progress(
         len(tasks),
         desc="sweep",
@@ -373,12 +526,14 @@ def run_sweep(
                 report.failed.append(task)
                 atomic_write_text(out_dir / ERRORS_FILE, "\n".join(errors) + "\n")
             else:
+                record_row(out_dir, row)
                 new_rows.append(row)
-                frames = [f for f in (done, pd.DataFrame(new_rows)) if len(f)]
-                _write_rows(out_dir, pd.concat(frames, ignore_index=True), spec)
                 report.completed += 1
                 clogs += bool(row.get("clogged"))
+                if time.monotonic() - last_compaction > COMPACT_EVERY_S:
+                    fold()
             bar.update(1, clogged=clogs, failed=len(report.failed))
+    fold()
     report.wall_s = time.monotonic() - start
     return report
 
@@ -406,10 +561,16 @@ def sweep_from_options(
 
 
 __all__ = [
+    "COMPACT_EVERY_S",
+    "LOG_FILE",
+    "RUN_KEY",
+    "TRIALS_FILE",
     "SweepReport",
     "SweepSpec",
+    "compact",
     "load_done",
     "parse_widths",
+    "record_row",
     "run_one",
     "run_seed",
     "run_sweep",
