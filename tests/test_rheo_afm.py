@@ -61,6 +61,17 @@ def test_jpk_curve_agrees_with_nanites_asserted_modulus(capsys):
     assert record["geometry"] == "sphere-on-flat" and record["diameter"] == pytest.approx(20e-6)
 
 
+def test_jpk_curve_in_a_separation_window_agrees_with_nanite(capsys):
+    # nanite test_fitting, "absolute short": range_x=(17e-6, 19e-6) on the tip position,
+    # asserting E = 14838.89245576058 (atol 3 Pa) and contact 1.8028461828272924e-05 m.
+    argv = ["rheo", "hertz", str(JPK), *HERTZ, "--separation-range", "17um", "19um", "--json"]
+    assert main(argv) == 0
+    record = _json_lines(capsys.readouterr().out)[0]
+    assert record["E"] == pytest.approx(14838.89245576058, abs=3.0)
+    assert record["contact_separation"] == pytest.approx(1.8028461828272924e-05, abs=1e-10)
+    assert record["n_points"] == 476
+
+
 @pytest.mark.parametrize(
     "path, options",
     [

@@ -141,6 +141,12 @@ def command() -> None:
 @click.option("--max-force", help="Cap the fit range at this force above baseline, e.g. 0.5N.")
 @click.option("--step", help="Step to fit, by name or 0-based index.")
 @click.option(
+    "--separation-range",
+    nargs=2,
+    help="AFM: fit only approach points with a tip-sample separation in this range, "
+    "e.g. 17um 19um (default: the whole approach segment).",
+)
+@click.option(
     "--spring-constant",
     type=float,
     help="AFM: cantilever spring constant (N/m), for files that do not record it.",
@@ -166,6 +172,7 @@ def hertz_command(
     max_strain,
     max_force,
     step,
+    separation_range,
     spring_constant,
     sensitivity,
     out,
@@ -201,6 +208,16 @@ def hertz_command(
         raise click.BadParameter("must be positive", param_hint="--max-strain")
     from clogkit.io.afm import is_afm_file
 
+    window = None
+    if separation_range:
+        from clogkit.units import parse_quantity
+
+        try:
+            window = tuple(parse_quantity(v, "length") for v in separation_range)
+        except ParameterError as exc:
+            raise click.BadParameter(str(exc), param_hint="--separation-range") from None
+        if window[0] == window[1]:
+            raise click.BadParameter("the two ends must differ", param_hint="--separation-range")
     stems = _unique_stems(list(files))
     results, values = [], []
     for path, stem in zip(files, stems):
@@ -218,6 +235,7 @@ def hertz_command(
                 size=size,
                 max_strain=max_strain,
                 max_force=force_cap,
+                separation_range=window,
                 spring_constant=spring_constant,
                 sensitivity=sensitivity,
                 out=out,
@@ -283,6 +301,7 @@ def hertz_command(
             "step": step,
             "spring_constant": spring_constant,
             "sensitivity": sensitivity,
+            "separation_range": window,
         },
     )
 
@@ -302,6 +321,7 @@ def _hertz_afm(
     size: dict,
     max_strain,
     max_force,
+    separation_range,
     spring_constant,
     sensitivity,
     out: Path | None,
@@ -318,7 +338,13 @@ def _hertz_afm(
 
     curves = read_afm(path, spring_constant=spring_constant, sensitivity=sensitivity)
     radius = size["radius"] if "radius" in size else size["diameter"] / 2.0
-    options = dict(nu=nu, radius=radius, max_strain=max_strain, max_force=max_force)
+    options = dict(
+        nu=nu,
+        radius=radius,
+        max_strain=max_strain,
+        max_force=max_force,
+        separation_range=separation_range,
+    )
     meta = {
         "format": curves[0].attrs.get("format"),
         "spring_constant": curves[0].attrs.get("spring_constant"),

@@ -91,7 +91,9 @@ def approach_curve(curve: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
     return travel, force
 
 
-def _approach(curve: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, float, float]:
+def _approach(
+    curve: pd.DataFrame, separation_range: tuple[float, float] | None = None
+) -> tuple[np.ndarray, np.ndarray, float, float]:
     source = curve.attrs.get("source", "curve")
     label = f"curve {curve.attrs.get('curve', 0)}"
     k = curve.attrs.get("spring_constant")
@@ -116,11 +118,26 @@ def _approach(curve: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, float, float
         raise InputError(source, f"{label}: the approach segment has no finite points")
     separation, force = separation[finite], force[finite]
     direction = -1.0 if separation[-1] <= separation[0] else 1.0
+    if separation_range is not None:
+        lo, hi = sorted(float(v) for v in separation_range)
+        keep = (separation >= lo) & (separation <= hi)
+        if keep.sum() < 2:
+            raise InputError(
+                source,
+                f"{label}: no approach points with a separation in [{lo:.4g}, {hi:.4g}] m "
+                f"(the approach spans [{separation.min():.4g}, {separation.max():.4g}] m)",
+            )
+        separation, force = separation[keep], force[keep]
     return direction * (separation - separation[0]), force, float(separation[0]), direction
 
 
 def fit_afm_curve(
-    curve: pd.DataFrame, *, nu: float, radius: float, **options
+    curve: pd.DataFrame,
+    *,
+    nu: float,
+    radius: float,
+    separation_range: tuple[float, float] | None = None,
+    **options,
 ) -> tuple[HertzFit, float]:
     """Hertz fit (paraboloid of radius R, one contact) of one AFM approach curve.
 
@@ -132,6 +149,10 @@ def fit_afm_curve(
         Poisson ratio of the sample.
     radius : float
         Indenter tip radius R (m).
+    separation_range : (float, float), optional
+        Fit only approach points whose tip–sample separation lies in this range (m), in
+        the file's height reference (nanite's ``range_x`` with ``range_type="absolute"``).
+        Default: the whole approach segment.
     **options
         Passed to :func:`clogkit.rheo.hertz.fit_hertz` (``max_force``, ``max_strain``).
 
@@ -143,7 +164,7 @@ def fit_afm_curve(
     contact_separation : float
         Tip–sample separation at contact (m), in the file's height reference.
     """
-    travel, force, origin, direction = _approach(curve)
+    travel, force, origin, direction = _approach(curve, separation_range)
     source = curve.attrs.get("source", "curve")
     options.setdefault("source", f"{source} (curve {curve.attrs.get('curve', 0)})")
     fit = fit_hertz(travel, force, nu=nu, geometry="sphere-on-flat", radius=radius, **options)
