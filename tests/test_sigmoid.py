@@ -141,10 +141,27 @@ def test_maximum_likelihood_profile_intervals_cover_the_truth():
     assert coverage_b >= 0.90
 
 
-def test_mle_bootstrap_option_brackets_the_estimate():
-    fit = fit_sigmoid(TABLE1_X, TABLE1_N, TABLE1_K, method="mle", ci="bootstrap", n_boot=300)
-    assert fit.ci_method == "bootstrap"
-    assert fit.a_lo < fit.a < fit.a_hi and fit.b_lo < fit.b < fit.b_hi
+def test_mle_bootstrap_intervals_cover_the_truth():
+    # Seeded synthetic experiments (per-trial w/d, known a and b): the bootstrap interval
+    # of the mle fit must hold the truth about as often as its level says, and be about
+    # as wide as the profile-likelihood interval of the same data (an interval that only
+    # brackets the estimate, however narrow, fails both).
+    repeats, covered_a, covered_b, ratios = 60, 0, 0, []
+    for i in range(repeats):
+        rng = np.random.default_rng(20_000 + i)
+        x = rng.uniform(TRUE_A - 4 * TRUE_B, TRUE_A + 4 * TRUE_B, 300)
+        n = np.ones(300, dtype=int)
+        k = rng.binomial(1, sigmoid(x, TRUE_A, TRUE_B))
+        boot = fit_sigmoid(x, n, k, method="mle", ci="bootstrap", n_boot=200, seed=i)
+        assert boot.ci_method == "bootstrap"
+        covered_a += boot.a_lo <= TRUE_A <= boot.a_hi
+        covered_b += boot.b_lo <= TRUE_B <= boot.b_hi
+        if i < 10:
+            profile = fit_sigmoid(x, n, k, method="mle")
+            ratios.append((boot.a_hi - boot.a_lo) / (profile.a_hi - profile.a_lo))
+    assert covered_a / repeats >= 0.85
+    assert covered_b / repeats >= 0.85
+    assert 0.7 < np.median(ratios) < 1.4
 
 
 def test_weak_data_give_open_ended_profile_interval():

@@ -402,3 +402,26 @@ def test_a_killed_dask_worker_loses_and_doubles_no_run(tmp_path):
             if proc.poll() is None:
                 os.killpg(proc.pid, signal.SIGTERM)
                 proc.wait(timeout=30)
+
+
+def test_sweep_rows_carry_relaxed_and_pclog_warns_about_unconverged_runs(tmp_path, capsys):
+    from clogkit.cli.main import main
+
+    run_sweep(small_spec(runs=1), tmp_path / "s", workers=1, progress=False)
+    assert load_done(tmp_path / "s")["relaxed"].eq(True).all()
+    source = Path(__file__).resolve().parents[1] / "results" / "paper_fig3c" / "g0.1"
+    trials = tables.read_table(source / "trials.csv", "trials")
+    path = tmp_path / "trials.csv"
+    tables.write_table(trials.assign(relaxed=True), path, kind="trials")
+    assert main(["pclog", str(path), "--n-boot", "50"]) == 0
+    assert "warning" not in capsys.readouterr().err
+    trials["relaxed"] = [i % 100 != 7 for i in range(len(trials))]  # 7 unconverged starts
+    unfinished = trials.index[:3]
+    trials.loc[unfinished, "outcome"] = "unfinished"
+    trials["clogged"] = trials["clogged"].astype(object)
+    trials.loc[unfinished, ["clogged", "arch_size"]] = None
+    tables.write_table(trials, path, kind="trials")
+    assert main(["pclog", str(path), "--n-boot", "50"]) == 0
+    warned = [line for line in capsys.readouterr().err.splitlines() if "warning" in line]
+    assert len(warned) == 1
+    assert "3 unfinished" in warned[0] and "7 whose start did not converge" in warned[0]

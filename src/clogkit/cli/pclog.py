@@ -196,6 +196,9 @@ def command(
             + " trial(s) (only drained/clogged count)"
         )
 
+    if trials is not None:
+        _warn_unconverged(trials)
+
     points = None
     if trials is not None:
         points = pclog_table(trials, by=by, bins=bins, bin_width=bin_width, ci=ci, level=level)
@@ -284,3 +287,28 @@ def command(
                 f" ({ci_text}; {row['n_points']} points, {row['n_trials']} trials)"
                 + (f"; note: {row['message']}" if row["message"] else "")
             )
+
+
+def _warn_unconverged(trials) -> None:
+    """One warning line when the trials hold unfinished runs or runs whose relaxation did
+    not converge (``relaxed`` False), with how many of each."""
+    import warnings
+
+    from clogkit.errors import ClogkitWarning
+
+    unfinished = int((trials["outcome"] == "unfinished").sum()) if "outcome" in trials else 0
+    unrelaxed = 0
+    if "relaxed" in trials:
+        unrelaxed = int(trials["relaxed"].astype(str).str.strip().str.lower().eq("false").sum())
+    if unfinished or unrelaxed:
+        parts = []
+        if unfinished:
+            parts.append(f"{unfinished} unfinished (stopped by max_time, left out)")
+        if unrelaxed:
+            parts.append(f"{unrelaxed} whose start did not converge (relaxed = False)")
+        warnings.warn(
+            f"warning: the trials hold {' and '.join(parts)} of {len(trials)} run(s); "
+            "P_clog may be biased",
+            ClogkitWarning,
+            stacklevel=2,
+        )
