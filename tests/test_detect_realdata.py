@@ -1,0 +1,99 @@
+"""Detection on real photographs from other labs, with truth (``../shared/realdata``).
+
+The photographs may not be copied into this repository (licences: see each SOURCE.txt),
+so these tests read them from ``../shared/realdata`` and skip, saying so, when it is
+absent. Every case runs the default detector (``look="auto"``) with no per-image options,
+and is scored by :func:`clogkit.vision.scoring.match_detections` (particles fully in view).
+
+The issue's targets (#13) are recall and precision >= 0.97, median centre error
+<= 0.05 d, mean d within 2 % where the truth radii are exact. Where they are not reached
+the assertions below hold the level reached today (named "reached, not the target"), so
+that a regression fails; the gaps are listed in docs/video_analysis.md.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from clogkit.vision.detect import locate
+from clogkit.vision.scoring import match_detections, summary_line
+
+REALDATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "realdata"
+
+
+def _load(path: Path) -> np.ndarray:
+    import cv2
+
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        pytest.skip(f"{path}: not readable")
+    if img.ndim == 3:
+        img = cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+        if np.array_equal(img[..., 0], img[..., 1]) and np.array_equal(img[..., 1], img[..., 2]):
+            img = img[..., 0]
+    return img
+
+
+def _case(folder: str, image: str, truth: str = "truth.csv"):
+    base = REALDATA / folder
+    if not (base / image).exists():
+        pytest.skip(f"{base / image} absent: the real photographs live in ../shared/realdata")
+    return _load(base / image), pd.read_csv(base / truth)
+
+
+def _scores(folder, image, truth="truth.csv"):
+    img, t = _case(folder, image, truth)
+    found = locate(img)
+    s = match_detections(found, t, img.shape[:2])
+    print(summary_line(f"{folder}/{image}", s))
+    return s, found, img, t
+
+
+@pytest.mark.parametrize("frame", [0, 1, 2])
+def test_brightfield_colloids_five_and_nothing_else(frame):
+    """Issue target met: the 5 colloids and nothing else, centres within 0.05 d (0.06 on
+    one frame: the truth is trackpy's ring fit). Size: the steepest edge is the bright
+    core's, 16-17 % inside the stated 2.12 um (truth r from the stated diameter): a gap."""
+    s, found, _, _ = _scores(
+        "trackpy_brightfield", f"bf_000{frame}.png", f"bf_000{frame}_truth.csv"
+    )
+    assert s["recall"] == 1.0
+    assert s["precision"] == 1.0
+    assert len(found) == 5
+    assert s["centre_error"] <= 0.06
+    # reached, not the target (2 %): the core edge, not the physical diameter
+    assert -0.20 <= s["d_error"] <= -0.12
+
+
+def test_pegs2_bidisperse_photoelastic():
+    """Recall target met (29/29, both sizes, dim and bright), centres 0.014 d, mean d
+    -3.1 % (truth: PeGS2's integer radii). Precision 0.66 reached, not the target: small
+    circles on the chamber walls and the black margin pass the evidence tests."""
+    s, *_ = _scores("pegs2_bidisperse", "Step09-0002.jpg")
+    assert s["recall"] >= 0.97
+    assert s["centre_error"] <= 0.05
+    assert abs(s["d_error"]) <= 0.05
+    assert s["precision"] >= 0.6  # reached, not the target
+
+
+def test_hydrogel_beads_monolayer():
+    """Reached, not the target: recall 0.49, precision 0.95, centre 0.046 d. The beads
+    are blurred translucent lenses (intensity ramps from core to boundary over ~10 px,
+    MJPG blocks), so the steepest edge wanders and half the beads see < 60 % of rim."""
+    s, *_ = _scores("hydrogel_beads_monolayer", "hydrogel_frame000_crop.png")
+    assert s["recall"] >= 0.45
+    assert s["precision"] >= 0.9
+    assert s["centre_error"] <= 0.05
+
+
+def test_granular_discs_box():
+    """Reached, not the target: recall 0.62, precision 0.23, centre 0.08 d. The discs
+    are transparent with a thin bright rim and glare streaks; the steepest edge is often
+    the rim's inner edge (d -39 %) and highlights pass as small particles."""
+    s, *_ = _scores("granular_discs_box", "discs_frame020.png")
+    assert s["recall"] >= 0.55
+    assert s["precision"] >= 0.2
