@@ -205,6 +205,14 @@ def read_afm(
     import afmformats.errors
 
     try:
+        with _quiet_afmformats():
+            recipe = afmformats.formats.get_recipe(path)
+        kind = f"read as {recipe.maker} {recipe.descr}: "
+    except (KeyboardInterrupt, SystemExit):
+        raise
+    except BaseException:  # no recipe: load_data below says so in its own words
+        kind = ""
+    try:
         with _quiet_afmformats(), np.errstate(all="ignore"):
             datasets = afmformats.load_data(path, meta_override=override or None)
             curves = [_curve_table(data, index, path) for index, data in enumerate(datasets)]
@@ -215,14 +223,14 @@ def read_afm(
         wanted = ", ".join(str(k) for k in keys) or "spring constant and sensitivity"
         raise InputError(
             path,
-            f"the file does not record the {wanted}; give them "
+            f"{kind}the file does not record the {wanted}; give them "
             "(--spring-constant N/m, --sensitivity m/V)",
         ) from None
     except (KeyboardInterrupt, SystemExit, MemoryError):
         raise
     except BaseException as exc:  # afmformats raises BaseException subclasses
         detail = " ".join(str(exc).split())[:200] or type(exc).__name__
-        raise InputError(path, f"not a readable AFM force-curve file ({detail})") from None
+        raise InputError(path, f"{kind}not a readable AFM force-curve file ({detail})") from None
     if not curves:
         raise InputError(path, "no force curves in this file")
     return curves
