@@ -515,3 +515,116 @@ def test_pclog_without_out_leaves_the_working_directory_unchanged(tmp_path, monk
     for name in ("pclog.csv", "fits.csv", "pclog.png"):
         assert name in written and f"wrote {Path('res') / name}" in text
     assert sorted(p.name for p in work.iterdir()) == ["fig.png", "res"]
+
+
+def _two_point_trials(path, condition, *, k=(8, 2), x=(1.0, 1.2), n=10):
+    """Per-trial rows at two w/d with k clogs of n: the sigmoid then fits them exactly."""
+    rows = []
+    for w, clogs in zip(x, k):
+        rows += [{"w_over_d": w, "outcome": "clogged", **condition}] * clogs
+        rows += [{"w_over_d": w, "outcome": "drained", **condition}] * (n - clogs)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    pd.DataFrame(rows).to_csv(path, index=False)
+    return path
+
+
+def _profile_limits(x, n, k, a_hat, level=0.95):
+    """The centre's profile-likelihood limits by brute force (scipy), for comparison."""
+    from scipy.optimize import brentq, minimize_scalar
+    from scipy.stats import chi2
+
+    x, n, k = (np.asarray(v, dtype=float) for v in (x, n, k))
+
+    def loglik(a, log_b):
+        z = (x - a) / np.exp(log_b)
+        return -(k * np.logaddexp(0, z) + (n - k) * np.logaddexp(0, -z)).sum()
+
+    def profile(a):
+        return -minimize_scalar(lambda u: -loglik(a, u), bounds=(-12, 3), method="bounded").fun
+
+    target = profile(a_hat) - 0.5 * chi2.ppf(level, 1)
+    lo = brentq(lambda a: profile(a) - target, a_hat - 1.0, a_hat)
+    hi = brentq(lambda a: profile(a) - target, a_hat, a_hat + 1.0)
+    return lo, hi
+
+
+def test_collapse_fits_results_and_draws_both_error_bars(tmp_path, capsys):
+    # A "sweep folder" at g/F0 = 0.05 and a hydrogel trials table at two tilts.
+    sweep = tmp_path / "sweepA"
+    _two_point_trials(sweep / "trials.csv", {"g_over_f0": 0.05, "f0": 1.0})
+    hydro = tmp_path / "hydrogel.csv"
+    _two_point_trials(hydro, {"tilt_deg": 90.0})
+    extra = _two_point_trials(tmp_path / "h30.csv", {"tilt_deg": 30.0}, x=(2.0, 2.2))
+    pd.concat([pd.read_csv(hydro), pd.read_csv(extra)]).to_csv(hydro, index=False)
+    table = tmp_path / "points.csv"
+    args = ["collapse", "--simulations", str(sweep), "--experiments", str(hydro)]
+    args += ["--E", "140kPa", "--E-sd", "14kPa", "--nu", "0.27", "--d", "13.1mm"]
+    args += ["--rho", "1000", "--method", "mle", "--table", str(table)]
+    args += ["--paper", str(SAMPLE / "paper_simulation_fits.csv")]
+    assert main([*args, "--out", str(tmp_path / "c.png")]) == 0
+    text = capsys.readouterr().out
+    assert f"wrote {table}" in text and "paper's quoted fit, simulation: δ/d = 0.2" in text
+    points = pd.read_csv(table)
+    mine = points[points["origin"] == "clogkit"]
+    assert (
+        points[points["origin"] == "quoted"]["source"].str.endswith("paper_simulation_fits.csv")
+    ).all()
+    # Two points with 8/10 and 2/10 clogged: logit P = (a − x)/b = ±ln 4, so by hand
+    # a = (x1 + x2)/2 and b = (x2 − x1)/(2 ln 4).
+    b_hand = 0.2 / (2 * np.log(4.0))
+    sim = mine[mine["kind"] == "simulation"].iloc[0]
+    assert sim["source"] == str(sweep)
+    assert sim["a"] == pytest.approx(1.1, abs=1e-7) and sim["b"] == pytest.approx(b_hand, rel=1e-6)
+    lo, hi = _profile_limits([1.0, 1.2], [10, 10], [8, 2], 1.1)
+    assert sim["a_lo"] == pytest.approx(lo, abs=2e-5) and sim["a_hi"] == pytest.approx(
+        hi, abs=2e-5
+    )
+    assert sim["a_hi"] - 1.1 == pytest.approx(1.1 - sim["a_lo"], abs=2e-5)  # mirror symmetry
+    # δ/d of the bubble model in the paper's convention: 2 g/F0, exact (no x bar).
+    assert sim["delta_over_d"] == sim["delta_over_d_lo"] == sim["delta_over_d_hi"] == 0.1
+    # Hydrogel: Hertz self-weight δ = [π d³ ρ g / (8 E* (d/2)^½)]^(2/3), g = 9.80665 sin θ,
+    # E* = E/(1 − ν²); the bar is δ/d at E + σ_E (low) and E − σ_E (high).
+    d, rho = 13.1e-3, 1000.0
+
+    def by_hand(e, tilt):
+        g = 9.80665 * np.sin(np.radians(tilt))
+        e_star = e / (1 - 0.27**2)
+        return (np.pi * d**3 * rho * g / (8 * e_star * np.sqrt(d / 2))) ** (2 / 3) / d
+
+    for tilt, centre in ((90.0, 1.1), (30.0, 2.1)):
+        row = mine[(mine["kind"] == "experiment") & (mine["tilt_deg"] == tilt)].iloc[0]
+        assert row["a"] == pytest.approx(centre, abs=1e-7)
+        assert row["delta_over_d"] == pytest.approx(by_hand(140e3, tilt), rel=1e-9)
+        assert row["delta_over_d_lo"] == pytest.approx(by_hand(154e3, tilt), rel=1e-9)
+        assert row["delta_over_d_hi"] == pytest.approx(by_hand(126e3, tilt), rel=1e-9)
+        assert row["source"] == str(hydro)
+    # Missing Hertz inputs are named.
+    assert main(["collapse", "--experiments", str(hydro), "--E", "140kPa", "--out", "x.png"]) == 2
+    assert "also needs --nu, --d, --rho" in capsys.readouterr().err
+
+
+def test_collapse_error_bars_are_drawn_from_the_limits():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from clogkit.analysis.plots import plot_collapse
+
+    points = pd.DataFrame(
+        {
+            "delta_over_d": [0.01],
+            "delta_over_d_lo": [0.008],
+            "delta_over_d_hi": [0.013],
+            "a": [2.0],
+            "a_lo": [1.9],
+            "a_hi": [2.25],
+        }
+    )
+    ax = plot_collapse(points, None, hard_disk_w_over_d=None)
+    (container,) = ax.containers
+    caps = sorted(
+        round(float(v), 6) for line in container.lines[1] for v in np.ravel(line.get_data())
+    )
+    assert {0.008, 0.013, 1.9, 2.25} <= set(caps)
+    plt.close(ax.figure)

@@ -6,7 +6,9 @@
    cube strain tables; friction from the torque records.
 4. Softness δ/d of the hydrogel from the fitted E and ν, at the paper's tilts.
 5. The collapse plot: hydrogel centres (paper Fig. 3b fits) at the δ/d computed here,
-   against the bubble model's centres (paper Fig. 3c fits) at the paper's δ/d = 2g/F0.
+   against the bubble model's centres fitted from clogkit's own sweeps
+   (``results/paper_fig3c``) and, beside them, the paper's quoted Fig. 3(c) fits, at the
+   paper's δ/d = 2g/F0.
 
 Every table is written atomically with provenance; every figure is a PNG.
 """
@@ -196,9 +198,28 @@ def _rheometer(sample: Path, out: Path, result: DemoResult) -> tuple[float, floa
     return E.mean, nu.mean
 
 
+def _own_sweeps(folder: Path) -> pd.DataFrame | None:
+    """Collapse points fitted from clogkit's committed sweeps (``results/paper_fig3c``)."""
+    from clogkit.analysis.collapse import collapse_points
+    from clogkit.analysis.pclog import fit_pclog, pclog_table
+
+    frames = []
+    for trials_path in sorted(folder.glob("g*/trials.csv")):
+        trials = read_table(trials_path)
+        points = pclog_table(trials, by=["g_over_f0"], bins="exact")
+        fits, _ = fit_pclog(points, by=["g_over_f0"], method="ls", n_boot=500)
+        if not fits.empty:
+            source = f"results/paper_fig3c/{trials_path.parent.name}"
+            frames.append(
+                collapse_points(fits, kind="simulation", origin="clogkit", source=source)
+            )
+    return pd.concat(frames, ignore_index=True) if frames else None
+
+
 def _softness_and_collapse(sample: Path, out: Path, result: DemoResult, E: float, nu: float):
+    from clogkit.analysis.collapse import collapse_points
     from clogkit.analysis.plots import plot_collapse
-    from clogkit.analysis.softness import hertz_delta_over_d, with_delta_over_d
+    from clogkit.analysis.softness import hertz_delta_over_d
 
     tilts = np.array(PAPER_TILTS)
     delta = hertz_delta_over_d(E, nu, BEAD_DIAMETER, BEAD_DENSITY, tilt_deg=tilts)
@@ -222,21 +243,34 @@ def _softness_and_collapse(sample: Path, out: Path, result: DemoResult, E: float
     hydrogel = hydrogel.drop(columns=["delta_over_d"]).merge(
         softness[["tilt_deg", "delta_over_d"]], on="tilt_deg", how="left"
     )
-    simulations = with_delta_over_d(
-        read_table(sample / "paper_simulation_fits.csv"), kind="simulation", convention="paper"
+    paper_sims = collapse_points(
+        read_table(sample / "paper_simulation_fits.csv"),
+        kind="simulation",
+        origin="quoted",
+        source="paper Fig. 3(c) caption",
     )
+    simulations = _own_sweeps(sample.parent / "results" / "paper_fig3c")
     ax = plot_collapse(
         hydrogel,
         simulations,
+        quoted=paper_sims,
         experiment_label="hydrogel (paper fits, δ/d from this demo's E, ν)",
-        simulation_label="bubble model (paper fits)",
+        simulation_label="bubble model: clogkit's own sweeps (N = 800, ls fit, 95% CI)",
+        quoted_label="paper (quoted fits)",
         note="simulations at the paper's convention δ/d = 2g/F0",
     )
     result.files["collapse figure"] = _savefig(ax, out / "collapse.png")
-    points = pd.concat(
-        [hydrogel.assign(kind="experiment"), simulations.assign(kind="simulation")],
-        ignore_index=True,
-    )
+    frames = [hydrogel.assign(kind="experiment", origin="quoted"), paper_sims]
+    if simulations is not None:
+        frames.append(simulations)
+        result.summary.append(
+            "collapse: clogkit's own centres "
+            + ", ".join(
+                f"a = {a:.3f} at g/F0 = {g:g}"
+                for g, a in simulations[["g_over_f0", "a"]].to_numpy()
+            )
+        )
+    points = pd.concat(frames, ignore_index=True)
     result.files["collapse points"] = write_table(points, out / "collapse.csv")
 
 

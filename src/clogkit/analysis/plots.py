@@ -150,26 +150,25 @@ def plot_pclog(
     return ax
 
 
-def _yerr(df: pd.DataFrame) -> np.ndarray | None:
-    if not {"a_lo", "a_hi"} <= set(df.columns):
+def _bars(df: pd.DataFrame, column: str) -> np.ndarray | None:
+    from clogkit.analysis.collapse import error_bars
+
+    if not {f"{column}_lo", f"{column}_hi"} <= set(df.columns):
         return None
-    a = df["a"].to_numpy(float)
-    lo = a - df["a_lo"].to_numpy(float)
-    hi = df["a_hi"].to_numpy(float) - a
-    # An open-ended or missing limit draws no bar on that side.
-    lo = np.where(np.isfinite(lo), lo, 0.0)
-    hi = np.where(np.isfinite(hi), hi, 0.0)
-    return np.vstack([lo, hi])
+    bars = error_bars(df[column], df[f"{column}_lo"], df[f"{column}_hi"])
+    return bars if np.any(bars > 0) else None
 
 
 def plot_collapse(
     experiments: pd.DataFrame | None,
     simulations: pd.DataFrame | None,
     *,
+    quoted: pd.DataFrame | None = None,
     ax=None,
     hard_disk_w_over_d: float | None = HARD_DISK_W_OVER_D,
     experiment_label: str = "experiments",
     simulation_label: str = "simulations",
+    quoted_label: str = "paper (quoted fits)",
     note: str | None = None,
 ):
     """Centre a (w/d at P_clog = 1/2) against softness δ/d on a log axis (Fig. 6 style).
@@ -177,14 +176,18 @@ def plot_collapse(
     Parameters
     ----------
     experiments, simulations : pandas.DataFrame or None
-        Fits tables with ``delta_over_d`` and ``a`` (and ``a_lo, a_hi`` for error bars),
-        e.g. from :func:`clogkit.analysis.softness.with_delta_over_d`. Experiments are
-        triangles, simulations circles.
+        Points or fits tables with ``delta_over_d`` and ``a``; error bars from ``a_lo,
+        a_hi`` (y) and ``delta_over_d_lo, delta_over_d_hi`` (x) where present (see
+        :func:`clogkit.analysis.collapse.collapse_points`). Experiments are triangles,
+        simulations circles, filled.
+    quoted : pandas.DataFrame, optional
+        Points quoted from elsewhere (e.g. the paper's fits), with a ``kind`` column
+        (simulation | experiment): the same markers, open, labelled ``quoted_label``.
     ax : matplotlib.axes.Axes, optional
     hard_disk_w_over_d : float or None
         Hard-disk reference drawn as a horizontal line (default 3.7: To et al. 2001, 200
         smooth steel disks); None for no line.
-    experiment_label, simulation_label : str
+    experiment_label, simulation_label, quoted_label : str
         Legend entries.
     note : str, optional
         Small text in the corner, e.g. which bubble-model softness convention was used.
@@ -194,22 +197,34 @@ def plot_collapse(
     matplotlib.axes.Axes
     """
     ax = _new_axes(ax)
+    layers = [
+        (experiments, "^", "C3", experiment_label, True),
+        (simulations, "o", "C0", simulation_label, True),
+    ]
+    if quoted is not None and not quoted.empty:
+        _require(quoted, ["kind"], "quoted points")
+        for kind, marker, colour, what in (
+            ("experiment", "^", "C3", "experiments"),
+            ("simulation", "o", "C0", "simulations"),
+        ):
+            sub = quoted[quoted["kind"] == kind]
+            layers.append((sub, marker, colour, f"{quoted_label}: {what}", False))
     drawn = 0
-    for df, marker, colour, label in (
-        (experiments, "^", "C3", experiment_label),
-        (simulations, "o", "C0", simulation_label),
-    ):
+    for df, marker, colour, label, filled in layers:
         if df is None or df.empty:
             continue
         _require(df, ["delta_over_d", "a"], f"{label} fits")
         ax.errorbar(
             df["delta_over_d"].to_numpy(float),
             df["a"].to_numpy(float),
-            yerr=_yerr(df),
+            xerr=_bars(df, "delta_over_d"),
+            yerr=_bars(df, "a"),
             fmt=marker,
             color=colour,
-            ms=6,
+            mfc=colour if filled else "none",
+            ms=6 if filled else 7,
             capsize=2,
+            alpha=1.0 if filled else 0.7,
             label=label,
         )
         drawn += 1
