@@ -17,7 +17,18 @@ import click
 )
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON line per file.")
 @click.option(
-    "--diameter", type=float, default=None, help="Particle diameter, px (default: estimated)."
+    "--diameter",
+    default=None,
+    help="Particle diameter hint, px: a value (searched within x1.5) or a range MIN-MAX "
+    "(default: 8 px to a quarter of the frame).",
+)
+@click.option("--roi", default=None, help="Analyse only x0,y0,x1,y1 (px, full-frame coordinates).")
+@click.option(
+    "--mask",
+    "mask_path",
+    type=click.Path(),
+    default=None,
+    help="Image the size of the frames; particles whose centre is on a zero pixel are dropped.",
 )
 @click.option(
     "--polarity",
@@ -28,13 +39,14 @@ import click
 )
 @click.option(
     "--look",
-    type=click.Choice(["disk", "ring"]),
-    default="disk",
+    type=click.Choice(["auto", "disk", "ring", "core", "bead"]),
+    default="auto",
     show_default=True,
-    help="'ring': a disk with a dark rim (back-lit droplets); 'disk': plain disks.",
+    help="'auto': any round particle, each sized at its own scale; 'disk', 'ring', 'core', "
+    "'bead': the single-scale looks of clogkit's hopper videos.",
 )
 @click.option("--scale", default=None, help="Length per pixel, e.g. 10.2um (adds d in that unit).")
-def command(paths, out_dir, as_json, diameter, polarity, look, scale):
+def command(paths, out_dir, as_json, diameter, roi, mask_path, polarity, look, scale):
     """Detect round particles in images or videos; print n, d, d_std per file.
 
     Writes OUT/<name>/detections.parquet and OUT/<name>/overlay.png (first frame).
@@ -51,10 +63,20 @@ def command(paths, out_dir, as_json, diameter, polarity, look, scale):
     from clogkit.io.video import discover_sources, open_video, write_image
     from clogkit.tables import write_table
     from clogkit.vision.analyze import parse_scale, unique_prefixes
-    from clogkit.vision.detect import Detector, size_summary
+    from clogkit.vision.detect import (
+        Detector,
+        detect_in_region,
+        parse_diameter,
+        parse_roi,
+        read_mask,
+        size_summary,
+    )
     from clogkit.vision.overlay import draw_overlay
 
     factor, unit = parse_scale(scale)
+    diameter = parse_diameter(diameter)
+    roi = parse_roi(roi)
+    mask = read_mask(mask_path) if mask_path is not None else None
     sources = discover_sources(paths)
     failed = 0
     for src, name in zip(sources, unique_prefixes(sources)):
@@ -62,18 +84,25 @@ def command(paths, out_dir, as_json, diameter, polarity, look, scale):
             with open_video(src) as frames:
                 det = Detector(diameter=diameter, polarity=polarity, look=look)
                 first = np.asarray(frames[0])
-                try:
-                    det.calibrate(first)
-                except ClogkitError as exc:
-                    raise ClogkitError(f"{src}: {exc}") from None
-                parts = [det(np.asarray(frames[i]), frame=i) for i in range(len(frames))]
+                parts = [
+                    detect_in_region(det, np.asarray(frames[i]), frame=i, roi=roi, mask=mask)
+                    for i in range(len(frames))
+                ]
                 found = pd.concat(parts, ignore_index=True)
                 out = Path(out_dir) / name
                 write_table(
                     found,
                     out / "detections.parquet",
                     kind="detections",
-                    parameters={"source": str(src), "detector": det.settings.to_dict()},
+                    parameters={
+                        "source": str(src),
+                        "detector": det.settings.to_dict(),
+                        "diameter_hint": list(diameter)
+                        if isinstance(diameter, tuple)
+                        else diameter,
+                        "roi": list(roi) if roi is not None else None,
+                        "mask": str(mask_path) if mask_path is not None else None,
+                    },
                 )
                 write_image(out / "overlay.png", draw_overlay(first, found[found.frame == 0]))
         except ClogkitError as exc:

@@ -1308,3 +1308,86 @@ def _detect_bead(channel, settings: DetectorSettings, frame: int, *, n_rays=N_RA
     xr, yr, rr = df["x"].to_numpy(), df["y"].to_numpy(), df["r"].to_numpy()
     df["edge"] = (xr - rr < -0.5) | (yr - rr < -0.5) | (xr + rr > w - 0.5) | (yr + rr > h - 0.5)
     return df.sort_values(["y", "x"]).reset_index(drop=True)[list(DETECTION_COLUMNS)]
+
+
+# ---------------------------------------------------------------------------------------
+# region of interest, mask and diameter hint (CLI options, provenance)
+# ---------------------------------------------------------------------------------------
+def parse_diameter(text: str | None):
+    """A ``--diameter`` hint: ``"28"`` (a value) or ``"20-40"`` (a range), px; None."""
+    if text is None:
+        return None
+    parts = str(text).replace(":", "-").split("-")
+    try:
+        vals = [float(p) for p in parts if p.strip() != ""]
+    except ValueError:
+        vals = []
+    if (
+        len(vals) not in (1, 2)
+        or not all(v > 2 for v in vals)
+        or (len(vals) == 2 and vals[1] < vals[0])
+    ):
+        raise ParameterError(
+            f"--diameter must be a value or a range MIN-MAX in px, each > 2, got {text!r}"
+        )
+    return vals[0] if len(vals) == 1 else (vals[0], vals[1])
+
+
+def parse_roi(text: str | None):
+    """A ``--roi x0,y0,x1,y1`` (px, x1 > x0, y1 > y0; x1, y1 exclusive) or None."""
+    if text is None:
+        return None
+    try:
+        vals = [int(round(float(v))) for v in str(text).split(",")]
+    except ValueError:
+        vals = []
+    if (
+        len(vals) != 4
+        or vals[0] < 0
+        or vals[1] < 0
+        or vals[2] <= vals[0] + 8
+        or vals[3] <= vals[1] + 8
+    ):
+        raise ParameterError(
+            f"--roi must be x0,y0,x1,y1 in px with x1 > x0 and y1 > y0, got {text!r}"
+        )
+    return tuple(vals)
+
+
+def read_mask(path) -> np.ndarray:
+    """A mask image (non-zero: analysed) as a bool array; InputError naming the file."""
+    import cv2
+
+    img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    if img is None:
+        raise InputError(path, "not a readable image (the mask: non-zero pixels are analysed)")
+    mask = img > 0
+    if not mask.any():
+        raise InputError(path, "the mask is empty (no non-zero pixel)")
+    return mask
+
+
+def detect_in_region(detector, image, frame: int = 0, *, roi=None, mask=None) -> pd.DataFrame:
+    """Detections of ``image`` inside ``roi`` (x0, y0, x1, y1) and ``mask`` (bool, H × W).
+
+    The frame is cropped to the ROI (particles cut by it are flagged ``edge``) and the
+    coordinates shifted back to the full frame; detections whose centre lies outside the
+    mask are dropped.
+    """
+    img = np.asarray(image)
+    h, w = img.shape[:2]
+    if mask is not None and mask.shape != (h, w):
+        raise ParameterError(f"the mask is {mask.shape[1]}x{mask.shape[0]} px, the frames {w}x{h}")
+    x0 = y0 = 0
+    if roi is not None:
+        x0, y0, x1, y1 = roi
+        if x1 > w or y1 > h:
+            raise ParameterError(f"--roi {x0},{y0},{x1},{y1} lies outside the {w}x{h} frame")
+        img = img[y0:y1, x0:x1]
+    found = detector(img, frame=frame)
+    found = found.assign(x=found["x"] + x0, y=found["y"] + y0)
+    if mask is not None and len(found):
+        i = np.clip(np.round(found["y"].to_numpy()).astype(int), 0, h - 1)
+        j = np.clip(np.round(found["x"].to_numpy()).astype(int), 0, w - 1)
+        found = found[mask[i, j]].reset_index(drop=True)
+    return found
