@@ -4,11 +4,91 @@ Video analysis of hopper trials, rheometer fits (Hertz, Poisson, friction), a nu
 bubble-model simulator of the hopper, synthetic videos for self-validation, and the
 clogging statistics that compare experiments with simulations.
 
-The package imports nothing heavy at top level; import the submodules you need, e.g.
-``from clogkit.hopper import Hopper`` or ``from clogkit import tables``.
+The names a notebook needs are here, loaded on first use (as scikit-image does, with
+`lazy_loader <https://pypi.org/project/lazy-loader/>`_), so ``import clogkit`` loads
+none of numba, Dask, OpenCV or matplotlib:
+
+>>> import clogkit as ck
+>>> ck.Hopper(exit_width=1.6, wall_angle_deg=34.0).exit_width
+1.6
+
+==================  ==============================================================
+videos              :func:`open_video`, :func:`discover_sources`
+video analysis      :func:`locate`, :class:`Detector`, :func:`link`,
+                    :func:`analyze_paths`, :class:`AnalyzeOptions`, :func:`run_batch`
+geometry            :class:`Hopper`, :class:`PixelFrame`, :func:`find_arch`
+simulation          :class:`SimParams`, :func:`run_simulation`, :func:`load_run`,
+                    :class:`SweepSpec`, :func:`run_sweep`, :class:`RenderOptions`,
+                    :func:`render_frames`
+clogging statistics :func:`pclog_table`, :func:`pclog_from_counts`, :func:`fit_pclog`,
+                    :func:`plot_pclog`, :func:`plot_collapse`,
+                    :func:`hertz_delta_over_d`, :func:`with_delta_over_d`
+rheometer           :func:`read_rheometer`, :func:`fit_hertz`, :func:`fit_hertz_table`,
+                    :func:`fit_poisson_table`, :func:`fit_friction_table`,
+                    :func:`summarize`
+tables              :func:`read_table`, :func:`write_table`
+review              :func:`read_corrections`, :func:`apply_corrections`,
+                    :func:`write_report`
+sample data         :mod:`clogkit.data` (``ck.data.video_path("hydrogel_clogged")``)
+==================  ==============================================================
+
+Every subpackage (``ck.vision``, ``ck.sim``, ``ck.analysis``, ...) is reachable the same
+way; the full API lives in the modules named in each function's documentation.
 """
+
+import lazy_loader as _lazy
 
 from clogkit._version import __version__
 from clogkit.errors import ClogkitError
 
-__all__ = ["ClogkitError", "__version__"]
+#: Module (relative to clogkit) -> the public names it defines (one place per concept).
+_NAMES = {
+    "io.video": ["open_video", "discover_sources"],
+    "vision.detect": ["locate", "Detector"],
+    "vision.track": ["link"],
+    "vision.analyze": ["analyze_paths", "AnalyzeOptions", "run_batch"],
+    "hopper": ["Hopper", "PixelFrame"],
+    "arch": ["find_arch"],
+    "sim.model": ["SimParams"],
+    "sim.run": ["run_simulation", "load_run"],
+    "sim.sweep": ["SweepSpec", "run_sweep"],
+    "sim.render": ["RenderOptions", "render_frames"],
+    "analysis.pclog": ["pclog_table", "pclog_from_counts", "fit_pclog"],
+    "analysis.plots": ["plot_pclog", "plot_collapse"],
+    "analysis.softness": ["hertz_delta_over_d", "with_delta_over_d"],
+    "io.rheometer": ["read_rheometer"],
+    "rheo.hertz": ["fit_hertz", "fit_hertz_table"],
+    "rheo.poisson": ["fit_poisson_table"],
+    "rheo.friction": ["fit_friction_table"],
+    "rheo.repeats": ["summarize"],
+    "tables": ["read_table", "write_table"],
+    "corrections": ["read_corrections", "apply_corrections"],
+    "report": ["write_report"],
+}
+
+#: Subpackages and modules reachable as ``ck.<name>``.
+_SUBMODULES = [
+    "analysis",
+    "arch",
+    "artificial",
+    "corrections",
+    "data",
+    "demo",
+    "errors",
+    "hopper",
+    "io",
+    "parallel",
+    "progress",
+    "report",
+    "rheo",
+    "sim",
+    "tables",
+    "units",
+    "validate",
+    "vision",
+]
+
+__getattr__, __dir__, _lazy_all = _lazy.attach(
+    __name__, submodules=_SUBMODULES, submod_attrs=_NAMES
+)
+__all__ = ["ClogkitError", "__version__", *_lazy_all]

@@ -42,6 +42,7 @@ SUBCOMMANDS = [
     "demo",
     "validate",
     "review",
+    "report",
 ]
 
 EXIT_USER_ERROR = 2
@@ -153,7 +154,20 @@ def main(argv: list[str] | None = None) -> int:
     from clogkit.progress import configure_logging, logger
 
     args = sys.argv[1:] if argv is None else list(argv)
+    # the logger as the caller had it comes back afterwards (main may run inside a program)
+    saved = (logger.level, list(logger.handlers), logger.propagate)
     configure_logging(0)  # progress and notes, until -q or -v says otherwise
+    try:
+        return _main(args)
+    finally:
+        logger.setLevel(saved[0])
+        logger.handlers[:] = saved[1]
+        logger.propagate = saved[2]
+
+
+def _main(args: list[str]) -> int:
+    from clogkit.progress import logger
+
     with warnings.catch_warnings():
         show_others = warnings.showwarning
 
