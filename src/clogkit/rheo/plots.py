@@ -184,7 +184,10 @@ def plot_modulus_map(table: pd.DataFrame, ax=None, *, title: str | None = None):
     """
     from clogkit.rheo.afm import modulus_grid
 
-    ax, _ = _new_axes(ax)
+    if ax is None:
+        import matplotlib.pyplot as plt
+
+        _fig, ax = plt.subplots(figsize=(5.5, 4.0), layout="constrained")
     scale, unit = si_scale(table["E"], "Pa")
     gridded = (
         len(table) and (table["grid_index_x"] >= 0).all() and (table["grid_index_y"] >= 0).all()
@@ -198,7 +201,9 @@ def plot_modulus_map(table: pd.DataFrame, ax=None, *, title: str | None = None):
             cmap="viridis",
             interpolation="nearest",
         )
-        ax.figure.colorbar(image, ax=ax, label=f"E ({unit})")
+        ax.figure.colorbar(image, ax=ax, label=f"E ({unit})", shrink=0.8)
+        ax.xaxis.get_major_locator().set_params(integer=True)
+        ax.yaxis.get_major_locator().set_params(integer=True)
         ax.set_xlabel("grid index x")
         ax.set_ylabel("grid index y")
     else:
