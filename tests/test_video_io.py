@@ -453,3 +453,64 @@ def test_imagej_stack_with_one_ifd_is_read_by_memory_map(tmp_path):
         for got, want in zip(seq, frames):
             np.testing.assert_array_equal(got, want)
         np.testing.assert_array_equal(seq[-2], frames[-2])
+
+
+def _damaged(data: bytes, seed: int) -> bytes:
+    """``data`` with a few bytes past its header overwritten (seeded)."""
+    rng = np.random.default_rng(seed)
+    out = bytearray(data)
+    for index in rng.integers(64, len(out), size=12):
+        out[index] = int(rng.integers(0, 256))
+    return bytes(out)
+
+
+@pytest.mark.parametrize("ext", [".png", ".jpg", ".bmp", ".avi", ".mp4"])
+def test_decoders_print_nothing_on_the_console_for_damaged_files(tmp_path, capfd, ext):
+    # libpng, libjpeg, OpenCV's logger and FFmpeg all print on file descriptor 2 by
+    # themselves ("libpng error: IDAT: incorrect data check", "[mpeg4 @ 0x...] Error at
+    # MB"); a reader must let none of it through, whatever it makes of the file.
+    frames = moving_disks(6)
+    source = tmp_path / f"clip{ext}"
+    if ext in (".avi", ".mp4"):
+        write_video(source, frames, fps=10)
+    else:
+        write_image(source, frames[0])
+    data = source.read_bytes()
+    capfd.readouterr()
+    outcomes = set()
+    for seed in range(12):
+        path = tmp_path / f"bad{seed}{ext}"
+        path.write_bytes(_damaged(data, seed) if seed % 2 else data[: len(data) * seed // 12])
+        try:
+            with open_video(path) as seq:
+                for _ in seq:
+                    pass
+            outcomes.add("read")
+        except InputError as exc:
+            assert str(exc).startswith(str(path)) and "\n" not in str(exc)
+            outcomes.add("error")
+    captured = capfd.readouterr()
+    assert captured.err == "" and captured.out == ""
+    assert "error" in outcomes
+
+
+def test_a_jpeg_with_corrupt_data_is_an_error_not_a_grey_frame(tmp_path, capfd):
+    # libjpeg decodes a damaged JPEG into a picture (grey where the data are bad) and only
+    # says so on stderr: OpenCV hands back the picture. clogkit must refuse it.
+    import cv2
+
+    write_image(tmp_path / "ok.jpg", moving_disks(1)[0])
+    data = (tmp_path / "ok.jpg").read_bytes()
+    for seed in range(40):
+        damaged = _damaged(data, seed)
+        capfd.readouterr()
+        decoded = cv2.imdecode(np.frombuffer(damaged, np.uint8), cv2.IMREAD_UNCHANGED)
+        if decoded is not None and "Corrupt JPEG data" in capfd.readouterr().err:
+            break
+    else:  # pragma: no cover - the damage always hits the entropy-coded data
+        pytest.fail("no damaged JPEG that OpenCV still decodes")
+    path = tmp_path / "damaged.jpg"
+    path.write_bytes(damaged)
+    with pytest.raises(InputError, match=r"damaged.jpg: corrupt JPG image \(Corrupt JPEG data"):
+        open_video(path)
+    assert capfd.readouterr().err == ""

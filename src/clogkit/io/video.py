@@ -37,6 +37,8 @@ import logging
 import math
 import os
 import re
+import sys
+import threading
 import warnings
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
@@ -72,6 +74,11 @@ _VIDEO_CODECS = {".avi": ("FFV1", "MJPG"), ".mp4": ("mp4v",), ".mov": ("mp4v",)}
 
 _NATURAL_SPLIT = re.compile(r"(\d+)")
 
+# FFmpeg reads its log level once, when OpenCV first starts it, and prints from its own
+# decoding threads, outside any call clogkit can wrap: quiet by default (a user's own
+# setting is kept). Every decoding problem becomes one clogkit error instead.
+os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")  # AV_LOG_QUIET
+
 
 def natural_sort_key(path: str | os.PathLike) -> tuple:
     """Sort key putting ``frame2`` before ``frame10`` (digit runs compare as numbers).
@@ -103,9 +110,10 @@ def quiet_decoder_logs() -> None:
     calls it: it changes process-wide settings.
     """
     os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")  # AV_LOG_QUIET
+    os.environ.setdefault("OPENCV_LOG_LEVEL", "SILENT")  # read when cv2 is first imported
     import cv2
 
-    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
+    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
     logging.getLogger("tifffile").setLevel(logging.CRITICAL)
 
 
@@ -396,17 +404,55 @@ def _tiff_is_stack(path: Path) -> bool:
 # ----------------------------------------------------------------------------- videos
 
 
+class _NativeOutput:
+    """What the native decoders printed on the process's stderr during a call."""
+
+    text = ""
+
+
+_NATIVE_LOCK = threading.RLock()
+
+
 @contextlib.contextmanager
-def _quiet_opencv() -> Iterator[None]:
-    """Hide OpenCV's own warnings while we turn failures into InputErrors."""
+def _quiet_opencv() -> Iterator[_NativeOutput]:
+    """Keep OpenCV's, FFmpeg's and the image libraries' own messages off the console.
+
+    OpenCV logs through its own logger (silenced here for the call); libpng, libjpeg and
+    FFmpeg print straight to file descriptor 2, which no logging setting reaches, so fd 2
+    is pointed at a temporary file for the call and restored after it. What they printed
+    is handed back (``.text``) for clogkit's own one-line error. Process-wide while it
+    lasts (a lock keeps threads of this process from nesting it).
+    """
+    import tempfile
+
     import cv2
 
-    previous = cv2.utils.logging.getLogLevel()
-    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
-    try:
-        yield
-    finally:
-        cv2.utils.logging.setLogLevel(previous)
+    output = _NativeOutput()
+    with _NATIVE_LOCK:
+        previous = cv2.utils.logging.getLogLevel()
+        cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
+        try:
+            saved = os.dup(2)
+        except OSError:  # no stderr at all: nothing can reach the console anyway
+            saved = None
+        try:
+            if saved is None:
+                yield output
+                return
+            with tempfile.TemporaryFile() as sink:
+                with contextlib.suppress(Exception):
+                    sys.stderr.flush()
+                os.dup2(sink.fileno(), 2)
+                try:
+                    yield output
+                finally:
+                    os.dup2(saved, 2)
+                    sink.seek(0)
+                    output.text = sink.read(4096).decode("utf-8", errors="replace")
+        finally:
+            if saved is not None:
+                os.close(saved)
+            cv2.utils.logging.setLogLevel(previous)
 
 
 def _capture_api() -> int:
@@ -446,11 +492,12 @@ class _VideoFrames(FrameSequence):
         self._api = _capture_api()
         cap = self._new_capture()
         try:
-            declared = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+            with _quiet_opencv():
+                declared = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+                fps = float(cap.get(cv2.CAP_PROP_FPS))
+                ok, first = cap.read()
             self.declared_frame_count = declared if declared > 0 else None
-            fps = float(cap.get(cv2.CAP_PROP_FPS))
             self.fps = fps if math.isfinite(fps) and fps > 0 else None
-            ok, first = cap.read()
             if not ok or first is None:
                 raise InputError(path, self._too_few_message(0))
             samples = [first]
@@ -461,7 +508,8 @@ class _VideoFrames(FrameSequence):
                     samples.append(last)
             self._seekable = count is not None
         except BaseException:
-            cap.release()
+            with _quiet_opencv():
+                cap.release()
             raise
         self._cap = cap
         self._next = None  # index the capture will decode next; None = unknown position
@@ -491,8 +539,10 @@ class _VideoFrames(FrameSequence):
 
         with _quiet_opencv():
             cap = cv2.VideoCapture(os.fspath(self.path), self._api)
-        if not cap.isOpened():
-            cap.release()
+            opened = cap.isOpened()
+            if not opened:
+                cap.release()
+        if not opened:
             container = _sniff_container(self.path)
             if container is None:
                 problem = "not a video file (no AVI or MP4/MOV header found)"
@@ -532,7 +582,8 @@ class _VideoFrames(FrameSequence):
         return count, last
 
     def _rewind(self) -> None:
-        self._cap.release()
+        with _quiet_opencv():
+            self._cap.release()
         self._cap = self._new_capture()
         self._next = 0
 
@@ -544,13 +595,16 @@ class _VideoFrames(FrameSequence):
 
         if index != self._next:
             if self._seekable:
-                self._cap.set(cv2.CAP_PROP_POS_FRAMES, index)
+                with _quiet_opencv():
+                    self._cap.set(cv2.CAP_PROP_POS_FRAMES, index)
                 self._next = index
             else:
                 if self._next is None or index < self._next:
                     self._rewind()
                 while self._next < index:
-                    if not self._cap.grab():
+                    with _quiet_opencv():
+                        grabbed = self._cap.grab()
+                    if not grabbed:
                         raise InputError(self.path, f"frame {self._next} cannot be decoded")
                     self._next += 1
         with _quiet_opencv():
@@ -567,7 +621,8 @@ class _VideoFrames(FrameSequence):
 
     def _release(self) -> None:
         if self._cap is not None:
-            self._cap.release()
+            with _quiet_opencv():
+                self._cap.release()
             self._cap = None
 
 
@@ -777,10 +832,20 @@ def _read_image(path: Path) -> np.ndarray:
         raise InputError(path, f"cannot read ({exc.strerror or exc})") from None
     if data.size == 0:
         raise InputError(path, "empty file (0 bytes)")
-    with _quiet_opencv():
+    with _quiet_opencv() as native:
         image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
+    kind = path.suffix.lower().lstrip(".").upper()
     if image is None:
-        raise InputError(path, f"not a readable {path.suffix.lower().lstrip('.').upper()} image")
+        raise InputError(path, f"not a readable {kind} image")
+    # libjpeg fills what it cannot decode with grey and only says so on stderr: a picture
+    # with corrupt or missing data is an error, not a frame
+    damage = [
+        line.strip()
+        for line in native.text.splitlines()
+        if line.startswith(("Corrupt JPEG data", "Premature end of JPEG", "libpng error"))
+    ]
+    if damage:
+        raise InputError(path, f"corrupt {kind} image ({damage[0]})")
     if image.ndim == 3 and image.shape[2] == 1:
         image = image[..., 0]
     elif image.ndim == 3:
