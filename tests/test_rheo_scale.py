@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from clogkit.cli.main import main
+from clogkit.errors import FitError
 from clogkit.io.afm import read_afm
 from clogkit.rheo.afm import approach_curve
 from clogkit.rheo.hertz import compression_curve, fit_hertz
@@ -84,3 +85,21 @@ def test_a_curve_in_um_and_nN_fits_like_the_same_numbers_in_mm_and_N(tmp_path, c
     # E ∝ F / (√R δ^{3/2}), so the ratio is 1e9 / 1e3^{3/2}.
     ratio = records[("mm", "N")]["E"] / records[("um", "nN")]["E"]
     assert ratio == pytest.approx(1e9 / 1e3**1.5, rel=1e-9)
+
+
+def test_a_curve_without_contact_is_the_same_error_at_every_scale():
+    # The JPK curve's baseline only (everything before contact): noise, no rise.
+    travel, force, _model = _afm_curve()
+    flat = travel < 4.0e-6
+    messages = set()
+    for length, force_unit in itertools.product(FACTORS, FACTORS):
+        with pytest.raises(FitError) as info:
+            fit_hertz(
+                travel[flat] * length,
+                force[flat] * force_unit,
+                geometry="sphere-on-flat",
+                radius=10e-6 * length,
+                nu=0.5,
+            )
+        messages.add(str(info.value))
+    assert messages == {"the force never rises above the baseline: the curve never makes contact"}
