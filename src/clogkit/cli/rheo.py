@@ -373,7 +373,10 @@ def _hertz_afm(
             )
         return [record]
 
-    table = fit_afm_curves(curves, **options)
+    from clogkit.progress import Progress
+
+    with Progress(len(curves), desc="curves", unit="curve", enabled=not as_json) as bar:
+        table = fit_afm_curves(curves, progress=lambda _done, _total: bar.update(1), **options)
     fitted = table[table["E"].notna()]
     if fitted.empty:
         raise FitError(

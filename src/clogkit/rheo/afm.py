@@ -27,6 +27,8 @@ curve in nN and µm fits exactly as the same curve in N and m.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import pandas as pd
 
@@ -172,12 +174,19 @@ def fit_afm_curve(
 
 
 def fit_afm_curves(
-    curves: list[pd.DataFrame], *, nu: float, radius: float, **options
+    curves: list[pd.DataFrame],
+    *,
+    nu: float,
+    radius: float,
+    progress: Callable[[int, int], None] | None = None,
+    **options,
 ) -> pd.DataFrame:
     """E of every curve of an AFM file (a single curve or a force map).
 
     A curve that cannot be fitted (never makes contact, too few points) gets NaN values
-    and its one-line reason in ``error``; the others are still fitted.
+    and its one-line reason in ``error``; the others are still fitted. ``progress``, if
+    given, is called as ``progress(done, total)`` after each curve; the other options go
+    to :func:`fit_afm_curve`.
 
     Returns
     -------
@@ -216,6 +225,8 @@ def fit_afm_curves(
                 rms_residual=fit.rms_residual,
             )
         rows.append(row)
+        if progress is not None:
+            progress(len(rows), len(curves))
     return pd.DataFrame(rows, columns=list(MAP_COLUMNS))
 
 
