@@ -313,6 +313,14 @@ def _si_text(value: float, unit: str, digits: int = 4) -> str:
     return f"{value / scale:.{digits}g} {label}"
 
 
+def _si_pm(value: float, error: float, unit: str) -> str:
+    """``value ± error unit`` with one SI prefix, chosen for the value."""
+    from clogkit.rheo.plots import si_scale
+
+    scale, label = si_scale([value], unit)
+    return f"{value / scale:.4g} ± {error / scale:.2g} {label}"
+
+
 def _hertz_afm(
     path: Path,
     stem: str,
@@ -366,7 +374,7 @@ def _hertz_afm(
             _emit_json(record)
         else:
             click.echo(
-                f"{path}: E = {_si_text(fit.E, 'Pa')} ± {_si_text(fit.E_err, 'Pa', 2)}, "
+                f"{path}: E = {_si_pm(fit.E, fit.E_err, 'Pa')}, "
                 f"contact at separation {_si_text(contact, 'm')}, {fit.n_points} "
                 f"approach points, max strain {fit.max_strain:.3g}, rms residual "
                 f"{_si_text(fit.rms_residual, 'N', 3)}"
