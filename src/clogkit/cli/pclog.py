@@ -132,6 +132,22 @@ def _merge(points, counts, by, ci, level):
     help="Where to write the figure (default OUT/pclog.png; without --out, only here).",
 )
 @click.option(
+    "--per-particle",
+    is_flag=True,
+    help="Also the per-particle clog rate per w/d, free of N: censored maximum likelihood "
+    "of s = n_initial - n_remaining (drained trials censored at n_initial), mean <s> with "
+    "its likelihood-ratio CI (needs n_initial, n_remaining); OUT/per_particle.csv.",
+)
+@click.option(
+    "--at-n",
+    "at_n",
+    type=int,
+    multiple=True,
+    metavar="N",
+    help="With --per-particle: P_clog predicted for trials of N particles, "
+    "1 - (1 - p)^N (repeatable). A model: test it against trials at that N.",
+)
+@click.option(
     "--json",
     "as_json",
     is_flag=True,
@@ -151,6 +167,8 @@ def command(
     errors,
     out_dir,
     figure_path,
+    per_particle,
+    at_n,
     as_json,
 ):
     """P_clog per series and w/d from TRIALS tables (or ready P_clog tables), and fits.
@@ -180,11 +198,14 @@ def command(
     )
     from clogkit.analysis.plots import plot_pclog
     from clogkit.cli.plot import save_figure
-    from clogkit.errors import FitError
+    from clogkit.errors import FitError, ParameterError
     from clogkit.io.atomic import to_jsonable
 
     by = list(by)
-    trials, counts, corrected = _read_inputs(inputs, columns=by)
+    if at_n and not per_particle:
+        raise ParameterError("--at-n predicts from the per-particle rate: add --per-particle")
+    needed = [*by, "n_initial", "n_remaining"] if per_particle else by
+    trials, counts, corrected = _read_inputs(inputs, columns=needed)
     skipped = skipped_outcomes(trials) if trials is not None else {}
     note = click.echo if not as_json else (lambda text: click.echo(text, err=True))
     for report in corrected:
@@ -203,6 +224,13 @@ def command(
     if trials is not None:
         points = pclog_table(trials, by=by, bins=bins, bin_width=bin_width, ci=ci, level=level)
     pclog = _merge(points, counts, by, ci, level)
+    rates = None
+    if per_particle:
+        from clogkit.analysis.survival import per_particle_table
+
+        if trials is None:
+            raise ParameterError("--per-particle needs per-trial tables (n_initial, n_remaining)")
+        rates = per_particle_table(trials, by=by, at_n=at_n, level=level)
 
     methods = ["ls", "mle"] if method == "both" else [method]
     fit_tables, failures = [], []
@@ -256,6 +284,12 @@ def command(
             written.append(
                 tables.write_table(fits, out / "fits.csv", kind="fits", parameters=parameters)
             )
+        if rates is not None:
+            written.append(
+                tables.write_table(
+                    rates, out / "per_particle.csv", parameters={**parameters, "at_n": at_n}
+                )
+            )
     figure = Path(figure_path) if figure_path else None
     if figure is None and out_dir is not None:
         figure = Path(out_dir) / "pclog.png"
@@ -269,11 +303,11 @@ def command(
     for name, condition, reason in failures:
         label = series_label(condition) or "all trials"
         click.echo(f"clogkit pclog: {name} fit of {label} not done: {reason}", err=True)
-    if fits is None:
+    if fits is None and rates is None:
         raise FitError("no series could be fitted (" + "; ".join(r for _, _, r in failures) + ")")
 
-    series_columns = [c for c in fits.columns if c not in FIT_COLUMNS]
-    for _, row in fits.iterrows():
+    series_columns = [c for c in fits.columns if c not in FIT_COLUMNS] if fits is not None else []
+    for _, row in fits.iterrows() if fits is not None else ():
         if as_json:
             record = {c: row[c] for c in series_columns}
             record.update({c: row[c] for c in JSON_FIT_COLUMNS})
@@ -287,6 +321,32 @@ def command(
                 f" ({ci_text}; {row['n_points']} points, {row['n_trials']} trials)"
                 + (f"; note: {row['message']}" if row["message"] else "")
             )
+    if rates is not None:
+        _print_rates(rates, by, at_n, as_json)
+
+
+def _print_rates(rates, by, at_n, as_json) -> None:
+    """One line (or JSON record) per series and w/d of the per-particle measure."""
+    from clogkit.analysis.pclog import series_label
+    from clogkit.io.atomic import to_jsonable
+
+    for _, row in rates.iterrows():
+        if as_json:
+            record = {"measure": "per_particle", **row.to_dict()}
+            click.echo(json.dumps(to_jsonable(record)))
+            continue
+        label = series_label({c: row[c] for c in by})
+        text = (
+            f"{label + ', ' if label else ''}w/d = {row['w_over_d']:.4g}: per particle "
+            f"<s> = {row['mean_s']:.4g} [{row['mean_s_lo']:.4g}, {row['mean_s_hi']:.4g}] "
+            f"({row['n_clogged']} of {row['n_trials']} clogged, {row['exposure']:.0f} passed)"
+        )
+        for n in at_n:
+            text += (
+                f"; P_clog(N={n}) = {row[f'p_clog_n{n}']:.3g} "
+                f"[{row[f'p_clog_n{n}_lo']:.3g}, {row[f'p_clog_n{n}_hi']:.3g}]"
+            )
+        click.echo(text)
 
 
 def _warn_unconverged(trials) -> None:
