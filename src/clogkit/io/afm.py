@@ -109,8 +109,11 @@ def is_afm_file(path: str | os.PathLike) -> bool:
     if suffix == ".csv":
         # afmformats' AFM Workshop recipe takes any .csv; the instrument's files open
         # with this title line.
-        with open(path, "rb") as handle:
-            head = handle.read(256).decode("latin-1")
+        try:
+            with open(path, "rb") as handle:
+                head = handle.read(256).decode("latin-1")
+        except OSError:
+            return False
         return head.lstrip("\ufeff\r\n ").startswith("Force-Distance Curve")
     import afmformats.formats
 
@@ -126,7 +129,13 @@ def is_afm_file(path: str | os.PathLike) -> bool:
 
 def _check_zip(path: Path) -> None:
     if not zipfile.is_zipfile(path):
-        if _suffix(path) in (".jpk-force", ".jpk-force-map", ".jpk-qi-data", ".zip"):
+        if _suffix(path) in (
+            ".jpk-force",
+            ".jpk-force-map",
+            ".jpk-qi-data",
+            ".jpk-qi-series",
+            ".zip",
+        ):
             raise InputError(path, "not a ZIP archive, so not a JPK or AFM Workshop map file")
         return
     try:
