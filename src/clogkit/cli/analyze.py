@@ -98,6 +98,31 @@ def command(
             f"{len(table)} trial(s) from {table['source'].nunique()} file(s) "
             f"-> {Path(out_dir) / 'trials.csv'}"
         )
+    if table is not None:
+        _check_corrections(out_dir)
     failed = len(failures)
     if failed:
         raise click.exceptions.Exit(2)
+
+
+def _check_corrections(out_dir) -> None:
+    """The corrections.csv of OUT is never rewritten; say that it is kept, and whether its
+    rows still match the new trials.csv (a note, as the analysis itself succeeded)."""
+    from clogkit.corrections import corrections_path, read_trials
+    from clogkit.errors import ClogkitError
+    from clogkit.progress import logger
+
+    if not corrections_path(out_dir).is_file():
+        return
+    try:
+        _, report = read_trials(out_dir)
+    except ClogkitError as error:
+        logger.warning("%s (kept as it is; fix that row with clogkit review or by hand)", error)
+        return
+    logger.warning(
+        "%s kept: %d correction(s), changing %d trial row(s); clogkit pclog and clogkit "
+        "report apply it",
+        report.path,
+        report.n_corrections,
+        report.rows_changed,
+    )

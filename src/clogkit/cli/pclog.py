@@ -205,7 +205,10 @@ def command(
     if at_n and not per_particle:
         raise ParameterError("--at-n predicts from the per-particle rate: add --per-particle")
     needed = [*by, "n_initial", "n_remaining"] if per_particle else by
-    trials, counts, corrected = _read_inputs(inputs, columns=needed)
+    from clogkit.progress import stage
+
+    with stage("pclog: read inputs and corrections"):
+        trials, counts, corrected = _read_inputs(inputs, columns=needed)
     skipped = skipped_outcomes(trials) if trials is not None else {}
     note = click.echo if not as_json else (lambda text: click.echo(text, err=True))
     for report in corrected:
@@ -240,15 +243,16 @@ def command(
             # Likelihood of the trials at their own w/d, not at bin centres.
             exact = pclog_table(trials, by=by, bins="exact", ci=ci, level=level)
             fit_points = _merge(exact, counts, by, ci, level)
-        fits, failed = fit_pclog(
-            fit_points,
-            by=by,
-            method=name,
-            level=level,
-            ci=fit_ci if name == "mle" else None,
-            n_boot=n_boot,
-            seed=seed,
-        )
+        with stage(f"pclog: {name} fits"):
+            fits, failed = fit_pclog(
+                fit_points,
+                by=by,
+                method=name,
+                level=level,
+                ci=fit_ci if name == "mle" else None,
+                n_boot=n_boot,
+                seed=seed,
+            )
         fit_tables.append(fits)
         failures += [(name, condition, reason) for condition, reason in failed]
 

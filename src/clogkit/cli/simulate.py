@@ -86,7 +86,8 @@ def command(
     """Simulate one hopper run of the bubble model and report how it ended.
 
     Prints a one-line summary (or, with --json, the trial row as JSON) on stdout; a
-    progress bar goes to stderr when it is a terminal.
+    progress bar goes to stderr when it is a terminal, and a line a minute (simulated
+    time, droplets left) when it is a log file.
     """
     import json
 
@@ -112,7 +113,15 @@ def command(
         stop=stop,
         trajectory_every=every if trajectory else None,
     )
-    result = run_simulation(params, progress=True)
+    from clogkit.progress import Progress
+
+    # a bar in a terminal; in a log file a line a minute: simulated time, droplets left
+    with Progress(params.n, desc="simulate", unit="droplet", estimate=False) as bar:
+
+        def advance(t, n_left):
+            bar.update(params.n - n_left - bar.done, t=f"{t:.6g}", left=n_left)
+
+        result = run_simulation(params, on_progress=advance)
     if out_dir is not None:
         result.write(out_dir)
     row = result.trial_row

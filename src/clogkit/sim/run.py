@@ -474,7 +474,11 @@ class _Walls:
 
 
 def run_simulation(
-    params: SimParams, *, progress: bool = False, _without_walls: tuple[str, ...] = ()
+    params: SimParams,
+    *,
+    progress: bool = False,
+    on_progress=None,
+    _without_walls: tuple[str, ...] = (),
 ) -> SimResult:
     """Run one bubble-model hopper simulation with the paper's protocol.
 
@@ -484,6 +488,10 @@ def run_simulation(
     progress : bool
         Show a progress bar on stderr (droplets drained; off when stderr is not a
         terminal).
+    on_progress : callable, optional
+        ``on_progress(t, n_left)`` after every chunk of steps of the draining phase:
+        the simulated time and the droplets still in the hopper (for progress lines in
+        a log file, see :class:`clogkit.progress.Progress`).
     _without_walls : tuple of str
         Test hook: these segments of the hopper (``"left_wall"``, ...) exert no force,
         while the invariants are still checked against the whole chamber; a run with a
@@ -592,6 +600,8 @@ def run_simulation(
             bar.update(n_left - now_left)
             n_left = now_left
             bar.set_postfix(t=f"{step * dt:.4g}", refresh=False)
+            if on_progress is not None:
+                on_progress(step * dt, n_left)
             if traj_every and step % traj_every == 0:
                 frames.append(_snapshot(state, step * dt))
                 last_frame_step = step
