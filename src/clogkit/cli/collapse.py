@@ -16,9 +16,18 @@ def _load(path, *, kind, by, method, n_boot, seed, convention, hertz):
 
     path = Path(path)
     table_path = path / "trials.csv" if path.is_dir() else path
-    if path.is_dir() and not table_path.exists():
-        raise InputError(path, "a folder without trials.csv: not a sweep folder")
-    df = tables.read_table(table_path)
+    if path.is_dir():
+        from clogkit.sim.sweep import LOG_FILE, load_done
+
+        if (path / LOG_FILE).exists():
+            # a running sweep: trials.csv and its results log, each run once
+            df = load_done(path)
+        elif table_path.exists():
+            df = tables.read_table(table_path)
+        else:
+            raise InputError(path, "a folder without trials.csv: not a sweep folder")
+    else:
+        df = tables.read_table(table_path)
     if "outcome" not in df.columns and "clogged" not in df.columns:
         # a fits table, taken as it is (e.g. fits.csv of clogkit pclog)
         tables.validate(df, "fits", name=str(table_path))
