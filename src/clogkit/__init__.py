@@ -14,20 +14,27 @@ none of numba, Dask, OpenCV or matplotlib:
 
 ==================  ==============================================================
 videos              :func:`open_video`, :func:`discover_sources`
-video analysis      :func:`locate`, :class:`Detector`, :func:`link`,
-                    :func:`analyze_paths`, :class:`AnalyzeOptions`, :func:`run_batch`
+video analysis      :func:`locate`, :func:`size_summary`, :class:`Detector`,
+                    :func:`link`, :func:`analyze_paths`, :class:`AnalyzeOptions`,
+                    :func:`run_batch`
 geometry            :class:`Hopper`, :class:`PixelFrame`, :func:`find_arch`
 simulation          :class:`SimParams`, :func:`run_simulation`, :func:`load_run`,
                     :class:`SweepSpec`, :func:`run_sweep`, :class:`RenderOptions`,
-                    :func:`render_frames`
+                    :func:`render_frames`, :func:`frame_times`
 clogging statistics :func:`pclog_table`, :func:`pclog_from_counts`, :func:`fit_pclog`,
-                    :func:`plot_pclog`, :func:`plot_collapse`,
                     :func:`hertz_delta_over_d`, :func:`with_delta_over_d`
-rheometer           :func:`read_rheometer`, :func:`fit_hertz`, :func:`fit_hertz_table`,
+rheometer           :func:`read_rheometer`, :func:`read_strain_table`,
+                    :func:`detect_layout`, :func:`fit_hertz`, :func:`fit_hertz_table`,
+                    :func:`compression_curve`, :func:`hertz_plateau`,
                     :func:`fit_poisson_table`, :func:`fit_friction_table`,
                     :func:`summarize`
+figures             :func:`plot_pclog`, :func:`plot_collapse`, :func:`plot_speeds`,
+                    :func:`plot_contact_forces`, :func:`plot_hertz_fit`,
+                    :func:`plot_plateau`, :func:`plot_poisson_fit`,
+                    :func:`plot_friction_fit` (each returns a matplotlib Axes)
 tables              :func:`read_table`, :func:`write_table`
-review              :func:`read_corrections`, :func:`apply_corrections`,
+review              :func:`read_trials` (trials with their corrections),
+                    :func:`read_corrections`, :func:`apply_corrections`,
                     :func:`write_report`
 sample data         :mod:`clogkit.data` (``ck.data.video_path("hydrogel_clogged")``)
 ==================  ==============================================================
@@ -44,7 +51,7 @@ from clogkit.errors import ClogkitError
 #: Module (relative to clogkit) -> the public names it defines (one place per concept).
 _NAMES = {
     "io.video": ["open_video", "discover_sources"],
-    "vision.detect": ["locate", "Detector"],
+    "vision.detect": ["locate", "Detector", "size_summary"],
     "vision.track": ["link"],
     "vision.analyze": ["analyze_paths", "AnalyzeOptions", "run_batch"],
     "hopper": ["Hopper", "PixelFrame"],
@@ -52,17 +59,18 @@ _NAMES = {
     "sim.model": ["SimParams"],
     "sim.run": ["run_simulation", "load_run"],
     "sim.sweep": ["SweepSpec", "run_sweep"],
-    "sim.render": ["RenderOptions", "render_frames"],
+    "sim.render": ["RenderOptions", "render_frames", "frame_times"],
     "analysis.pclog": ["pclog_table", "pclog_from_counts", "fit_pclog"],
-    "analysis.plots": ["plot_pclog", "plot_collapse"],
+    "analysis.plots": ["plot_pclog", "plot_collapse", "plot_speeds", "plot_contact_forces"],
     "analysis.softness": ["hertz_delta_over_d", "with_delta_over_d"],
-    "io.rheometer": ["read_rheometer"],
-    "rheo.hertz": ["fit_hertz", "fit_hertz_table"],
+    "io.rheometer": ["read_rheometer", "read_strain_table", "detect_layout"],
+    "rheo.hertz": ["fit_hertz", "fit_hertz_table", "compression_curve", "hertz_plateau"],
+    "rheo.plots": ["plot_hertz_fit", "plot_plateau", "plot_poisson_fit", "plot_friction_fit"],
     "rheo.poisson": ["fit_poisson_table"],
     "rheo.friction": ["fit_friction_table"],
     "rheo.repeats": ["summarize"],
     "tables": ["read_table", "write_table"],
-    "corrections": ["read_corrections", "apply_corrections"],
+    "corrections": ["read_trials", "read_corrections", "apply_corrections"],
     "report": ["write_report"],
 }
 
