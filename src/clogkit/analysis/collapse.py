@@ -16,8 +16,9 @@ with its spread on the x axis:
 :func:`clogkit.analysis.plots.plot_collapse` draws and ``clogkit collapse`` writes.
 
 Columns: ``origin`` (``clogkit``: fitted here from trials; ``fits table``: a fits table
-given as input; ``quoted``: published fits shown for comparison, e.g. the paper's), ``kind`` (simulation | experiment), ``source`` (the folder or file the
-point came from), the series columns (``g_over_f0``, ``tilt_deg``, ...), ``delta_over_d,
+given as input; ``quoted``: published fits shown for comparison, e.g. the paper's),
+``kind`` (simulation | experiment), ``source`` (the folder or file the point came
+from), the series columns (``g_over_f0``, ``tilt_deg``, ...), ``delta_over_d,
 delta_over_d_lo, delta_over_d_hi``, ``softness`` (the rule that gave δ/d), ``a, a_lo,
 a_hi, b, b_lo, b_hi, method``, ``ci_level``, ``n_trials``.
 """
