@@ -223,3 +223,103 @@ def test_corrections_are_per_trials_csv_only(tmp_path):
     shutil.copy(path, folder / "other_trials.csv")
     assert read_trials(folder / "other_trials.csv")[1].path is None
     assert read_trials(folder)[1].rows_changed == 1
+
+
+def _sim_trials(folder):
+    """Bubble-model trials of one g/F0 at five w/d, clogging less as w/d grows."""
+    rows = []
+    for w, n_clog in ((1.4, 9), (1.6, 7), (1.8, 4), (2.0, 2), (2.2, 1)):
+        for k in range(10):
+            outcome = "clogged" if k < n_clog else "drained"
+            rows.append(
+                {
+                    "trial": f"w{w}-r{k}",
+                    "source": "bubble-model",
+                    "kind": "simulation",
+                    "material": "bubble-model",
+                    "outcome": outcome,
+                    "n_initial": 200,
+                    "n_remaining": 50 if outcome == "clogged" else 0,
+                    "clogged": outcome == "clogged",
+                    "arch_size": 3 if outcome == "clogged" else 0,
+                    "t_end": 100.0,
+                    "d": 2.0,
+                    "d_std": 0.2,
+                    "w": 2.0 * w,
+                    "w_over_d": w,
+                    "hopper_angle_deg": 34.0,
+                    "length_unit": "R",
+                    "g_over_f0": 0.01,
+                    "f0": 1.0,
+                }
+            )
+    folder.mkdir(parents=True, exist_ok=True)
+    return tables.write_table(pd.DataFrame(rows), folder / "trials.csv", kind="trials")
+
+
+def test_collapse_applies_corrections_and_flags_stale_fits(tmp_path, capsys):
+    folder = tmp_path / "sweep"
+    _sim_trials(folder)
+    common = ["--n-boot", "50"]
+    assert (
+        main(
+            [
+                "collapse",
+                "--simulations",
+                str(folder),
+                "--out",
+                str(tmp_path / "a.png"),
+                "--table",
+                str(tmp_path / "a.csv"),
+                *common,
+            ]
+        )
+        == 0
+    )
+    before = tables.read_table(tmp_path / "a.csv")["a"].item()
+    assert (
+        main(
+            [
+                "pclog",
+                str(folder / "trials.csv"),
+                "--by",
+                "g_over_f0",
+                "--out",
+                str(tmp_path / "fits"),
+                *common,
+            ]
+        )
+        == 0
+    )
+    for k in range(7, 10):  # three drained runs at w/d = 2.2 judged clogged
+        add_corrections(folder, f"w2.2-r{k}", {"outcome": "clogged"}, reason="arch by eye")
+    capsys.readouterr()
+    assert (
+        main(
+            [
+                "collapse",
+                "--simulations",
+                str(folder),
+                "--out",
+                str(tmp_path / "b.png"),
+                "--table",
+                str(tmp_path / "b.csv"),
+                *common,
+            ]
+        )
+        == 0
+    )
+    out = capsys.readouterr().out
+    assert "3 correction(s) applied, 3 trial row(s) changed" in out
+    after = tables.read_table(tmp_path / "b.csv")["a"].item()
+    assert after > before  # more clogs at the widest exit move the centre out
+    (record,) = tables.read_provenance(tmp_path / "b.csv")["parameters"]["corrections"]
+    assert record["rows_changed"] == 3
+    # fits made before the corrections: collapse says they are stale
+    fits = tmp_path / "fits" / "fits.csv"
+    assert (
+        main(["collapse", "--simulations", str(fits), "--out", str(tmp_path / "c.png"), *common])
+        == 0
+    )
+    err = capsys.readouterr().err
+    assert "clogkit: note: " in err and "was written after it; rerun clogkit pclog" in err

@@ -467,3 +467,45 @@ def add_corrections(
     report.path = fix_path
     report.sha256 = hashlib.sha256(fix_path.read_bytes()).hexdigest()
     return fix_path, report
+
+
+def upstream(path: str | os.PathLike) -> tuple[list[dict], list[str]]:
+    """The corrections recorded in the provenance of a table made from trials tables
+    (``fits.csv`` or ``pclog.csv`` of ``clogkit pclog``), and a note for each trials table
+    it names whose ``corrections.csv`` has changed since (added, edited or removed).
+
+    Returns
+    -------
+    records : list of dict
+        :meth:`CorrectionReport.record` of every corrections file that was applied.
+    notes : list of str
+        One line per stale input (empty when the table is up to date, or when its inputs
+        cannot be found from here).
+    """
+    from clogkit.tables import read_provenance
+
+    try:
+        meta = read_provenance(path) or {}
+    except Exception:  # no or unreadable provenance: nothing is known
+        return [], []
+    parameters = meta.get("parameters") or {}
+    records = [r for r in parameters.get("corrections") or [] if isinstance(r, dict)]
+    applied = {r.get("file"): r.get("sha256") for r in records}
+    notes = []
+    for source in parameters.get("inputs") or []:
+        source = Path(str(source))
+        if source.name != TRIALS_FILE or not source.is_file():
+            continue
+        fix = corrections_path(source)
+        now = hashlib.sha256(fix.read_bytes()).hexdigest() if fix.is_file() else None
+        before = applied.get(str(fix))
+        if now == before:
+            continue
+        if before is None:
+            what = f"{fix} was written after it"
+        elif now is None:
+            what = f"{fix} was removed since"
+        else:
+            what = f"{fix} changed since"
+        notes.append(f"{path} was made from {source}, but {what}; rerun clogkit pclog")
+    return records, notes

@@ -5,8 +5,13 @@ from __future__ import annotations
 import click
 
 
-def _load(path, *, kind, by, method, n_boot, seed, convention, hertz):
-    """Collapse points of one input: a sweep folder, a per-trial table or a fits table."""
+def _load(path, *, kind, by, method, n_boot, seed, convention, hertz, corrections):
+    """Collapse points of one input: a sweep folder, a per-trial table or a fits table.
+
+    A trials.csv gets the corrections.csv beside it applied; the record of what was
+    applied (or, for a fits table, recorded in its provenance) is appended to
+    ``corrections``.
+    """
     from pathlib import Path
 
     from clogkit import tables
@@ -28,9 +33,16 @@ def _load(path, *, kind, by, method, n_boot, seed, convention, hertz):
             raise InputError(path, "a folder without trials.csv: not a sweep folder")
     else:
         df = tables.read_table(table_path)
+    from clogkit.corrections import apply_beside, upstream
+    from clogkit.progress import logger
+
     if "outcome" not in df.columns and "clogged" not in df.columns:
         # a fits table, taken as it is (e.g. fits.csv of clogkit pclog)
         tables.validate(df, "fits", name=str(table_path))
+        records, stale = upstream(table_path)
+        corrections.extend({**r, "via": str(table_path)} for r in records)
+        for line in stale:
+            logger.warning("%s", line)
         return collapse_points(
             df,
             kind=kind,
@@ -45,6 +57,10 @@ def _load(path, *, kind, by, method, n_boot, seed, convention, hertz):
         series = list(by)
     else:
         series = [c for c in ("tilt_deg", "delta_over_d") if c in df.columns][:1]
+    df, report = apply_beside(table_path, df)  # the corrections.csv beside trials.csv
+    if report.path is not None:
+        click.echo(report.summary())
+        corrections.append(report.record())
     trials = outcome_trials(df, columns=series, name=str(table_path))
     points = pclog_table(trials, by=series, bins="exact", name=str(table_path))
     fits, failures = fit_pclog(points, by=series, method=method, n_boot=n_boot, seed=seed)
@@ -210,7 +226,15 @@ def command(
             "density": parse_quantity(density, "density", default_unit="kg/m3"),
             "g0": parse_quantity(g0, "acceleration"),
         }
-    options = dict(method=method, n_boot=n_boot, seed=seed, convention=convention, hertz=hertz)
+    applied = []  # what each corrections.csv changed, for the provenance
+    options = dict(
+        method=method,
+        n_boot=n_boot,
+        seed=seed,
+        convention=convention,
+        hertz=hertz,
+        corrections=applied,
+    )
     sims = [_load(p, kind="simulation", by=(), **options) for p in simulation_paths]
     exps = [_load(p, kind="experiment", by=by, **options) for p in experiment_paths]
     quoted = [_quoted(p, convention) for p in paper_paths]
@@ -262,6 +286,7 @@ def command(
                 "hertz": hertz,
                 "n_boot": n_boot,
                 "seed": seed,
+                "corrections": applied,
             },
         )
         click.echo(f"wrote {table_path}")
