@@ -408,7 +408,17 @@ def write_report(
     out = Path(out) if out is not None else folder / REPORT_FILE
     kind = _folder_kind(folder)
     with stage("report: read trials and corrections"):
-        trials, corrections = read_trials(folder)
+        if kind == "sweep":
+            # a running sweep keeps its newest rows in a results log beside trials.csv
+            from clogkit.corrections import apply_beside
+            from clogkit.sim.sweep import load_done
+
+            done = load_done(folder)
+            if done.empty:
+                raise InputError(folder / "trials.csv", "the sweep has no finished run yet")
+            trials, corrections = apply_beside(folder / "trials.csv", done)
+        else:
+            trials, corrections = read_trials(folder)
         trials = trials.reset_index(drop=True)
     with stage("report: doubt scores"):
         doubt = doubt_scores(trials, folder if kind == "analysis" else None)
