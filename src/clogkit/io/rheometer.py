@@ -502,8 +502,11 @@ def read_rheometer(
 
     Examples
     --------
-    >>> table = read_rheometer("squeeze.csv", require=("normal_force", "gap"))  # doctest: +SKIP
-    >>> table[["gap", "normal_force"]].head()  # doctest: +SKIP
+    >>> import clogkit as ck
+    >>> bead = ck.data.rheometer_files("hertz")[3]  # generic CSV, units in the header
+    >>> table = read_rheometer(bead, require=("normal_force", "gap"))
+    >>> list(table.columns), len(table), float(table["gap"].iloc[0])  # SI units: m
+    (['time', 'gap', 'normal_force', 'step', 'step_index'], 600, 0.0136)
     """
     path = Path(path)
     if not path.is_file():
