@@ -246,9 +246,11 @@ def open_video(path: str | os.PathLike, *, allow_truncated: bool = False) -> Fra
 
     Examples
     --------
-    >>> with open_video("trial01.avi") as frames:  # doctest: +SKIP
+    >>> import clogkit as ck
+    >>> with open_video(ck.data.video_path("hydrogel_clogged")) as frames:
     ...     print(len(frames), frames.frame_shape, frames.is_color)
     ...     first = frames[0]
+    60 (424, 462) True
     """
     path = Path(path)
     if not path.exists():
