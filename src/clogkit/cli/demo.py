@@ -33,14 +33,23 @@ import click
 def command(out_dir, sample_dir, workers):
     """Analyse the sample videos, fit P_clog, the rheometer files and δ/d, and draw the
     collapse plot; print a summary and the path of every table and figure written."""
-    from clogkit.demo import run_demo
+    import time
 
-    result = run_demo(
-        out_dir,
-        sample_dir=sample_dir,
-        workers=workers,
-        echo=lambda line: click.echo(line, err=True),
-    )
+    from clogkit.demo import run_demo
+    from clogkit.progress import logger
+
+    stage = {}  # the step in progress and when it began (-v: the time of each)
+
+    def say(line=None):
+        now = time.perf_counter()
+        if stage:
+            logger.debug("time: demo %s %.2f s", stage["name"], now - stage["start"])
+        if line is not None:
+            stage.update(name=line.rstrip(" ."), start=now)
+            logger.info("%s", line)  # progress: -q silences it
+
+    result = run_demo(out_dir, sample_dir=sample_dir, workers=workers, echo=say)
+    say()
     click.echo("clogkit demo on the bundled sample data")
     for line in result.summary:
         click.echo(f"  {line}")
