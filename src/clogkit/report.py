@@ -55,7 +55,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from clogkit.errors import ClogkitError, InputError
+from clogkit.errors import ClogkitError, InputError, ParameterError
 
 REPORT_FILE = "report.html"
 #: Standard error of w/d that counts as fully doubtful (half the paper's narrowest b).
@@ -404,7 +404,7 @@ def write_report(
     if not folder.is_dir():
         raise InputError(folder, "not a folder (give an analysis or sweep output folder)")
     if top < 0:
-        raise InputError(folder, f"--top must be >= 0, got {top}")
+        raise ParameterError(f"--top must be >= 0, got {top}")
     out = Path(out) if out is not None else folder / REPORT_FILE
     kind = _folder_kind(folder)
     with stage("report: read trials and corrections"):
