@@ -6,7 +6,14 @@ the same frames and their accuracies: recall, precision, median centre error (in
 diameters), mean-diameter error (clogkit only: trackpy gives no radius) and the fraction
 of correct frame-to-frame links.
 
-Run: ``python benchmarks/bench_detection.py [--frames 12]``
+A second part (issue #13) times single-image detection on a synthetic (clearly labelled)
+21-megapixel photograph, 5616x3744 px, of ~300 polydisperse disks (d 150-250 px, bright on
+a darker, unevenly lit background, noise, blur): megapixels per second (one core) of
+clogkit's ``auto`` look (no hint, and with the true diameter range) and of OpenCV's
+``HoughCircles`` given the true radius range, with both accuracies from
+:func:`clogkit.vision.scoring.match_detections`.
+
+Run: ``python benchmarks/bench_detection.py [--frames 12] [--skip-video] [--skip-large]``
 """
 
 from __future__ import annotations
@@ -135,15 +142,113 @@ def run_trackpy(frames, diameter):
     return tracks, time.perf_counter() - t0
 
 
+def large_frame(seed: int = 0, shape=(3744, 5616), d_range=(150.0, 250.0)):
+    """Synthetic 21 MP photograph of non-overlapping disks and its truth (x, y, r px)."""
+    import cv2
+
+    rng = np.random.default_rng(seed)
+    h, w = shape
+    xs, ys, rs = [], [], []
+    for _ in range(20000):
+        r = rng.uniform(*d_range) / 2.0
+        x, y = rng.uniform(-0.3 * r, w + 0.3 * r), rng.uniform(-0.3 * r, h + 0.3 * r)
+        if xs:
+            dd = np.hypot(np.asarray(xs) - x, np.asarray(ys) - y) - np.asarray(rs) - r
+            if dd.min() < 4.0:
+                continue
+        xs.append(x)
+        ys.append(y)
+        rs.append(r)
+        if len(xs) >= 300:
+            break
+    yy, xx = np.mgrid[0:h:8, 0:w:8]
+    light = 1.0 + 0.25 * (xx / w) - 0.15 * ((yy - h / 2) / h) ** 2
+    light = cv2.resize(light.astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR)
+    img = np.full((h, w), 60.0, np.float32)
+    shift = 4
+    for x, y, r in zip(xs, ys, rs):
+        level = float(rng.uniform(150, 220))
+        cv2.circle(
+            img,
+            (int(round(x * 2**shift)), int(round(y * 2**shift))),
+            int(round(r * 2**shift)),
+            level,
+            -1,
+            cv2.LINE_AA,
+            shift,
+        )
+    img = cv2.GaussianBlur(img * light, (0, 0), 1.5)
+    img += rng.normal(0, 6.0, img.shape).astype(np.float32)
+    truth = pd.DataFrame({"x": xs, "y": ys, "r": rs})
+    return np.clip(img, 0, 255).astype(np.uint8), truth
+
+
+def run_large():
+    import cv2
+
+    from clogkit.vision.detect import locate
+    from clogkit.vision.scoring import match_detections, summary_line
+
+    img, truth = large_frame()
+    mp = img.size / 1e6
+    d_lo, d_hi = 150.0, 250.0
+    print(
+        f"\nsynthetic photograph {img.shape[1]}x{img.shape[0]} ({mp:.1f} MP), {len(truth)} disks"
+    )
+    rows = []
+    for name, kwargs in (
+        ("clogkit auto", {}),
+        ("clogkit auto, d 150-250", {"diameter": (d_lo, d_hi)}),
+    ):
+        t0 = time.perf_counter()
+        found = locate(img, **kwargs)
+        dt = time.perf_counter() - t0
+        rows.append((name, dt, match_detections(found, truth, img.shape)))
+    t0 = time.perf_counter()
+    circles = cv2.HoughCircles(
+        img,
+        cv2.HOUGH_GRADIENT,
+        dp=1,
+        minDist=d_lo / 2,
+        param1=100,
+        param2=30,
+        minRadius=int(d_lo / 2),
+        maxRadius=int(d_hi / 2),
+    )
+    dt = time.perf_counter() - t0
+    c = np.zeros((0, 3)) if circles is None else circles[0]
+    h, w = img.shape
+    hough = pd.DataFrame({"x": c[:, 0], "y": c[:, 1], "r": c[:, 2]})
+    hough["edge"] = (
+        (hough.x - hough.r < 0)
+        | (hough.y - hough.r < 0)
+        | (hough.x + hough.r > w - 1)
+        | (hough.y + hough.r > h - 1)
+    )
+    rows.append(("cv2.HoughCircles, r 75-125", dt, match_detections(hough, truth, img.shape)))
+    for name, dt, sc in rows:
+        print(f"{name:28s}: {mp / dt:6.2f} MP/s ({dt:.1f} s)  " + summary_line("", sc)[2:])
+    print(f"speed ratio clogkit auto / HoughCircles: {rows[2][1] / rows[0][1]:.2f}")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=12)
+    parser.add_argument("--skip-video", action="store_true")
+    parser.add_argument("--skip-large", action="store_true")
     args = parser.parse_args()
     os.environ.setdefault("NUMBA_NUM_THREADS", "1")
     import cv2
 
     cv2.setNumThreads(1)
-    frames, truth, _ = make_frames(args.frames)
+    if not args.skip_video:
+        run_video(args.frames)
+    if not args.skip_large:
+        run_large()
+
+
+def run_video(n_frames):
+    frames, truth, _ = make_frames(n_frames)
     d = 2 * truth["r"].mean()
     print(
         f"{len(frames)} frames 1024x1024, {len(truth) // len(frames)} particles per frame "

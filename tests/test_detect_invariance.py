@@ -73,15 +73,14 @@ def test_quadrant_crops_find_the_same_particles(image):
     assert n_inside >= 10
     # found in both with the same radius (within 2 %)
     print(f"{image}: {agree} of {n_inside}")
-    # coins: 25 of 25; pegs2 disks: 31 of 32 (0.97, reached, not the target 0.98)
-    assert agree / n_inside >= (0.98 if image == "coins" else 0.96)
+    # measured: coins 25 of 25, pegs2 disks 32 of 32
+    assert agree / n_inside >= 0.98
 
 
 @pytest.mark.parametrize("scale", [0.5, 0.25])
 def test_downscaled_frame_finds_the_same_particles(scale):
     """The pegs2 photograph (disks 104/146 px) at 0.5x and 0.25x: the same disks, radii
-    within 2 % once scaled (target met at 0.5x; at 0.25x 79 % of the disks agree within
-    2 %: reached, not the target)."""
+    within 2 % once scaled."""
     import cv2
 
     img = _pegs2()
@@ -92,8 +91,7 @@ def test_downscaled_frame_finds_the_same_particles(scale):
     _, ratio = _pairs(big, sub, scale=scale)
     agree = np.sum(np.abs(ratio - 1) <= 0.02) / len(big[~big["edge"]])
     print(f"{scale}x: {agree:.3f} of the disks found with radius within 2 %")
-    # 0.25x (disks r 13-18 px): 0.79 reached, not the target (0.98)
-    assert agree >= (0.98 if scale == 0.5 else 0.75)
+    assert agree >= 0.98  # measured 1.000 at both scales
 
 
 def test_noise_gives_no_particles():
@@ -123,7 +121,7 @@ def test_empty_chamber_gives_no_particles():
 @pytest.mark.parametrize(
     ("texture", "limit"),
     # reached, not the target (<= 1 per MP = 0 in these 0.26 MP images): brick 3,
-    # grass 41, gravel 173 detections (gravel's stones are round blobs)
+    # grass 40, gravel 167 detections (gravel's stones are round blobs)
     [("brick", 4), ("grass", 45), ("gravel", 180)],
 )
 def test_textures_give_few_particles(texture, limit):

@@ -82,11 +82,10 @@ def _maxima_3d(layers: np.ndarray, threshold: np.ndarray):
     import cv2
 
     kernel = np.ones((3, 3), np.uint8)
-    dil = np.stack([cv2.dilate(layer, kernel) for layer in layers])
     out = []
     for k in range(1, len(layers) - 1):
         cur = layers[k]
-        m = (cur >= dil[k]) & (cur > threshold[k])
+        m = (cur >= cv2.dilate(cur, kernel)) & (cur > threshold[k])
         m[0, :] = m[-1, :] = False
         m[:, 0] = m[:, -1] = False
         ii, jj = np.nonzero(m)
@@ -152,7 +151,18 @@ def scale_space_candidates(
         if min(img.shape) < 4 * local[-1] and rows:
             break
         layers = _octave_layers(img, local)
-        thr = n_sigmas * level_noise / (local * math.sqrt(2.0 * math.pi))
+        # blurred or compressed noise is correlated: measured on this octave's own image
+        # it is larger than white noise scaled down from full resolution would be
+        # (and once more on its halving, scaled back as white noise would be: noise blurred
+        # over more than a pixel hides from the 3x3 estimate)
+        half = cv2.resize(
+            img, (img.shape[1] // 2, img.shape[0] // 2), interpolation=cv2.INTER_AREA
+        )
+        thr = (
+            n_sigmas
+            * max(level_noise, noise_level(img), 2.0 * noise_level(half))
+            / (local * math.sqrt(2.0 * math.pi))
+        )
         kk, ii, jj = _maxima_3d(layers, thr)
         if len(kk):
             val = layers[kk, ii, jj]

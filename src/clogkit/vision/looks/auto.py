@@ -27,6 +27,9 @@ from clogkit.vision.scale_space import noise_level, scale_space_candidates
 MIN_SEEN = 0.6
 MAX_RMS = 0.06
 MIN_SNR = 6.0
+#: Floor of the circularity test, px (0: none; a floor of 0.4 px let small texture
+#: circles through on brick, grass and gravel).
+MIN_RMS_PX = 0.0
 MAX_OVERLAP = 0.5
 #: A circle enclosing passing circles that fill this fraction of its area is a cluster.
 CLUSTER_FILL = 0.4
@@ -34,12 +37,22 @@ CLUSTER_FILL = 0.4
 NEST_RATIO = 1.15
 
 
+#: Radius range searched without a hint, px: the diameters labs film, about 8 to 400 px
+#: (and at most a quarter of the frame's shorter side).
+DEFAULT_RADIUS_RANGE = (4.0, 200.0)
+
+
 def default_range(shape) -> tuple[float, float]:
-    return 4.0, max(min(shape[:2]) / 4.0, 5.0)
+    """Radius range (px) searched in a frame of ``shape`` without a diameter hint."""
+    lo, hi = DEFAULT_RADIUS_RANGE
+    return lo, max(min(hi, min(shape[:2]) / 4.0), lo + 1.0)
 
 
-def circles(channel, r_range, noise=None, signs=(1.0, -1.0), quantum=0.0):
-    """All passing circles (in the orientations ``signs``), before competition."""
+def circles(channel, r_range, noise=None, signs=(1.0, -1.0), quantum=0.0, pyramids=None):
+    """All passing circles (in the orientations ``signs``), before competition.
+
+    ``pyramids``: a dict that receives the :class:`Pyramid` of each sign (for
+    :func:`polish`)."""
     if noise is None:
         noise = noise_level(channel)
     h, w = channel.shape
@@ -49,9 +62,15 @@ def circles(channel, r_range, noise=None, signs=(1.0, -1.0), quantum=0.0):
             channel, r_range, noise=noise, polarity="bright" if sign > 0 else "dark"
         )
         pyr = Pyramid(sign * channel, 1.5 * r_range[1], quantum=quantum)
-        ev = refine_at_scale(pyr, cand["x"].to_numpy(), cand["y"].to_numpy(), cand["r"].to_numpy())
+        if pyramids is not None:
+            pyramids[sign] = pyr
+        x0, y0, r0 = (cand[c].to_numpy() for c in ("x", "y", "r"))
+        ev = refine_at_scale(pyr, x0, y0, r0)
         with np.errstate(invalid="ignore"):
-            ok = (ev["seen"] >= MIN_SEEN) & (ev["rms"] <= MAX_RMS) & (ev["snr"] >= MIN_SNR)
+            # circular: residual within MAX_RMS of the radius, or within the sub-pixel
+            # precision of an edge (MIN_RMS_PX) for small particles
+            round_ = ev["rms"] * ev["r"] <= np.maximum(MAX_RMS * ev["r"], MIN_RMS_PX)
+            ok = (ev["seen"] >= MIN_SEEN) & round_ & (ev["snr"] >= MIN_SNR)
             ok &= ev["moved"] < 0.5
             ok &= (ev["r"] >= r_range[0]) & (ev["r"] <= r_range[1])
             ok &= (ev["x"] >= -0.5) & (ev["x"] <= w - 0.5)
@@ -142,8 +161,33 @@ def compete(df: pd.DataFrame) -> pd.DataFrame:
 # ---------------------------------------------------------------------------------------
 # the look's two entry points (see clogkit.vision.looks)
 # ---------------------------------------------------------------------------------------
+def polish(pyr: Pyramid, df: pd.DataFrame) -> pd.DataFrame:
+    """Each particle refined once more from its own circle (span 0.85-1.15 r, two passes).
+
+    Near-duplicate candidates of one particle converge to circles a few per cent apart;
+    which of them wins depends on which candidates a frame happens to produce (a crop,
+    a neighbour). Refining the winner from its own circle makes the result a property of
+    the particle. Rows whose polished circle fails are kept as they were.
+    """
+    if len(df) == 0:
+        return df
+    ev = refine_at_scale(
+        pyr, df["x"].to_numpy(), df["y"].to_numpy(), df["r"].to_numpy(), span=(0.85, 1.15)
+    )
+    with np.errstate(invalid="ignore"):
+        ok = np.isfinite(ev["r"]) & (ev["seen"] >= MIN_SEEN) & (ev["moved"] < 0.1)
+    out = df.copy()
+    for k in ("x", "y", "r", "seen", "snr", "contrast", "rms"):
+        out[k] = np.where(ok, ev[k], out[k].to_numpy())
+    return out
+
+
 def _found(channel, r_range, quantum, sign, noise=None):
-    return compete(circles(channel, r_range, noise=noise, signs=(sign,), quantum=quantum))
+    pyramids = {}
+    found = compete(
+        circles(channel, r_range, noise=noise, signs=(sign,), quantum=quantum, pyramids=pyramids)
+    )
+    return polish(pyramids[sign], found)
 
 
 def calibrate(image, *, diameter=None, polarity="auto", n_rays=None):
