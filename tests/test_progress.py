@@ -67,3 +67,32 @@ def test_disabled_shows_nothing_and_odd_streams_are_not_terminals():
     closed = io.StringIO()
     closed.close()
     assert not is_terminal(closed) and not is_terminal(object())
+
+
+def test_a_batch_stopping_short_of_its_total_gets_a_last_line(monkeypatch):
+    # a run that clogs never reaches its total of droplets: the end state is still logged
+    clock = iter([0.0, 61.0, 62.0, 130.0])
+    monkeypatch.setattr(progress_module, "_now", lambda: next(clock))
+    log = io.StringIO()
+    with Progress(100, desc="simulate", unit="droplet", stream=log, estimate=False) as bar:
+        bar.update(40, left=60)
+        bar.update(10, left=50)  # within the minute: no line yet
+    assert log.getvalue().splitlines() == [
+        "simulate: 40/100 droplets, left=60, 1.0 min elapsed",
+        "simulate: 50/100 droplets, left=50, 2.2 min elapsed",
+    ]
+
+
+def test_quiet_logger_turns_progress_off(monkeypatch):
+    import logging
+
+    monkeypatch.setattr(progress_module, "LOG_EVERY_S", 0.0)
+    logger = progress_module.logger
+    monkeypatch.setattr(logger, "level", logging.ERROR)
+    assert progress_module.quiet()
+    log = io.StringIO()
+    with Progress(2, desc="sweep", unit="run", stream=log) as bar:
+        bar.update(2)
+    assert log.getvalue() == ""
+    monkeypatch.setattr(logger, "level", logging.NOTSET)  # a program that never set it
+    assert not progress_module.quiet()
