@@ -105,6 +105,7 @@ def test_analysis_report_is_self_contained_and_applies_corrections(analysis, tmp
     assert _rows(page) == list(trials["trial"])
     assert page.count('class="thumb"') == 3 and page.count('class="viewer"') == 3
     assert page.count('class="text corrected"') == 1  # the outcome cell (clogged is not shown)
+    assert 'id="corrections-table"' in page and "refill starts early" in page
     # nothing to fetch: every image inline, no URL of any scheme but data:
     sources = re.findall(r'(?:src|href)="([^"#][^"]*)"', page)
     assert sources and all(s.startswith("data:image/") for s in sources)

@@ -360,6 +360,26 @@ def _slug(trial: str, k: int) -> str:
     return f"t{k}-{safe}"
 
 
+def _corrections_table(corrections) -> str:
+    """The rows of the corrections file as an HTML table (empty text when none)."""
+    from clogkit.corrections import COLUMNS, read_corrections
+
+    if corrections.path is None:
+        return ""
+    rows = read_corrections(corrections.path)
+    head = "".join(f"<th>{html.escape(c)}</th>" for c in COLUMNS)
+    body = "\n".join(
+        "<tr>" + "".join(f'<td class="text">{html.escape(str(v))}</td>' for v in r) + "</tr>"
+        for r in rows[list(COLUMNS)].itertuples(index=False)
+    )
+    return (
+        f"<details><summary>The {len(rows)} correction(s) of {html.escape(corrections.path.name)}"
+        f" (a later row for the same trial and field supersedes an earlier one)</summary>"
+        f'<table id="corrections-table"><thead><tr>{head}</tr></thead>'
+        f"<tbody>{body}</tbody></table></details>"
+    )
+
+
 def _template() -> string.Template:
     text = resources.files("clogkit").joinpath("templates/report.html").read_text("utf-8")
     return string.Template(text)
@@ -524,6 +544,7 @@ def write_report(
             f"{corrections.n_corrections} correction(s) from {corrections.path.name} applied, "
             f"{corrections.rows_changed} trial row(s) changed"
         ) + (" (corrected cells are marked; hover for the old value)" if changed else "")
+    corrections_table = _corrections_table(corrections)
     source_meta = read_provenance(folder / "trials.csv") or {}
     meta = provenance(
         {
@@ -547,6 +568,7 @@ def write_report(
         n_trials=len(trials),
         outcomes=html.escape(outcome_text),
         corrections=corrections_html,
+        corrections_table=corrections_table,
         version=html.escape(__version__),
         created=html.escape(meta["created"]),
         review_items="\n".join(items),
