@@ -10,6 +10,7 @@ trial row under ``trial_row`` or at the top level, the simulator's ``parameters`
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import click
@@ -37,7 +38,7 @@ def read_trial_json(run_dir: Path) -> dict:
         raise InputError(path, "no such file (a run folder needs trial.json)")
     try:
         return json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise InputError(path, f"not valid JSON ({exc})") from None
 
 
@@ -184,11 +185,18 @@ def forces(run_dir, out_path, weight, max_ratio):
     except TypeError as exc:
         raise InputError(run / "trial.json", f"bad 'hopper' dict ({exc})") from None
     if weight is None:
-        weight, _ = run_reference(trial)
+        try:
+            weight, _ = run_reference(trial)
+        except (TypeError, ValueError) as exc:
+            raise InputError(run / "trial.json", f"bad parameters ({exc})") from None
         if weight is None:
             raise InputError(
                 run / "trial.json",
                 "no parameters.g or g_over_f0; give the reference force with --weight",
+            )
+        if not (weight > 0 and math.isfinite(weight)):
+            raise InputError(
+                run / "trial.json", f"its parameters give a reference weight of {weight!r}"
             )
     if not weight > 0:
         raise ParameterError(f"the reference weight must be positive, got {weight!r}")
@@ -198,10 +206,13 @@ def forces(run_dir, out_path, weight, max_ratio):
     g_text = _trial_value(trial, "g_over_f0")
     w_text = _trial_value(trial, "w_over_d")
     details = []
-    if g_text is not None:
-        details.append(f"g/F0 = {float(g_text):.3g}")
-    if w_text is not None:
-        details.append(f"w/d = {float(w_text):.3g}")
+    try:
+        if g_text is not None:
+            details.append(f"g/F0 = {float(g_text):.3g}")
+        if w_text is not None:
+            details.append(f"w/d = {float(w_text):.3g}")
+    except (TypeError, ValueError) as exc:
+        raise InputError(run / "trial.json", f"bad trial row ({exc})") from None
     if details:
         ax.set_title(ax.get_title() + "\n" + ", ".join(details), fontsize=9)
     path = save_figure(ax.figure, out_path)

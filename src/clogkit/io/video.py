@@ -442,8 +442,9 @@ def _quiet_opencv() -> Iterator[_NativeOutput]:
                 yield output
                 return
             with tempfile.TemporaryFile() as sink:
-                with contextlib.suppress(Exception):
-                    sys.stderr.flush()
+                for stream in {id(s): s for s in (sys.stderr, sys.__stderr__)}.values():
+                    with contextlib.suppress(Exception):
+                        stream.flush()  # what Python already printed goes out first
                 os.dup2(sink.fileno(), 2)
                 try:
                     yield output
