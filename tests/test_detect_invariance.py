@@ -120,9 +120,9 @@ def test_empty_chamber_gives_no_particles():
 
 @pytest.mark.parametrize(
     ("texture", "limit"),
-    # reached, not the target (<= 1 per MP = 0 in these 0.26 MP images): brick 3,
-    # grass 40, gravel 167 detections (gravel's stones are round blobs)
-    [("brick", 4), ("grass", 45), ("gravel", 180)],
+    # reached, not the target (<= 1 per MP = 0 in these 0.26 MP images): brick 4,
+    # grass 31, gravel 139 detections (gravel's stones are round blobs)
+    [("brick", 5), ("grass", 35), ("gravel", 150)],
 )
 def test_textures_give_few_particles(texture, limit):
     from skimage import data

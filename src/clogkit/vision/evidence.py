@@ -24,6 +24,9 @@ RIM_TOLERANCE_FRACTION = 0.08
 #: the local noise (the steepest of ~30 samples of pure noise rarely reaches 3.5 σ).
 RAY_SIGMAS = 4.0
 
+#: Least half-width of the last pass's search along each ray, level px.
+SPAN_PX = 2.0
+
 #: Radius (level px) above which a circle is refined on the next pyramid level.
 LEVEL_RADIUS = 32.0
 
@@ -149,26 +152,30 @@ def refine_at_scale(
         cx = np.ascontiguousarray((x[sel] + 0.5) / f - 0.5)
         cy = np.ascontiguousarray((y[sel] + 0.5) / f - 0.5)
         r0 = r[sel] / f
-        lo, hi = span
+        lo_px, hi_px = span[0] * r0, span[1] * r0
         for k in range(passes):
             step = 0.5 if level > 0 else float(np.clip(np.median(r0) / 16.0, 0.25, 0.5))
             edge, strength, _, _ = ray_edges(
                 img,
                 cx,
                 cy,
-                np.ascontiguousarray(lo * r0),
-                np.ascontiguousarray(hi * r0),
+                np.ascontiguousarray(lo_px),
+                np.ascontiguousarray(hi_px),
                 n_rays,
                 step,
                 False,
             )
             fx, fy, fr, _, _ = fit_circles(cx, cy, edge, 3, max(0.6, 0.5 * step))
-            good = np.isfinite(fr) & (fr > lo * r0) & (fr < hi * r0)
+            good = np.isfinite(fr) & (fr > lo_px) & (fr < hi_px)
             if k < passes - 1:
                 cx = np.ascontiguousarray(np.where(good, fx, cx))
                 cy = np.ascontiguousarray(np.where(good, fy, cy))
                 r0 = np.where(good, fr, r0)
-                lo, hi = 0.8, 1.25
+                # the last pass searches 0.8-1.25 r, and at least SPAN_PX either side: on a
+                # span hardly wider than the rim tolerance every ray would be "on" the
+                # circle by chance, and the seen test would say nothing about small circles
+                lo_px = np.maximum(np.minimum(0.8 * r0, r0 - SPAN_PX), 0.3 * r0)
+                hi_px = np.maximum(1.25 * r0, r0 + SPAN_PX)
         # evidence, from the last pass's rays (origin cx, cy)
         px = edge * np.cos(theta)[None, :]
         py = edge * np.sin(theta)[None, :]
