@@ -84,7 +84,7 @@ def sweep(tmp_path):
 
 
 def _rows(page: str) -> list[str]:
-    body = page.split("<tbody>", 1)[1].split("</tbody>", 1)[0]
+    body = page.split('id="trials-table"', 1)[1].split("<tbody>", 1)[1].split("</tbody>", 1)[0]
     return re.findall(r'<tr id="[^"]+" data-trial="([^"]+)"', body)
 
 
