@@ -218,3 +218,47 @@ def test_report_of_a_folder_without_trials_is_one_line(tmp_path, capsys):
     assert main(["report", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "trials.csv" in err
+
+
+def test_clicks_sort_the_table_and_open_a_trial(analysis, tmp_path):
+    """Driven through chromedriver: a header click sorts, a thumbnail opens its viewer."""
+    webdriver = pytest.importorskip("selenium.webdriver", reason="selenium is not installed")
+    from selenium.webdriver.chrome.service import Service
+    from selenium.webdriver.common.by import By
+
+    browser, driver = _chromium(), shutil.which("chromedriver")
+    if browser is None or driver is None:
+        pytest.skip("no chromium/chromedriver on PATH (apt-get install chromium chromium-driver)")
+    page = write_report(analysis, tmp_path / "click.html").path
+    options = webdriver.ChromeOptions()
+    options.binary_location = browser
+    for flag in (*CHROMIUM_FLAGS, f"--user-data-dir={tmp_path / 'profile'}"):
+        options.add_argument(flag)
+    session = webdriver.Chrome(service=Service(driver), options=options)
+    try:
+        session.get(page.resolve().as_uri())
+        names = [th.text for th in session.find_elements(By.CSS_SELECTOR, "#trials-table th")]
+        column = names.index("n_remaining")
+
+        def values():
+            rows = session.find_elements(By.CSS_SELECTOR, "#trials-table tbody tr")
+            cells = [r.find_elements(By.TAG_NAME, "td")[column] for r in rows]
+            return [float(c.get_attribute("data-value")) for c in cells]
+
+        header = session.find_elements(By.CSS_SELECTOR, "#trials-table th")[column]
+        header.click()
+        assert values() == sorted(values()) and len(set(values())) > 1
+        header.click()
+        assert values() == sorted(values(), reverse=True)
+        first = session.find_elements(By.CSS_SELECTOR, "#trials-table tbody tr")[0]
+        viewer_id = first.find_element(By.CSS_SELECTOR, "a").get_attribute("href").split("#")[1]
+        assert not session.find_element(By.ID, viewer_id).is_displayed()
+        first.find_element(By.CSS_SELECTOR, "img.thumb").click()
+        assert session.find_element(By.ID, viewer_id).is_displayed()
+        widths = session.execute_script(
+            "return Array.from(document.querySelectorAll('.viewer:target img'))"
+            ".map(function (img) { return img.naturalWidth; })"
+        )
+        assert len(widths) == 2 and min(widths) > 0  # the full overlay and particles left
+    finally:
+        session.quit()
