@@ -3,7 +3,9 @@
 1. Analyse the sample videos (``sample_data/videos``) → trials table.
 2. P_clog with sigmoid fits: the sample trials, and the paper's emulsion Table I.
 3. Hertz fits of the sample compression files → E (mean ± sd); Poisson ratio from the
-   cube strain tables; friction from the torque records.
+   cube strain tables; friction from the torque records. These sample files are
+   SYNTHETIC, generated with the paper's values: the printout says so wherever their
+   results stand beside the paper's.
 4. Softness δ/d of the hydrogel from the fitted E and ν, at the paper's tilts.
 5. The collapse plot: hydrogel centres (paper Fig. 3b fits) at the δ/d computed here,
    against the bubble model's centres fitted from clogkit's own sweeps
@@ -26,6 +28,11 @@ import pandas as pd
 
 from clogkit.errors import ClogkitError, InputError
 from clogkit.tables import read_table, write_table
+
+#: The paper's quoted values the demo prints beside its own: centre of the emulsion
+#: Table I sigmoid, and the hydrogel's E (Pa), Poisson ratio and friction coefficient.
+PAPER_TABLE1_A = 1.37
+PAPER_E_PA, PAPER_NU, PAPER_MU = 140e3, 0.27, 0.006
 
 #: Paper's hydrogel: bead diameter and density, and the tilts of its Fig. 3(b).
 BEAD_DIAMETER = 13.1e-3
@@ -113,10 +120,19 @@ def _pclog(sample: Path, trials: pd.DataFrame, out: Path, result: DemoResult) ->
     if len(fits):
         result.files["sigmoid fits"] = write_table(fits, out / "fits.csv", kind="fits")
         for _, fit in fits.iterrows():
+            if str(fit["series"]).startswith("sample videos"):
+                # rendered bubble-model trials: nothing of the paper's to compare with
+                compare = "synthetic sample videos, not the paper's experiments"
+            else:
+                inside = fit["a_lo"] <= PAPER_TABLE1_A <= fit["a_hi"]
+                compare = (
+                    f"the paper's own counts; paper: a = {PAPER_TABLE1_A} (fit method not "
+                    f"stated), {'inside' if inside else 'outside'} our interval"
+                )
             result.summary.append(
                 f"P_clog fit ({fit['series']}): a = {fit['a']:.3f} "
                 f"[{fit['a_lo']:.3f}, {fit['a_hi']:.3f}], b = {fit['b']:.3f} "
-                f"[{fit['b_lo']:.3f}, {fit['b_hi']:.3f}] (least squares, paper: a = 1.37)"
+                f"[{fit['b_lo']:.3f}, {fit['b_hi']:.3f}] (unweighted least squares; {compare})"
             )
     ax = plot_pclog(pclog, fits if len(fits) else None, by=["series"])
     ax.set_title("P_clog: sample videos and the paper's Table I")
@@ -190,10 +206,16 @@ def _rheometer(sample: Path, out: Path, result: DemoResult) -> tuple[float, floa
         f"E = {hertz[len(hertz) // 2].E / 1e3:.1f} kPa"
     )
     result.files["rheometer figure"] = _savefig(axes[0], out / "rheometer.png")
+    inside = [
+        abs(ours.mean - paper) <= ours.sd
+        for ours, paper in ((E, PAPER_E_PA), (nu, PAPER_NU), (mu, PAPER_MU))
+    ]
     result.summary.append(
-        f"rheometer: E = {E.mean / 1e3:.0f} ± {E.sd / 1e3:.0f} kPa (n = {E.n}), "
-        f"nu = {nu.mean:.3f} ± {nu.sd:.3f} (n = {nu.n}), mu = {mu.mean:.4f} ± {mu.sd:.4f} "
-        f"(n = {mu.n}); paper: 140 ± 30 kPa, 0.27 ± 0.03, 0.006 ± 0.004"
+        f"rheometer, SYNTHETIC sample files generated with the paper's values (agreement "
+        f"is by construction, not a measurement): E = {E.mean / 1e3:.0f} ± {E.sd / 1e3:.0f} "
+        f"kPa (n = {E.n}), nu = {nu.mean:.3f} ± {nu.sd:.3f} (n = {nu.n}), mu = "
+        f"{mu.mean:.4f} ± {mu.sd:.4f} (n = {mu.n}); paper: 140 ± 30 kPa, 0.27 ± 0.03, "
+        f"0.006 ± 0.004 ({sum(inside)} of 3 paper values within our mean ± sd)"
     )
     return E.mean, nu.mean
 
@@ -237,7 +259,8 @@ def _softness_and_collapse(sample: Path, out: Path, result: DemoResult, E: float
     result.summary.append(
         "softness (Hertz, fitted E and nu): delta/d = "
         + ", ".join(f"{d:.4f} at {t:g} deg" for t, d in zip(tilts, delta))
-        + " (paper: 0.006 at 90 deg, 0.002 at 10 deg)"
+        + " (from the synthetic sample files' E and nu; paper: 0.006 at 90 deg, 0.002 at"
+        " 10 deg)"
     )
     hydrogel = read_table(sample / "paper_hydrogel_fits.csv")
     hydrogel = hydrogel.drop(columns=["delta_over_d"]).merge(
@@ -254,7 +277,7 @@ def _softness_and_collapse(sample: Path, out: Path, result: DemoResult, E: float
         hydrogel,
         simulations,
         quoted=paper_sims,
-        experiment_label="hydrogel (paper fits, δ/d from this demo's E, ν)",
+        experiment_label="hydrogel (paper fits; δ/d from E, ν of synthetic sample files)",
         simulation_label="bubble model: clogkit's own sweeps (N = 800, ls fit, 95% CI)",
         quoted_label="paper (quoted fits)",
         note="simulations at the paper's convention δ/d = 2g/F0",
@@ -263,12 +286,17 @@ def _softness_and_collapse(sample: Path, out: Path, result: DemoResult, E: float
     frames = [hydrogel.assign(kind="experiment", origin="quoted"), paper_sims]
     if simulations is not None:
         frames.append(simulations)
+        quoted = dict(zip(paper_sims["g_over_f0"].round(12), paper_sims["a"]))
+        parts = []
+        for g, a, lo, hi in simulations[["g_over_f0", "a", "a_lo", "a_hi"]].to_numpy():
+            text = f"a = {a:.3f} [{lo:.3f}, {hi:.3f}] at g/F0 = {g:g}"
+            paper_a = quoted.get(round(float(g), 12))
+            if paper_a is not None:
+                where = "inside" if lo <= paper_a <= hi else "outside"
+                text += f" (paper {paper_a:g}: {where} our interval)"
+            parts.append(text)
         result.summary.append(
-            "collapse: clogkit's own centres "
-            + ", ".join(
-                f"a = {a:.3f} at g/F0 = {g:g}"
-                for g, a in simulations[["g_over_f0", "a"]].to_numpy()
-            )
+            "collapse: clogkit's own centres (bubble-model sweeps, N = 800) " + ", ".join(parts)
         )
     points = pd.concat(frames, ignore_index=True)
     result.files["collapse points"] = write_table(points, out / "collapse.csv")

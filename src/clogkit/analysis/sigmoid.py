@@ -11,7 +11,9 @@ Two fits, both on the same data arrays ``(x, n, k)`` (w/d, trials, clogged trial
 row per point, or one row per trial with ``n = 1``):
 
 ``ls``
-    The paper's fit: unweighted least squares of the points p = k/n against P(x). Its
+    Unweighted least squares of the points p = k/n against P(x): the usual fit of a
+    curve to plotted points (the paper does not say how it fitted; this is our choice of
+    the most likely reading, not a method the paper states). Its
     confidence intervals come from a *parametric bootstrap*: clogged counts are redrawn
     from Binomial(n, P_fit(x)) at every point and refitted (vectorised Levenberg–Marquardt);
     the interval is the basic (reverse-percentile) bootstrap interval, for b on log b.
@@ -527,7 +529,8 @@ def _check_options(level, n_boot):
 def fit_sigmoid_ls(
     x, n, k, *, level: float = 0.95, n_boot: int = 1000, seed: int | None = 0
 ) -> SigmoidFit:
-    """Unweighted least-squares fit of the sigmoid to the points p = k/n (the paper's fit).
+    """Unweighted least-squares fit of the sigmoid to the points p = k/n (the paper does not
+    say how it fitted; this is the plain curve fit to the plotted points).
 
     Parameters
     ----------
