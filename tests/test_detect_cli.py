@@ -90,3 +90,50 @@ def test_bad_options_one_line(coins_png, tmp_path, args, word, run):
     lines = [ln for ln in res.output.splitlines() if ln.strip()]
     assert len(lines) == 1 and word in lines[0]
     assert "Traceback" not in res.output
+
+
+def test_analyze_roi_mask_options(tmp_path, capsys):
+    """``clogkit analyze --roi/--mask/--diameter``: detections only inside, options in the
+    provenance; bad values one line, exit 2."""
+    import cv2
+
+    from clogkit.artificial import synthetic_video
+    from clogkit.io.video import write_video
+
+    sv = synthetic_video(
+        (288, 288),
+        look="hydrogel",
+        outcomes=("drained",),
+        diameter=24.0,
+        n=40,
+        seed=3,
+        exit_width=2.4 * 24,
+    )
+    write_video(tmp_path / "v" / "good.avi", list(sv.frames), fps=10.0)
+    mask = np.zeros((288, 288), np.uint8)
+    mask[:, :200] = 255
+    cv2.imwrite(str(tmp_path / "mask.png"), mask)
+    rc = main(
+        [
+            "analyze",
+            str(tmp_path / "v"),
+            "--out",
+            str(tmp_path / "out"),
+            "--roi",
+            "0,0,288,288",
+            "--mask",
+            str(tmp_path / "mask.png"),
+            "--diameter",
+            "18-30",
+        ]
+    )
+    capsys.readouterr()
+    assert rc == 0
+    det = pq.read_table(tmp_path / "out" / "good" / "trial_01" / "detections.parquet")
+    found = det.to_pandas()
+    assert len(found) > 0 and (found["x"] < 200.5).all()
+    for bad in (["--roi", "5,5"], ["--mask", str(tmp_path / "none.png")], ["--diameter", "x"]):
+        rc = main(["analyze", str(tmp_path / "v"), "--out", str(tmp_path / "o2"), *bad])
+        _, err = capsys.readouterr()
+        assert rc == 2
+        assert len([ln for ln in err.splitlines() if ln.strip()]) == 1

@@ -36,7 +36,17 @@ import click
     default=None,
     help="CSV or TOML mapping videos to condition columns (tilt_deg, ...).",
 )
-@click.option("--diameter", type=float, default=None, help="Particle diameter, px.")
+@click.option(
+    "--diameter", default=None, help="Particle diameter, px: a value or a range MIN-MAX."
+)
+@click.option("--roi", default=None, help="Detect only in x0,y0,x1,y1 (px).")
+@click.option(
+    "--mask",
+    "mask_path",
+    type=click.Path(),
+    default=None,
+    help="Mask image the size of the frames (non-zero: analysed).",
+)
 @click.option(
     "--workers",
     type=int,
@@ -47,7 +57,18 @@ import click
 @click.option("--scheduler", default=None, help="Address of a running Dask scheduler.")
 @click.option("--json", "as_json", is_flag=True, help="Print each trial row as a JSON line.")
 def command(
-    paths, out_dir, material, scale, flow, metadata_path, diameter, workers, scheduler, as_json
+    paths,
+    out_dir,
+    material,
+    scale,
+    flow,
+    metadata_path,
+    diameter,
+    roi,
+    mask_path,
+    workers,
+    scheduler,
+    as_json,
 ):
     """Analyse hopper videos: one row per trial in OUT/trials.csv.
 
@@ -65,9 +86,19 @@ def command(
 
     from clogkit.io.atomic import to_jsonable
     from clogkit.vision.analyze import AnalyzeOptions, analyze_paths, parse_scale
+    from clogkit.vision.detect import parse_diameter, parse_roi, read_mask
 
     parse_scale(scale)  # fail early on a bad --scale
-    options = AnalyzeOptions(material=material, scale=scale, flow=flow, diameter=diameter)
+    if mask_path is not None:
+        read_mask(mask_path)  # fail early on a bad --mask
+    options = AnalyzeOptions(
+        material=material,
+        scale=scale,
+        flow=flow,
+        diameter=parse_diameter(diameter),
+        roi=parse_roi(roi),
+        mask=str(mask_path) if mask_path is not None else None,
+    )
 
     def report(source, result, error):
         if error is not None:

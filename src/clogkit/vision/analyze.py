@@ -50,8 +50,13 @@ class AnalyzeOptions:
         Length per pixel with its unit, e.g. ``"10.2um"``; lengths are then reported in
         that unit (``mm`` or ``um``), else in px.
     flow : {"auto", "up", "down"}
-    diameter : float, optional
-        Particle diameter in px (default: estimated).
+    diameter : float or (float, float), optional
+        Particle diameter in px, or a (min, max) range (default: estimated).
+    roi : (int, int, int, int), optional
+        Detect particles only in ``x0, y0, x1, y1`` (px; the hopper is fitted on the
+        whole frame).
+    mask : str, optional
+        Path of a mask image (non-zero: analysed); detections centred elsewhere dropped.
     still_seconds : float
         Still time that makes a clog (frames when the frame rate is unknown: 10).
     metadata : dict
@@ -61,7 +66,9 @@ class AnalyzeOptions:
     material: str = "auto"
     scale: str | None = None
     flow: str = "auto"
-    diameter: float | None = None
+    diameter: float | tuple[float, float] | None = None
+    roi: tuple[int, int, int, int] | None = None
+    mask: str | None = None
     still_seconds: float = 1.0
     metadata: dict = field(default_factory=dict)
 
@@ -175,10 +182,14 @@ def _calibrated_detector(frames, options: AnalyzeOptions, path, *, look: str = "
     last_error = None
     for i in tries:
         try:
+            frame = np.asarray(frames[i])
+            if options.roi is not None:  # calibrate on what will be analysed
+                x0, y0, x1, y1 = options.roi
+                frame = frame[y0:y1, x0:x1]
             if look == "colour":
-                return _colour_detector(np.asarray(frames[i]), options.diameter)
+                return _colour_detector(frame, options.diameter)
             det = Detector(diameter=options.diameter, look=look)
-            det.calibrate(frames[i])
+            det.calibrate(frame)
             return det
         except ParameterError as exc:
             last_error = exc
@@ -269,9 +280,13 @@ def analyze_frames(
     # colour videos: bead or ring look, chosen from the data (_colour_detector)
     look = "core" if material == "emulsion" else "colour"
     detector = _calibrated_detector(frames, options, path, look=look)
+    from clogkit.vision.detect import detect_in_region, read_mask
+
+    mask = read_mask(options.mask) if options.mask is not None else None
     parts = []
     for i in tqdm(range(n), disable=not progress, desc=Path(str(path)).name, leave=False):
-        parts.append(detector(np.asarray(frames[i]), frame=i))
+        frame_i = np.asarray(frames[i])
+        parts.append(detect_in_region(detector, frame_i, i, roi=options.roi, mask=mask))
     detections = pd.concat(parts, ignore_index=True)
     if len(detections) == 0:
         raise InputError(path, "no particles found in any frame")
