@@ -48,6 +48,14 @@ def _trials(folder, clogged=4, drained=6, ambiguous=1, w_over_d=1.5):
     return tables.write_table(pd.DataFrame(rows), folder / "trials.csv", kind="trials")
 
 
+def _figure_provenance(png):
+    """The provenance clogkit stores in a PNG's Description text chunk."""
+    from PIL import Image
+
+    with Image.open(png) as image:
+        return json.loads(image.text["Description"])["parameters"]
+
+
 def _pclog(folder, out, capsys):
     assert main(["pclog", str(folder / "trials.csv"), "--bins", "exact", "--out", str(out)]) in (
         0,
@@ -91,6 +99,7 @@ def test_one_corrected_trial_changes_the_pclog_table(tmp_path, capsys):
     (applied,) = record["corrections"]
     assert applied["rows_changed"] == 1
     assert applied["changed"]["c0"]["outcome"] == ["clogged", "drained"]
+    assert _figure_provenance(tmp_path / "after" / "pclog.png")["corrections"] == [applied]
 
     # an ambiguous trial judged clogged by eye now counts: 11 trials, 4 clogged
     add_corrections(folder, "a0", {"outcome": "clogged", "arch_size": "2"}, reason="by eye")
@@ -315,6 +324,7 @@ def test_collapse_applies_corrections_and_flags_stale_fits(tmp_path, capsys):
     assert after > before  # more clogs at the widest exit move the centre out
     (record,) = tables.read_provenance(tmp_path / "b.csv")["parameters"]["corrections"]
     assert record["rows_changed"] == 3
+    assert _figure_provenance(tmp_path / "b.png")["corrections"] == [record]
     # fits made before the corrections: collapse says they are stale
     fits = tmp_path / "fits" / "fits.csv"
     assert (

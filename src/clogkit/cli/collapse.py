@@ -253,7 +253,9 @@ def command(
         experiment_label=experiment_label,
         simulation_label=simulation_label,
     )
-    path = save_figure(ax.figure, out_path)
+    from clogkit.io.atomic import provenance
+
+    path = save_figure(ax.figure, out_path, provenance=provenance({"corrections": applied}))
     plt.close(ax.figure)
     for df in (experiments, simulations, paper):
         if df is None:

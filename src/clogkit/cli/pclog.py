@@ -299,7 +299,9 @@ def command(
         figure = Path(out_dir) / "pclog.png"
     if figure is not None:
         ax = plot_pclog(pclog, fits, by=by, errors=errors)
-        written.append(save_figure(ax.figure, figure))
+        from clogkit.io.atomic import provenance
+
+        written.append(save_figure(ax.figure, figure, provenance=provenance(parameters)))
         plt.close(ax.figure)
     for path in written:
         note(f"wrote {path}")

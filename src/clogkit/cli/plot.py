@@ -22,11 +22,12 @@ DPI = 100
 CLOG_SPEED_FACTOR = 1e-10
 
 
-def save_figure(fig, path, *, dpi: int = DPI) -> Path:
-    """Write a figure atomically at this command's resolution (see io.atomic)."""
+def save_figure(fig, path, *, dpi: int = DPI, provenance: dict | None = None) -> Path:
+    """Write a figure atomically at this command's resolution (see io.atomic), with
+    ``provenance`` in its metadata if given."""
     from clogkit.io.atomic import save_figure as _save
 
-    return _save(fig, path, dpi=dpi, close=False)
+    return _save(fig, path, dpi=dpi, close=False, provenance=provenance)
 
 
 def read_trial_json(run_dir: Path) -> dict:

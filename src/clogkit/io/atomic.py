@@ -75,14 +75,31 @@ def remove_stale_partials(folder: str | os.PathLike) -> list[Path]:
     return removed
 
 
-def save_figure(fig, path: str | os.PathLike, *, dpi: int = 110, close: bool = True) -> Path:
+#: Metadata key that carries a figure's provenance, per format (others carry none).
+FIGURE_PROVENANCE_KEY = {".png": "Description", ".svg": "Description", ".pdf": "Subject"}
+
+
+def save_figure(
+    fig,
+    path: str | os.PathLike,
+    *,
+    dpi: int = 110,
+    close: bool = True,
+    provenance: dict | None = None,
+) -> Path:
     """Write a matplotlib figure atomically (format from the extension); close it.
 
     The one way clogkit writes figures: a crash mid-write never leaves a broken PNG.
+    ``provenance`` (e.g. :func:`provenance`) is stored as JSON in the file's metadata
+    (PNG and SVG ``Description``, PDF ``Subject``; see :data:`FIGURE_PROVENANCE_KEY`).
     """
     path = Path(path)
+    key = FIGURE_PROVENANCE_KEY.get(path.suffix.lower())
+    metadata = None
+    if provenance is not None and key is not None:
+        metadata = {key: json.dumps(to_jsonable(provenance), allow_nan=False)}
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=dpi, bbox_inches="tight")
+        fig.savefig(tmp, dpi=dpi, bbox_inches="tight", metadata=metadata)
     if close:
         import matplotlib.pyplot as plt
 
