@@ -425,3 +425,9 @@ def test_sweep_rows_carry_relaxed_and_pclog_warns_about_unconverged_runs(tmp_pat
     warned = [line for line in capsys.readouterr().err.splitlines() if "warning" in line]
     assert len(warned) == 1
     assert "3 unfinished" in warned[0] and "7 whose start did not converge" in warned[0]
+
+
+def test_parameters_the_simulator_refuses_are_refused_before_the_sweep_starts(tmp_path):
+    with pytest.raises(ParameterError, match="stability bound"):
+        run_sweep(small_spec(sim={"dt": 100.0}), tmp_path / "s", workers=1, progress=False)
+    assert not (tmp_path / "s").exists()

@@ -28,7 +28,8 @@ import click
     "--dt",
     type=float,
     default=None,
-    help="RK4 time step [default: 0.1, or 1.0 when g/F0 <= 1e-4].",
+    help="RK4 time step [default: 0.1, or 1.0 when rho g <R>^2/F0 <= 1e-4, capped at the "
+    "RK4 stability bound]; above the bound it is refused.",
 )
 @click.option(
     "--max-time",

@@ -58,7 +58,10 @@ from clogkit.errors import ClogkitError
     help="Wall angle to the horizontal, degrees (default 34).",
 )
 @click.option(
-    "--dt", type=float, default=None, help="RK4 time step (default: 0.1; 1.0 at g<=1e-4)."
+    "--dt",
+    type=float,
+    default=None,
+    help="RK4 time step (default: 0.1; 1.0 at g/F0 <= 1e-4; capped at the stability bound).",
 )
 @click.option(
     "--max-time",
@@ -109,9 +112,10 @@ def command(
 
     Each completed run is appended to OUT/trials.log.jsonl at once and folded into
     OUT/trials.csv (trials contract plus run and seed) at least once a minute and at the
-    end; the parameters go to OUT/sweep.json. Killed or interrupted, rerun the same command: completed runs are
-    skipped, none is repeated or duplicated. Other parameters against an existing OUT are
-    refused, except a larger --runs, which extends the sweep and keeps what is recorded.
+    end; the parameters go to OUT/sweep.json. Killed or interrupted, rerun the same
+    command: completed runs are skipped, none is repeated or duplicated. Other parameters
+    against an existing OUT are refused, except a larger --runs, which extends the sweep
+    and keeps what is recorded.
     """
     from clogkit.sim.sweep import parse_widths, run_sweep, sweep_from_options
 

@@ -214,12 +214,12 @@ class SweepSpec:
         )
 
 
-def run_one(task: dict) -> dict:
-    """Run one simulation of a sweep and return its trial row (top-level: picklable)."""
+def task_params(task: dict):
+    """The :class:`clogkit.sim.model.SimParams` of one task (raises ParameterError for
+    parameters the simulator refuses: an unstable dt, an absurd chamber, ...)."""
     from clogkit.sim.model import SimParams
-    from clogkit.sim.run import run_simulation
 
-    params = SimParams(
+    return SimParams(
         g=task["g"],
         f0=task["f0"],
         w_over_d=task["w_over_d"],
@@ -227,7 +227,13 @@ def run_one(task: dict) -> dict:
         seed=task["seed"],
         **task["sim"],
     )
-    result = run_simulation(params)
+
+
+def run_one(task: dict) -> dict:
+    """Run one simulation of a sweep and return its trial row (top-level: picklable)."""
+    from clogkit.sim.run import run_simulation
+
+    result = run_simulation(task_params(task))
     row = dict(result.trial_row)
     row["run"] = task["run"]
     row["trial"] = f"g{task['g']:g}-w{task['w_over_d']:g}-r{task['run']}"
@@ -452,6 +458,11 @@ def run_sweep(
     from clogkit.progress import Progress
 
     out_dir = Path(out_dir)
+    # Parameters the simulator refuses are refused before anything is written: one
+    # run of every (g, w/d) point is checked here (the rest run with other seeds only).
+    for task in spec.tasks():
+        if task["run"] == 0:
+            task_params(task)
     out_dir.mkdir(parents=True, exist_ok=True)
     recorded = _check_spec(out_dir, spec)
     # A sweep killed mid-write leaves its temporary file behind (never a partial table).
@@ -575,4 +586,5 @@ __all__ = [
     "run_seed",
     "run_sweep",
     "sweep_from_options",
+    "task_params",
 ]
