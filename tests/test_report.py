@@ -20,6 +20,8 @@ from clogkit.report import arch_tolerance_needed, doubt_scores, write_report
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEP = ROOT / "results" / "paper_fig3c" / "g0.01"
+#: The analysis folder of the demo as .ci/run writes it (clogkit demo --out .ci/demo_output).
+DEMO_VIDEOS = ROOT / ".ci" / "demo_output" / "videos"
 #: Chromium flags for a headless run that talks to no network service.
 CHROMIUM_FLAGS = (
     "--headless",
@@ -144,6 +146,19 @@ def test_browser_shows_every_row_and_decodes_every_thumbnail(analysis, sweep, tm
     dom = _browse(sweep_page.path, tmp_path, "--dump-dom").stdout
     check = json.loads(re.search(r'<pre id="image-check"[^>]*>(.*?)</pre>', dom, re.S)[1])
     assert check["rows"] == 350 and check["thumbnails"] == 0 and check["figure_width"] > 0
+
+
+def test_browser_on_the_demo_analysis_folder(tmp_path):
+    if not (DEMO_VIDEOS / "trials.csv").is_file():
+        pytest.skip(f"no demo output at {DEMO_VIDEOS} (.ci/run writes it before the tests)")
+    report = write_report(DEMO_VIDEOS, tmp_path / "demo.html")
+    n = len(tables.read_table(DEMO_VIDEOS / "trials.csv"))
+    dom = _browse(report.path, tmp_path, "--dump-dom").stdout
+    check = json.loads(re.search(r'<pre id="image-check"[^>]*>(.*?)</pre>', dom, re.S)[1])
+    assert check["rows"] == n == report.n_trials
+    assert check["thumbnails"] == check["decoded"] == report.n_thumbnails == n
+    _browse(report.path, tmp_path, f"--screenshot={tmp_path / 'demo.png'}")
+    assert (tmp_path / "demo.png").stat().st_size > 10_000
 
 
 def _one_particle_arch(folder: Path, radius: float) -> Path:
