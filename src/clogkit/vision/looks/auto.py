@@ -30,6 +30,8 @@ MIN_SNR = 6.0
 #: Floor of the circularity test, px (0: none; a floor of 0.4 px let small texture
 #: circles through on brick, grass and gravel).
 MIN_RMS_PX = 0.0
+#: A diameter range hint is widened by this factor either side.
+HINT_MARGIN = 1.1
 MAX_OVERLAP = 0.5
 #: A circle enclosing passing circles that fill this fraction of its area is a cluster.
 CLUSTER_FILL = 0.4
@@ -264,7 +266,8 @@ def radius_range(diameter, shape) -> tuple[float, float]:
         raise ParameterError(
             f"diameter must be > 2 px (a value or a min-max range), got {diameter!r}"
         )
-    return max(lo / 2.0, 1.5), hi / 2.0
+    # a hint, not a bound: particles a little outside it (a lab's range is rounded) are kept
+    return max(lo / 2.0 / HINT_MARGIN, 1.5), hi / 2.0 * HINT_MARGIN
 
 
 def _quantum(image, gain) -> float:
