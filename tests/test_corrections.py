@@ -153,6 +153,8 @@ def test_derived_columns_follow():
         (("--trial", "c0", "--set", "w_over_d=0"), "must be positive"),
         (("--trial", "c0", "--set", "n_initial=many"), "is not a number"),
         (("--trial", "c0", "--set", "outcome"), "--set needs FIELD=VALUE"),
+        (("--trial", "c0", "--set", "n_remaining=121"), "n_remaining = 121 exceeds n_initial"),
+        (("--trial", "d0", "--set", "outcome=clogged"), "a clog holds particles"),
     ],
 )
 def test_a_bad_correction_is_one_line_exit_2_and_writes_nothing(
@@ -301,7 +303,9 @@ def test_collapse_applies_corrections_and_flags_stale_fits(tmp_path, capsys):
         == 0
     )
     for k in range(7, 10):  # three drained runs at w/d = 2.2 judged clogged
-        add_corrections(folder, f"w2.2-r{k}", {"outcome": "clogged"}, reason="arch by eye")
+        add_corrections(
+            folder, f"w2.2-r{k}", {"outcome": "clogged", "n_remaining": "40"}, reason="arch"
+        )
     capsys.readouterr()
     assert (
         main(
@@ -319,7 +323,7 @@ def test_collapse_applies_corrections_and_flags_stale_fits(tmp_path, capsys):
         == 0
     )
     out = capsys.readouterr().out
-    assert "3 correction(s) applied, 3 trial row(s) changed" in out
+    assert "6 correction(s) applied, 3 trial row(s) changed" in out  # 2 fields x 3
     after = tables.read_table(tmp_path / "b.csv")["a"].item()
     assert after > before  # more clogs at the widest exit move the centre out
     (record,) = tables.read_provenance(tmp_path / "b.csv")["parameters"]["corrections"]

@@ -28,9 +28,13 @@ Rules
 * Rows apply in file order; a later row for the same trial and field supersedes an
   earlier one (the earlier row stays in the file as history).
 * Derived columns follow: a corrected ``outcome`` sets ``clogged`` (True, False or
-  empty) and, for ``drained``, ``arch_size = 0``; a corrected ``w`` or ``d`` recomputes
-  ``w_over_d = w / d`` (unless ``w_over_d`` is corrected too). ``clogged`` itself is
-  derived and cannot be set.
+  empty) and, for ``drained``, ``arch_size = 0`` and ``n_remaining = 0`` (unless those
+  are corrected too); a corrected ``w`` or ``d`` recomputes ``w_over_d = w / d``
+  (unless ``w_over_d`` is corrected too). ``clogged`` itself is derived and cannot be
+  set.
+* A corrected trial must still be possible: ``n_remaining <= n_initial``, and a
+  ``clogged`` trial holds particles (``n_remaining > 0``: a drained trial judged clogged
+  needs its ``n_remaining`` corrected too).
 * A correction naming a trial or a column the table does not have, a value of the wrong
   type or outside its range (a category not allowed, a negative count, a non-positive
   length), or a missing reason, is an :class:`~clogkit.errors.InputError` naming
@@ -235,14 +239,34 @@ def _derived(row: pd.Series, corrected: dict) -> dict:
     if "outcome" in corrected:
         outcome = corrected["outcome"]
         out["clogged"] = {"clogged": True, "drained": False}.get(outcome, pd.NA)
-        if outcome == "drained" and "arch_size" not in corrected and "arch_size" in row:
-            out["arch_size"] = 0
+        if outcome == "drained":  # the hopper emptied: nothing left, no arch
+            for column in ("arch_size", "n_remaining"):
+                if column not in corrected and column in row:
+                    out[column] = 0
     if ("w" in corrected or "d" in corrected) and "w_over_d" not in corrected:
         w = corrected.get("w", row.get("w"))
         d = corrected.get("d", row.get("d"))
         if not (pd.isna(w) or pd.isna(d)):
             out["w_over_d"] = float(w) / float(d)
     return out
+
+
+def _check_row(row: pd.Series, values: dict, where: str) -> None:
+    """Refuse a corrected trial that cannot be (more left than there were; a clog with
+    nothing left)."""
+
+    def now(column):
+        return values.get(column, row.get(column))
+
+    n0, left = now("n_initial"), now("n_remaining")
+    if not (pd.isna(n0) or pd.isna(left)) and left > n0:
+        raise InputError(where, f"n_remaining = {left} exceeds n_initial = {n0}")
+    if now("outcome") == "clogged" and not pd.isna(left) and left == 0:
+        raise InputError(
+            where,
+            "a clog holds particles but n_remaining is 0; correct n_remaining too "
+            "(--set n_remaining=N)",
+        )
 
 
 def apply_corrections(
@@ -318,6 +342,7 @@ def apply_corrections(
         k = index[trial]
         row = out.iloc[k]
         values = {**corrected, **_derived(row, corrected)}
+        _check_row(row, values, f"{name}: trial {trial}")
         changes = {}
         for column, new in values.items():
             if column not in out.columns:
