@@ -42,18 +42,14 @@ FRICTION_RADIUS = 20e-3
 
 
 def default_sample_dir() -> Path:
-    """``sample_data/`` of the source tree clogkit is installed from (editable install)."""
-    here = Path(__file__).resolve()
-    for parent in here.parents:
-        candidate = parent / "sample_data"
-        if (candidate / "videos").is_dir():
-            return candidate
-    raise InputError(
-        "sample_data",
-        "the bundled sample data was not found next to the "
-        "clogkit sources; pass --sample-data PATH "
-        "(or run python sample_data/make_sample_data.py)",
-    )
+    """``sample_data/`` of the source tree clogkit is installed from (editable install):
+    :func:`clogkit.data.sample_dir`, with the demo's own way out in the message."""
+    from clogkit.data import sample_dir
+
+    try:
+        return sample_dir()
+    except InputError as error:
+        raise InputError(error.path, f"{error.problem}; or pass --sample-data PATH") from None
 
 
 @dataclass
