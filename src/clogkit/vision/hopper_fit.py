@@ -12,6 +12,14 @@ ends along its wall line: the intensity on the material side changes from the wa
 the open region's there; sampling it at two distances from the line and extrapolating
 to the line itself removes the offset a slanted underside would cause.
 
+Walls that are *plates* (a band with a parallel outer face: spacers, plates of any
+thickness, drawn lines) take the plate fit instead (:func:`fit_plate_walls`): of the
+parallel edges of each plate the one nearest the chamber is its inner edge; the tip is
+where the plate behind it ends, found at several depths into the plate (2.5 px and more
+from both faces, clear of blur and glare) and extrapolated to the edge, which holds for
+square, horizontal, bevelled and rounded ends; it also gives w's standard error
+(``w_err``). :func:`fit_hopper` chooses between the two from the walls themselves.
+
 Angles are to the image horizontal (rotate photographs so the exit line is horizontal,
 as the lab does). The result is a :class:`clogkit.hopper.Hopper` in pixel lengths, with
 the exit centre at the hopper-frame origin, and the :class:`clogkit.hopper.PixelFrame`
@@ -72,6 +80,10 @@ class HopperFit:
         The fitted wall lines.
     flow_source : str
         ``"shape"`` or ``"given"``.
+    w_err : float
+        Standard error of the exit width, px (NaN where the method has no error model).
+    geometry : str
+        ``"auto"`` (fitted to the video) or ``"file"`` (read from a hopper file).
     """
 
     hopper: Hopper
@@ -81,6 +93,8 @@ class HopperFit:
     left_wall: WallLine
     right_wall: WallLine
     flow_source: str = "shape"
+    w_err: float = float("nan")
+    geometry: str = "auto"
 
     @property
     def exit_width(self) -> float:
@@ -97,6 +111,10 @@ class HopperFit:
             "exit_y_px": self.pixel_frame.origin_px[1],
             "flow": self.pixel_frame.flow,
             "flow_source": self.flow_source,
+            "w_err_px": self.w_err,
+            "geometry": self.geometry,
+            "left_tip_px": list(self.left_corner),
+            "right_tip_px": list(self.right_corner),
         }
 
 
@@ -229,14 +247,14 @@ def particle_mask(shape, detections: pd.DataFrame | None, *, pad: float = 3.0) -
     return mask.astype(bool)
 
 
-def _hough_walls(edges: np.ndarray):
+def _hough_walls(edges: np.ndarray, *, num_peaks=12, min_distance=9, min_angle=8):
     from skimage.transform import hough_line, hough_line_peaks
 
     # line normal angle theta: a line at angle a to the horizontal has normal a ± 90°
     thetas = np.deg2rad(np.concatenate([np.arange(-78, -11.9, 0.25), np.arange(12, 78.1, 0.25)]))
     hspace, angles, dists = hough_line(edges, theta=thetas)
     acc, ang, dist = hough_line_peaks(
-        hspace, angles, dists, num_peaks=12, min_distance=9, min_angle=8
+        hspace, angles, dists, num_peaks=num_peaks, min_distance=min_distance, min_angle=min_angle
     )
     lines = []
     for votes, theta, rho in zip(acc, ang, dist):
@@ -579,7 +597,7 @@ def _underside_line(img, edges, wall: WallLine, apex, outward: float, shape):
     return WallLine(0.0, float(p0), float(d[0]), float(d[1]))
 
 
-def fit_hopper(
+def _fit_corner_search(
     image: np.ndarray,
     *,
     detections: pd.DataFrame | None = None,
@@ -696,6 +714,465 @@ def fit_hopper(
         right_wall=right,
         flow_source="shape" if flow == "auto" else "given",
     )
+
+
+def _sample_grid(img, line: WallLine, normal, s, offsets) -> np.ndarray:
+    """Bilinear samples at ``line(s) + offset * normal``: array ``(len(s), len(offsets))``."""
+    from clogkit.vision.kernels import sample_points
+
+    s = np.asarray(s, dtype=float)
+    o = np.asarray(offsets, dtype=float)
+    xs = line.x0 + s[:, None] * line.ux + o[None, :] * normal[0]
+    ys = line.y0 + s[:, None] * line.uy + o[None, :] * normal[1]
+    v = sample_points(img, np.ascontiguousarray(xs.ravel()), np.ascontiguousarray(ys.ravel()))
+    return v.reshape(s.size, o.size)
+
+
+def _robust_line_fit(s, off, *, floor: float = 0.15):
+    """Straight-line fit ``off = a s + b`` with iterative 3-MAD trimming.
+
+    Returns ``(a, b, kept, sigma_b)``: slope, intercept, mask of inliers and the
+    standard error of the offset at the inliers' mean s (px).
+    """
+    ok = np.isfinite(off)
+    a = b = 0.0
+    for _ in range(6):
+        if ok.sum() < 8:
+            raise FitError("a wall has too few clean edge points")
+        a, b = np.polyfit(s[ok], off[ok], 1)
+        res = off - (a * s + b)
+        mad = 1.4826 * np.median(np.abs(res[ok])) + 1e-3
+        new = np.isfinite(off) & (np.abs(res) < max(3.0 * mad, floor))
+        if np.array_equal(new, ok):
+            break
+        ok = new
+    res = (off - (a * s + b))[ok]
+    sigma = float(np.std(res, ddof=2) / math.sqrt(ok.sum())) if ok.sum() > 2 else float("nan")
+    return float(a), float(b), ok, sigma
+
+
+def _edge_offsets(img, line: WallLine, chamber_n, s, *, half: float, sign: float):
+    """Per-s offset (along ``chamber_n``) of the wall's inner edge, sub-pixel.
+
+    On each profile across the line (from the plate side, negative offsets, to the
+    chamber side), the edge is the local maximum of the intensity derivative of the
+    wall's sign (``sign``: +1 when the chamber is brighter than the plate) *nearest the
+    chamber* among those at least half as strong as the profile's strongest: a glare
+    line inside the plate or a second edge (the outer face of a thin line, which has
+    the other sign) is not taken for it. NaN where the profile has no such edge.
+    """
+    step = 0.25
+    o = np.arange(-half, half + 1e-9, step)
+    v = _sample_grid(img, line, chamber_n, s, o)
+    g = sign * np.gradient(v, step, axis=1)
+    out = np.full(s.size, np.nan)
+    strength = np.full(s.size, np.nan)
+    finite = np.isfinite(g).all(axis=1)
+    for i in np.flatnonzero(finite):
+        gi = g[i]
+        top = gi.max()
+        if not top > 0:
+            continue
+        peaks = np.flatnonzero(
+            (gi[1:-1] >= gi[:-2]) & (gi[1:-1] > gi[2:]) & (gi[1:-1] >= 0.5 * top)
+        )
+        if peaks.size == 0:
+            continue
+        k = int(peaks[-1]) + 1  # nearest the chamber (largest offset)
+        y0, y1, y2 = gi[k - 1], gi[k], gi[k + 1]
+        den = y0 - 2 * y1 + y2
+        frac = 0.5 * (y0 - y2) / den if den < 0 else 0.0
+        out[i] = o[k] + np.clip(frac, -0.5, 0.5) * step
+        strength[i] = y1
+    return out, strength
+
+
+def _refine_wall(img, line: WallLine, chamber_n, shape, mask, *, reach: float):
+    """Sub-pixel inner edge of a wall: line, chamber normal, sign and fit statistics."""
+    lo, hi = _clip_extent(line, shape)
+    s = np.arange(lo + 2.0, hi - 2.0, 1.0)
+    if s.size < 16:
+        raise FitError("a wall line runs out of the image")
+    n = np.asarray(chamber_n, dtype=float)
+    # the wall's sign: the plate side against the chamber side of the median profile
+    prof = np.nanmedian(_sample_grid(img, line, n, s, np.arange(-6.0, 6.01, 0.5)), axis=0)
+    chamber_level = np.median(prof[-4:])
+    dev = prof[:13] - chamber_level  # plate side and the line itself
+    sign = -1.0 if dev[np.argmax(np.abs(dev))] > 0 else 1.0  # +1: chamber brighter
+    current = line
+    half = reach
+    sigma_b = float("nan")
+    for _ in range(4):
+        off, strength = _edge_offsets(img, current, n, s, half=half, sign=sign)
+        # an edge point whose profile crosses a detected particle is not the wall's
+        pts = np.column_stack([current.x0 + s * current.ux, current.y0 + s * current.uy])
+        ij = np.clip(np.rint(pts).astype(int), 0, [shape[1] - 1, shape[0] - 1])
+        off[mask[ij[:, 1], ij[:, 0]]] = np.nan
+        # weak edge points (beyond the tip, across the exit) are not the wall's edge
+        if np.isfinite(strength).sum() < 8:
+            raise FitError("no straight wall edge along the candidate line")
+        typical = np.nanmedian(strength[np.isfinite(off)])
+        off[~(strength > 0.4 * typical)] = np.nan
+        a, b, ok, sigma_b = _robust_line_fit(s, off)
+        p0 = np.array([current.x0, current.y0]) + b * n
+        d = np.array([current.ux, current.uy]) + a * n
+        d /= np.linalg.norm(d)
+        current = WallLine(float(p0[0]), float(p0[1]), float(d[0]), float(d[1]))
+        nn = np.array([-current.uy, current.ux])
+        n = nn if np.dot(nn, n) > 0 else -nn
+        half = min(half, 2.5)
+        if abs(a) < 1e-5 and abs(b) < 1e-3:
+            break
+    kept = s[ok]
+    return current, n, sign, {"s_kept": kept, "sigma_offset": sigma_b, "n_edge": int(ok.sum())}
+
+
+def _plate_thickness(img, line: WallLine, chamber_n, s_wall, *, reach: float = 60.0):
+    """Thickness of the plate behind the inner edge, px, and whether it is a plate.
+
+    The plate's level is the median profile's largest departure from the chamber's
+    within 4 px of the edge (a glare line along the face departs less); on each profile
+    the plate ends where it is back half-way to the chamber's level. A *plate* is a band
+    with a parallel outer face: that end found on most profiles, at the same depth
+    (robust spread under 1.5 px). A wall block's material ends where its underside or
+    the image does, at a depth that changes along the wall.
+
+    Returns
+    -------
+    thickness : float
+        Median depth of the material's end, px (``reach`` if it reaches that far).
+    is_plate : bool
+    """
+    o = -np.arange(0.5, reach, 0.5)
+    prof = _sample_grid(img, line, chamber_n, s_wall, o)
+    chamber = np.nanmedian(_sample_grid(img, line, chamber_n, s_wall, [4.0, 5.0, 6.0]))
+    med = np.nanmedian(prof, axis=0)
+    near = np.abs(o) <= 4.0
+    k = int(np.argmax(np.abs(med[near] - chamber)))
+    plate = med[k]
+    half = 0.5 * (plate + chamber)
+    back = (prof - half) * np.sign(plate - chamber) < 0
+    back[:, : k + 1] = False
+    found = back.any(axis=1)
+    depth = np.where(found, -o[np.argmax(back, axis=1)], reach)
+    thickness = float(np.median(depth))
+    spread = (
+        1.4826 * float(np.median(np.abs(depth[found] - np.median(depth[found]))))
+        if (found.any())
+        else np.inf
+    )
+    is_plate = bool(found.mean() > 0.6 and spread < 1.5 and thickness < reach)
+    return thickness, is_plate
+
+
+def _tip(img, line: WallLine, chamber_n, s_wall, s_apex, thickness, *, noise: float):
+    """Position s of the wall tip along the inner edge, and its standard error.
+
+    At offsets δ into the plate, the plate's level gives way to the open view where the
+    plate ends; the crossing of half-way between the two levels, s_end(δ), is found along
+    the line toward the apex. Every end shape (square, horizontal, bevelled, rounded)
+    meets the inner edge at the tip with s_end linear in δ near it, so the intercept of a
+    straight-line fit at δ = 0 is the tip; its standard error is the tip's uncertainty.
+    """
+    from scipy.ndimage import median_filter
+
+    toward = 1.0 if s_apex > np.median(s_wall) else -1.0
+    far = float(s_wall.min() if toward > 0 else s_wall.max())
+    span = abs(s_apex - far)
+    # from the far end of the visible edge to 40 px beyond the apex (the open view there:
+    # an arch hanging below the exit covers only part of it)
+    s = far + toward * np.arange(0.0, span + 40.0, 0.25)
+    # offsets at least 2.5 px (2.5 blur sigmas) from both faces: there the blurred plate
+    # level is the plate's own, not pulled by the inner face or a glare line along it,
+    # and s_end(δ) follows the end face itself; thin plates have no such room (their
+    # end is shorter than the blur: one offset in their middle)
+    if thickness >= 6.0:
+        top = min(thickness - 2.5, 40.0)
+        deltas = np.arange(2.5, top + 1e-9, 1.0) if top - 2.5 >= 3.0 else np.linspace(2.5, top, 4)
+    else:
+        deltas = np.array([max(0.5, 0.5 * thickness)])
+    v = _sample_grid(img, line, chamber_n, s, -deltas)
+    ends = []
+    for k in range(deltas.size):
+        p = median_filter(np.nan_to_num(v[:, k], nan=np.nanmedian(v[:, k])), size=5)
+        plate_part = (s - far) * toward < 0.6 * span
+        open_part = (s - s_apex) * toward > 2.0
+        if plate_part.sum() < 8 or open_part.sum() < 4:
+            raise FitError("the wall runs out of the image before its tip")
+        plate = np.median(p[plate_part])
+        opened = np.median(p[open_part])
+        jump = opened - plate
+        if abs(jump) < max(4.0 * noise, 0.02):
+            raise FitError("no exit tip found: the plate does not end before the apex")
+        q = (p - plate) / jump  # 0 on the plate, 1 in the open
+        # candidate ends: upward crossings of 1/2 that hold for 3 px; the end is the
+        # first whose surroundings are plate before it and open view after it (medians
+        # 8-20 px either side, at least 60 % of the way): a bright streak or glare on
+        # the plate, or an arch hanging below the exit beyond the tip, is not taken
+        hold = 12
+        past = q > 0.5
+        run = np.convolve(past.astype(int), np.ones(hold, dtype=int), "full")[hold - 1 :]
+        ups = np.flatnonzero((run == hold) & ~np.roll(past, 1) & ((s - far) * toward > 0.3 * span))
+        end = None
+        for j in ups:
+            if j == 0:
+                continue
+            i = int(j) - 1
+            f = (0.5 - q[i]) / max(q[i + 1] - q[i], 1e-9)
+            cand = s[i] + toward * np.clip(f, 0.0, 1.0) * 0.25
+            rel = (s - cand) * toward
+            # an edge crossed obliquely is wide along the line (blur / sin of the
+            # angle): the levels are taken clear of the step
+            before, after = (rel > -20.0) & (rel < -8.0), (rel > 8.0) & (rel < 20.0)
+            if before.sum() < 8 or after.sum() < 8:
+                continue
+            local_plate, local_open = np.median(p[before]), np.median(p[after])
+            if (local_open - local_plate) / jump > 0.6:
+                end, plate, opened = cand, local_plate, local_open
+                break
+        if end is None:
+            raise FitError("no exit tip found along a wall")
+        # the edge by the area rule: across a symmetric blurred step, the edge is where
+        # the area of (1 - q) before it ends; a sum over a window holding the whole
+        # step is a linear functional of the samples, so noise does not bias it (the
+        # last crossing of 1/2 does: a noisy sample below 1/2 in the open moves it)
+        q = (v[:, k] - plate) / (opened - plate)
+        rel = (s - end) * toward
+        win = (rel >= -8.0) & (rel <= 8.0) & np.isfinite(q)
+        if win.sum() >= 60:
+            end = end + toward * (rel[win].min() - 0.125 + 0.25 * float(np.sum(1.0 - q[win])))
+        ends.append(end)
+    ends = np.asarray(ends)
+    if deltas.size == 1:
+        return float(ends[0]), 0.25
+    # s_end is linear in δ for straight ends, and near the tip for a rounded one: the
+    # widest range of δ (8, 12, 20, 40 px) on which a quadratic term is not significant
+    # (3 sigma) sets the straight-line fit
+    use = deltas <= 8.0
+    for top in (12.0, 20.0, 40.0):
+        wider = deltas <= top
+        if wider.sum() <= use.sum() or wider.sum() < 5:
+            continue
+        c2, cov2 = np.polyfit(deltas[wider], ends[wider], 2, cov=True)
+        if abs(c2[0]) > 3.0 * math.sqrt(max(cov2[0, 0], 1e-30)):
+            break
+        use = wider
+    if use.sum() < 3:
+        use = np.ones(deltas.size, dtype=bool)
+    deltas, ends = deltas[use], ends[use]
+    coef, cov = np.polyfit(deltas, ends, 1, cov=True)
+    return float(coef[1]), float(math.sqrt(max(cov[1, 1], 0.0)) + 0.02)
+
+
+def _noise_level(img) -> float:
+    """Pixel noise of a (static) image: MAD of its Laplacian, in intensity units."""
+    import cv2
+
+    lap = cv2.Laplacian(img, cv2.CV_32F)
+    return float(1.4826 * np.median(np.abs(lap - np.median(lap))) / math.sqrt(20.0))
+
+
+def _inner_face(candidates, other_point):
+    """Of parallel edge lines (one plate's faces), the one nearest the chamber."""
+
+    def dist(ln):
+        n = np.array([-ln.uy, ln.ux])
+        return abs(float(np.dot(other_point - np.array([ln.x0, ln.y0]), n)))
+
+    return min(candidates, key=lambda t: dist(t[1]))
+
+
+#: Material reaching this far (px) behind a wall's inner edge makes the wall a block.
+PLATE_REACH = 60.0
+
+
+def fit_plate_walls(
+    image: np.ndarray,
+    *,
+    detections: pd.DataFrame | None = None,
+    flow: str = "auto",
+) -> HopperFit:
+    """Walls and exit of a hopper whose walls are plates (see :func:`_plate_fit`)."""
+    return _plate_fit(image, detections=detections, flow=flow)[0]
+
+
+def _plate_fit(
+    image: np.ndarray,
+    *,
+    detections: pd.DataFrame | None = None,
+    flow: str = "auto",
+):
+    """Walls, exit and plate thicknesses of a hopper whose walls are plates or lines.
+
+    Returns ``(HopperFit, (left_is_plate, right_is_plate))`` (see
+    :func:`_plate_thickness`). Method: Canny edges (particles masked) vote in a Hough
+    transform for lines inclined 12–78°. The strongest line of each slope sign marks a
+    wall; of the lines parallel to it (within 2°, the faces of one plate or the two
+    sides of a drawn line), the one nearest the other wall is its inner edge. Each inner
+    edge is refined to sub-pixel precision (:func:`_edge_offsets`, a robust line fit).
+    The walls meet at the apex, beyond the exit; the flow runs toward it. Each tip is
+    where the plate behind the
+    inner edge ends (:func:`_tip`), found on the plate side, which particles never cover.
+
+    Parameters
+    ----------
+    image : ndarray
+        Grey or RGB image of the hopper (uint8 or float), e.g. :func:`masked_static_image`.
+    detections : pandas.DataFrame, optional
+        Particles visible in ``image`` (``x, y, r``), masked out before line finding.
+    flow : {"auto", "up", "down"}
+        Image direction of the flow; ``"auto"`` takes it from the funnel's shape.
+
+    Returns
+    -------
+    HopperFit
+        With ``w_err``: the standard error of w, px, from the two tips' and edges' fits.
+
+    Raises
+    ------
+    FitError
+        If no pair of converging walls with an exit can be found (no hopper in view).
+    """
+    import cv2
+
+    if flow not in ("auto", "up", "down"):
+        raise ParameterError(f"flow must be auto, up or down, got {flow!r}")
+    img = _grey(image)
+    shape = img.shape
+    smooth = cv2.GaussianBlur(img, (0, 0), 0.7)
+    noise = _noise_level(img)
+    mask = particle_mask(shape, detections, pad=3.0)
+    u8 = np.clip(cv2.GaussianBlur(img, (0, 0), 1.0) * 255, 0, 255).astype(np.uint8)
+    edges = cv2.Canny(u8, 20, 50, L2gradient=True) > 0
+    edges &= ~mask
+    lines = _hough_walls(edges, num_peaks=24, min_distance=2, min_angle=1)
+    min_votes = 0.06 * min(shape)
+    pos = [(v, ln) for v, ln in lines if ln.ux * ln.uy > 0 and v >= min_votes]
+    neg = [(v, ln) for v, ln in lines if ln.ux * ln.uy < 0 and v >= min_votes]
+    if not pos or not neg:
+        raise FitError("no hopper in view: two inclined walls were not found")
+    best_pos, best_neg = max(pos, key=lambda t: t[0]), max(neg, key=lambda t: t[0])
+
+    def parallel(group, ref):
+        return [t for t in group if abs(t[1].angle_deg - ref[1].angle_deg) < 2.0]
+
+    def midpoint(ln):
+        lo, hi = _clip_extent(ln, shape)
+        return ln.point(0.5 * (lo + hi))
+
+    # inner faces: the parallel line nearest the other wall's strongest line
+    wall_a = _inner_face(parallel(pos, best_pos), midpoint(best_neg[1]))[1]
+    wall_b = _inner_face(parallel(neg, best_neg), midpoint(best_pos[1]))[1]
+    try:
+        apex = wall_a.intersect(wall_b)
+    except np.linalg.LinAlgError:
+        raise FitError("no hopper in view: the inclined edges do not converge") from None
+    mid = 0.5 * (midpoint(wall_a) + midpoint(wall_b))
+    shape_flow = "down" if apex[1] > mid[1] else "up"
+    used_flow = shape_flow if flow == "auto" else flow
+    # left/right in the image: slope dy/dx > 0 is the left wall when the exit is below
+    left, right = (wall_a, wall_b) if shape_flow == "down" else (wall_b, wall_a)
+    reach = 4.0
+    refined = []
+    for ln, other in ((left, right), (right, left)):
+        n = np.array([-ln.uy, ln.ux])
+        if np.dot(midpoint(other) - np.array([ln.x0, ln.y0]), n) < 0:
+            n = -n
+        refined.append(_refine_wall(smooth, ln, n, shape, mask, reach=reach))
+    (left, left_n, _, left_stats), (right, right_n, _, right_stats) = refined
+    try:
+        apex = left.intersect(right)
+    except np.linalg.LinAlgError:
+        raise FitError("no hopper in view: the walls are parallel") from None
+    tips, tip_err, thicknesses = [], [], []
+    for ln, n, stats in ((left, left_n, left_stats), (right, right_n, right_stats)):
+        s_apex = float(np.dot(apex - np.array([ln.x0, ln.y0]), [ln.ux, ln.uy]))
+        s_wall = stats["s_kept"]
+        if s_wall.size < 16:
+            raise FitError("no hopper in view: a wall edge is too short")
+        thickness, is_plate = _plate_thickness(smooth, ln, n, s_wall, reach=PLATE_REACH)
+        thicknesses.append(is_plate)
+        s_tip, err = _tip(smooth, ln, n, s_wall, s_apex, thickness, noise=noise)
+        tips.append(ln.point(s_tip))
+        tip_err.append(math.hypot(err, stats["sigma_offset"]))
+    (xl, yl), (xr, yr) = tips
+    if xr <= xl:
+        raise FitError("no hopper in view: the wall tips are crossed")
+    width = float(math.hypot(xr - xl, yr - yl))
+    if width > 0.6 * shape[1]:
+        raise FitError("no hopper in view: the 'exit' found is most of the image wide")
+    cx, cy = 0.5 * (xl + xr), 0.5 * (yl + yr)
+    heights = []
+    for ln in (left, right):
+        lo, hi = _clip_extent(ln, shape)
+        for sv in (lo, hi):
+            heights.append(abs(ln.point(sv)[1] - cy))
+    funnel = max(max(heights), 1.0)
+    hopper = Hopper(
+        exit_width=width,
+        wall_angle_deg=left.angle_deg,
+        right_wall_angle_deg=right.angle_deg,
+        funnel_height=funnel,
+    )
+    frame = PixelFrame(origin_px=(float(cx), float(cy)), px_per_unit=1.0, flow=used_flow)
+    fit = HopperFit(
+        hopper=hopper,
+        pixel_frame=frame,
+        left_corner=(float(xl), float(yl)),
+        right_corner=(float(xr), float(yr)),
+        left_wall=left,
+        right_wall=right,
+        flow_source="shape" if flow == "auto" else "given",
+        w_err=float(math.hypot(*tip_err)),
+    )
+    return fit, tuple(thicknesses)
+
+
+def fit_hopper(
+    image: np.ndarray,
+    *,
+    detections: pd.DataFrame | None = None,
+    flow: str = "auto",
+) -> HopperFit:
+    """Find the hopper's walls, exit and flow direction in a (static) image.
+
+    Two methods, chosen by what the walls are. The plate fit (:func:`fit_plate_walls`)
+    measures where the material behind each inner edge ends: walls that are bands with
+    a parallel outer face within :data:`PLATE_REACH` px (plates, spacers, drawn lines)
+    keep its result. Walls that are blocks go to the corner search
+    (:func:`_fit_corner_search`: each exit corner where the material ends along its wall
+    or where the wall meets the block's underside); where it finds no corner, the plate
+    fit's result stands. ``w_err`` is the standard error of w, px (NaN from the corner
+    search, which has no error model).
+
+    Parameters
+    ----------
+    image : ndarray
+        Grey or RGB image of the hopper (uint8 or float), e.g. :func:`masked_static_image`.
+    detections : pandas.DataFrame, optional
+        Particles visible in ``image`` (``x, y, r``), masked out before line finding.
+    flow : {"auto", "up", "down"}
+        Image direction of the flow; ``"auto"`` takes it from the funnel's shape.
+
+    Raises
+    ------
+    FitError
+        If neither method finds two converging walls with an exit (no hopper in view).
+    """
+    if flow not in ("auto", "up", "down"):
+        raise ParameterError(f"flow must be auto, up or down, got {flow!r}")
+    try:
+        plate_fit, thickness = _plate_fit(image, detections=detections, flow=flow)
+    except FitError as exc:
+        plate_fit, thickness, plate_error = None, None, exc
+    if plate_fit is not None and all(thickness):
+        return plate_fit
+    try:
+        return _fit_corner_search(image, detections=detections, flow=flow)
+    except FitError:
+        if plate_fit is not None:
+            return plate_fit
+        raise plate_error from None
 
 
 def chamber_flags(detections: pd.DataFrame, fit: HopperFit, *, tolerance: float = 0.5):
