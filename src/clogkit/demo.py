@@ -1,6 +1,7 @@
 """The main job on the bundled sample data, start to finish (``clogkit demo``).
 
-1. Analyse the sample videos (``sample_data/videos``) → trials table.
+1. Analyse the sample videos (``sample_data/videos``) → trials table, and its review
+   page (``videos/report.html``, :mod:`clogkit.report`).
 2. P_clog with sigmoid fits: the sample trials, and the paper's emulsion Table I.
 3. Hertz fits of the sample compression files → E (mean ± sd); Poisson ratio from the
    cube strain tables; friction from the torque records. These sample files are
@@ -331,6 +332,9 @@ def run_demo(
     start = time.monotonic()
     say("1/4 analysing the sample videos ...")
     trials = _analyse_videos(sample, out, result, workers)
+    from clogkit.report import write_report
+
+    result.files["review page"] = write_report(out / "videos").path
     say("2/4 clogging probabilities and sigmoid fits ...")
     _pclog(sample, trials, out, result)
     say("3/4 rheometer fits ...")
