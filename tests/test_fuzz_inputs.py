@@ -1,7 +1,7 @@
 """Property-based tests (hypothesis) of every file input of the CLI but the rheometer/AFM
-readers (tests/test_rheo_fuzz.py): videos, images, TIFF, image folders, trials and
-P_clog tables, metadata files (``analyze --metadata``, a run's ``trial.json``, a sweep's
-``sweep.json`` and results log).
+readers (tests/test_rheo_fuzz.py): videos, images, TIFF, image folders, mask images,
+trials and P_clog tables, a run's ``speeds.csv``, metadata files (``analyze --metadata``,
+a run's ``trial.json``, a sweep's ``sweep.json`` and results log).
 
 Each input is damaged the ways files get damaged: random bytes, truncations of real files,
 a few bytes overwritten, the right bytes under the wrong extension, another text
@@ -210,6 +210,8 @@ BAD_CELLS = st.lists(
                 "n_remaining",
                 "g_over_f0",
                 "p_clog",
+                "t",
+                "max_speed",
             ]
         ),
         st.sampled_from([math.nan, math.inf, -math.inf, -1.0, 1e300, 0.0, 0.5]),
@@ -398,3 +400,44 @@ def test_sweep_resumed_on_a_damaged_sweep_json_or_results_log(sweep_folder, capf
         else:
             assert_refused(status, err, [folder / target, folder])
             assert (folder / "trials.csv").read_bytes() == before
+
+
+@settings(FUZZ, max_examples=15)
+@given(
+    ext=st.sampled_from((".png", ".jpg", ".bmp")),
+    damage=st.one_of(DAMAGE, st.tuples(st.just("other-format"), st.sampled_from(FRAME_EXTS))),
+)
+def test_detect_with_a_damaged_mask_image(originals, capfd, ext, damage):
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        image = tmp / "image.png"
+        image.write_bytes(originals[".png"])
+        mask = tmp / f"mask{ext}"
+        if damage[0] == "other-format":
+            mask.write_bytes(originals[damage[1]])
+        else:
+            mask.write_bytes(damaged(originals[ext], damage))
+        out = tmp / "out"
+        args = ["detect", image, "--mask", mask, "--out", out, "--diameter", "14"]
+        status, err, _ = run_cli(capfd, args)
+        assert_no_partials(tmp)
+        if status == 0:
+            tables.read_table(out / "image" / "detections.parquet", "detections")
+        else:
+            assert_refused(status, err, [mask, image], out)
+
+
+@settings(FUZZ, max_examples=15)
+@given(damage=TABLE_DAMAGE)
+def test_plot_speeds_with_a_damaged_speeds_table(capfd, damage):
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        run = _run_folder(tmp)
+        (run / "speeds.csv").write_bytes(table_bytes(SIM_RUN / "speeds.csv", ".csv", damage))
+        figure = tmp / "out" / "speeds.png"
+        status, err, _ = run_cli(capfd, ["plot", "speeds", run, "--out", figure])
+        assert_no_partials(tmp)
+        if status == 0:
+            assert figure.stat().st_size > 0
+        else:
+            assert_refused(status, err, [run / "speeds.csv"], tmp / "out")

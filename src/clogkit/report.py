@@ -258,7 +258,10 @@ def _image_uris(path: Path) -> tuple[str, str] | None:
     """(thumbnail JPEG, full image JPEG) data URIs of an overlay PNG, None if unreadable."""
     import cv2
 
-    image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    from clogkit.io.video import quiet_native_output
+
+    with quiet_native_output():  # a damaged PNG is None here, not a libpng line
+        image = cv2.imread(str(path), cv2.IMREAD_COLOR)
     if image is None:
         return None
     height, width = image.shape[:2]
@@ -347,7 +350,7 @@ def _cell(value, *, corrected=None, text_column=False) -> str:
     attrs = f' data-value="{html.escape(key)}"'
     classes = ["text"] if text_column else []
     if corrected is not None:
-        old, new = corrected
+        old, new = ("(empty)" if v is None else v for v in corrected)
         classes.append("corrected")
         attrs += f' title="corrected: {html.escape(str(old))} → {html.escape(str(new))}"'
     if classes:

@@ -57,6 +57,7 @@ __all__ = [
     "natural_sort_key",
     "open_video",
     "quiet_decoder_logs",
+    "quiet_native_output",
     "write_image",
     "write_tiff_stack",
     "write_video",
@@ -416,14 +417,23 @@ _NATIVE_LOCK = threading.RLock()
 
 
 @contextlib.contextmanager
-def _quiet_opencv() -> Iterator[_NativeOutput]:
+def quiet_native_output() -> Iterator[_NativeOutput]:
     """Keep OpenCV's, FFmpeg's and the image libraries' own messages off the console.
 
     OpenCV logs through its own logger (silenced here for the call); libpng, libjpeg and
     FFmpeg print straight to file descriptor 2, which no logging setting reaches, so fd 2
     is pointed at a temporary file for the call and restored after it. What they printed
     is handed back (``.text``) for clogkit's own one-line error. Process-wide while it
-    lasts (a lock keeps threads of this process from nesting it).
+    lasts (a lock keeps threads of this process from nesting it). Every clogkit reader
+    that calls OpenCV on a user's file does so inside it.
+
+    Examples
+    --------
+    >>> import cv2, numpy as np
+    >>> with quiet_native_output() as native:
+    ...     image = cv2.imdecode(np.frombuffer(b"\\x89PNG\\r\\n\\x1a\\n", np.uint8), 1)
+    >>> image is None
+    True
     """
     import tempfile
 
@@ -495,7 +505,7 @@ class _VideoFrames(FrameSequence):
         self._api = _capture_api()
         cap = self._new_capture()
         try:
-            with _quiet_opencv():
+            with quiet_native_output():
                 declared = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
                 fps = float(cap.get(cv2.CAP_PROP_FPS))
                 ok, first = cap.read()
@@ -511,7 +521,7 @@ class _VideoFrames(FrameSequence):
                     samples.append(last)
             self._seekable = count is not None
         except BaseException:
-            with _quiet_opencv():
+            with quiet_native_output():
                 cap.release()
             raise
         self._cap = cap
@@ -540,7 +550,7 @@ class _VideoFrames(FrameSequence):
     def _new_capture(self):
         import cv2
 
-        with _quiet_opencv():
+        with quiet_native_output():
             cap = cv2.VideoCapture(os.fspath(self.path), self._api)
             opened = cap.isOpened()
             if not opened:
@@ -561,7 +571,7 @@ class _VideoFrames(FrameSequence):
         """Seek to the last declared frame: its count if it decodes and nothing follows."""
         import cv2
 
-        with _quiet_opencv():
+        with quiet_native_output():
             if declared == 1:
                 last = None  # frame 0 already decoded
                 ok = True
@@ -575,7 +585,7 @@ class _VideoFrames(FrameSequence):
     def _count_by_decoding(self) -> tuple[int, np.ndarray]:
         self._rewind()
         count, last = 0, None
-        with _quiet_opencv():
+        with quiet_native_output():
             while True:
                 ok, frame = self._cap.read()
                 if not ok or frame is None:
@@ -585,7 +595,7 @@ class _VideoFrames(FrameSequence):
         return count, last
 
     def _rewind(self) -> None:
-        with _quiet_opencv():
+        with quiet_native_output():
             self._cap.release()
         self._cap = self._new_capture()
         self._next = 0
@@ -598,19 +608,19 @@ class _VideoFrames(FrameSequence):
 
         if index != self._next:
             if self._seekable:
-                with _quiet_opencv():
+                with quiet_native_output():
                     self._cap.set(cv2.CAP_PROP_POS_FRAMES, index)
                 self._next = index
             else:
                 if self._next is None or index < self._next:
                     self._rewind()
                 while self._next < index:
-                    with _quiet_opencv():
+                    with quiet_native_output():
                         grabbed = self._cap.grab()
                     if not grabbed:
                         raise InputError(self.path, f"frame {self._next} cannot be decoded")
                     self._next += 1
-        with _quiet_opencv():
+        with quiet_native_output():
             ok, frame = self._cap.read()
         if not ok or frame is None:
             self._next = None
@@ -624,7 +634,7 @@ class _VideoFrames(FrameSequence):
 
     def _release(self) -> None:
         if self._cap is not None:
-            with _quiet_opencv():
+            with quiet_native_output():
                 self._cap.release()
             self._cap = None
 
@@ -835,7 +845,7 @@ def _read_image(path: Path) -> np.ndarray:
         raise InputError(path, f"cannot read ({exc.strerror or exc})") from None
     if data.size == 0:
         raise InputError(path, "empty file (0 bytes)")
-    with _quiet_opencv() as native:
+    with quiet_native_output() as native:
         image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
     kind = path.suffix.lower().lstrip(".").upper()
     if image is None:
@@ -999,7 +1009,7 @@ def write_video(
         )
     is_color = first.ndim == 3
     with atomic_path(path) as tmp:
-        with _quiet_opencv():
+        with quiet_native_output():
             writer = cv2.VideoWriter(
                 os.fspath(tmp),
                 _capture_api(),
