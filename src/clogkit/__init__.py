@@ -34,8 +34,8 @@ figures             :func:`plot_pclog`, :func:`plot_collapse`, :func:`plot_speed
                     :func:`plot_friction_fit` (each returns a matplotlib Axes)
 tables              :func:`read_table`, :func:`write_table`
 review              :func:`read_trials` (trials with their corrections),
-                    :func:`read_corrections`, :func:`apply_corrections`,
-                    :func:`write_report`
+                    :func:`add_corrections`, :func:`read_corrections`,
+                    :func:`apply_corrections`, :func:`write_report`
 sample data         :mod:`clogkit.data` (``ck.data.video_path("hydrogel_clogged")``)
 ==================  ==============================================================
 
@@ -70,7 +70,7 @@ _NAMES = {
     "rheo.friction": ["fit_friction_table"],
     "rheo.repeats": ["summarize"],
     "tables": ["read_table", "write_table"],
-    "corrections": ["read_trials", "read_corrections", "apply_corrections"],
+    "corrections": ["read_trials", "read_corrections", "apply_corrections", "add_corrections"],
     "report": ["write_report"],
 }
 

@@ -79,7 +79,8 @@ class CorrectionReport:
         Rows in the file.
     changed : dict
         ``{trial: {field: (old, new)}}`` for every value that changed (derived columns
-        included); trials whose corrections set the value they already had are absent.
+        included), as plain Python values (None for missing); trials whose corrections
+        set the value they already had are absent.
     sha256 : str or None
         Digest of the file's bytes, so an output can be matched to the file it used.
     """
@@ -113,7 +114,7 @@ class CorrectionReport:
             "n_corrections": self.n_corrections,
             "rows_changed": self.rows_changed,
             "changed": {
-                trial: {name: [_plain(old), _plain(new)] for name, (old, new) in fields.items()}
+                trial: {name: [old, new] for name, (old, new) in fields.items()}
                 for trial, fields in self.changed.items()
             },
         }
@@ -350,7 +351,7 @@ def apply_corrections(
             old = row[column]
             if _same(old, new):
                 continue
-            changes[column] = (old, new)
+            changes[column] = (_plain(old), _plain(new))
             if out[column].dtype != object:
                 out[column] = out[column].astype(object)
             out.iat[k, out.columns.get_loc(column)] = new

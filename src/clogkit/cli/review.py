@@ -17,6 +17,10 @@ def _pairs(values: tuple[str, ...]) -> dict[str, str]:
     return out
 
 
+def _show(value) -> str:
+    return "(empty)" if value is None else str(value)
+
+
 @click.command(name="review")
 @click.argument("folder", type=click.Path(exists=True))
 @click.option("--trial", "trial", default=None, help="Trial id (the trial column of trials.csv).")
@@ -52,7 +56,9 @@ def command(folder, trial, values, reason, who):
             click.echo(f"no corrections yet ({corrections_path(trials_path(folder))})")
             return
         for name, fields in report.changed.items():
-            changes = ", ".join(f"{k}: {old} -> {new}" for k, (old, new) in fields.items())
+            changes = ", ".join(
+                f"{k}: {_show(old)} -> {_show(new)}" for k, (old, new) in fields.items()
+            )
             click.echo(f"{name}: {changes}")
         click.echo(report.summary())
         return
@@ -64,7 +70,7 @@ def command(folder, trial, values, reason, who):
     changed = report.changed.get(str(trial), {})
     if changed:
         for name, (old, new) in changed.items():
-            click.echo(f"{trial}: {name} {old} -> {new}")
+            click.echo(f"{trial}: {name} {_show(old)} -> {_show(new)}")
     else:
         log.warning("%s: the values set are those the analysis gave; nothing changes", trial)
     click.echo(
