@@ -176,7 +176,7 @@ def read_corrections(path: str | os.PathLike) -> pd.DataFrame:
             f"missing column(s) {', '.join(missing)} "
             f"(a corrections file has {', '.join(COLUMNS)})",
         )
-    return table[list(COLUMNS)].map(str.strip)
+    return table[list(COLUMNS)].apply(lambda column: column.str.strip())
 
 
 def _parse(value: str, column: str, series: pd.Series, where: str):
