@@ -1,0 +1,225 @@
+"""The ``bead`` look: translucent coloured beads (hydrogel videos, clogkit's renderer),
+candidates from gradient-directed circular Hough votes, sized by the shared ray edges.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pandas as pd
+
+from clogkit.errors import ParameterError
+from clogkit.vision.detect import (
+    DETECTION_COLUMNS,
+    N_RAYS,
+    DetectorSettings,
+    _calibration_input,
+    _channel_levels,
+    _dedupe,
+    _peaks,
+    _smooth_for_rays,
+    _unique_points,
+    _validate,
+    refine,
+    to_channel_from_raw,
+)
+from clogkit.vision.looks.core import MIN_CORE_CONTRAST
+
+#: Closest centre distance of two bead-look detections, in units of the larger radius.
+#: The renderer's densest piles (g/F0 = 0.1) put centres at least 1.5 radii apart; a
+#: phantom circle fitted across two touching beads sits about one radius from each
+#: (at 1.0 some survived, 6 per 350 beads on validate's hydrogel s12; 1.25 starts to
+#: merge real overlapping beads).
+BEAD_MIN_SEPARATION = 1.15
+
+
+#: Largest circle-fit residual of a bead-look detection, in units of its radius. Beads
+#: in an overlapping pile have rays that pick a neighbour's rim (residual up to ~0.15 r);
+#: phantom circles across two overlapping beads, which also fit that loosely, are removed
+#: by the separation rule (``BEAD_MIN_SEPARATION``) instead.
+BEAD_RMS_FRACTION = 0.18
+
+
+#: Gaussian smoothing of the bead look's ray profiles when detecting (sigma in units of
+#: the radius; calibration keeps r/12, whose scale search is the more stable). In an
+#: overlapping pile a ray leaves its bead from the narrow, doubly tinted lens it shares
+#: with a neighbour, and blurring that lens pushes the steepest drop outward: renderer
+#: piles came out +3.3 % in radius at r/12, +2.3 % at r/20.
+BEAD_RAY_SMOOTHING = 1.0 / 20.0
+
+
+# ---------------------------------------------------------------------------------------
+# bead look: translucent coloured beads (hydrogel videos, clogkit's renderer)
+# ---------------------------------------------------------------------------------------
+def bead_votes(smooth: np.ndarray, radius: float, *, min_gradient: float = 0.0) -> np.ndarray:
+    """Gradient-directed circular Hough votes at radii 0.7–1.3 ``radius``, per px of rim.
+
+    ``smooth`` is the particles-bright channel, lightly smoothed. The value at a
+    particle's centre is about the mean edge slope along its boundary (intensity per px).
+    A translucent bead darkens whatever lies under it, so its whole boundary is an edge
+    whose inside is the bead's side, even across overlapping neighbours: every bead, on
+    top or underneath, collects its own votes.
+    """
+    import cv2
+
+    from clogkit.vision.kernels import gradient_votes
+
+    gx = cv2.Sobel(smooth, cv2.CV_32F, 1, 0, ksize=3, borderType=cv2.BORDER_REPLICATE) / 8.0
+    gy = cv2.Sobel(smooth, cv2.CV_32F, 0, 1, ksize=3, borderType=cv2.BORDER_REPLICATE) / 8.0
+    step = 0.5
+    acc = gradient_votes(gx, gy, float(min_gradient), 0.65 * radius, 1.3 * radius, step, True)
+    acc = cv2.GaussianBlur(acc, (0, 0), max(0.08 * radius, 0.7))
+    # one edge px casts ~1/step votes near the centre (then spread by the blur)
+    return acc * (step / (2.0 * math.pi * radius))
+
+
+def _bead_probe(
+    channel: np.ndarray,
+    radius: float,
+    *,
+    threshold: float = 0.0,
+    min_contrast: float = MIN_CORE_CONTRAST,
+    n_rays: int = N_RAYS,
+):
+    smooth = _smooth_for_rays(channel, radius)
+    acc = bead_votes(smooth, radius, min_gradient=0.25 * min_contrast)
+    xs, ys, vals = _peaks(acc, 0.9 * radius, threshold)
+    # the vote peaks are within a pixel or two of the centres: search near the radius only
+    ref = refine(smooth, xs, ys, radius, ring=False, n_rays=n_rays, span=(0.7, 1.3))
+    ok = _validate(
+        ref, xs, ys, radius, min_contrast, n_rays, channel.shape, rms_frac=BEAD_RMS_FRACTION
+    )
+    ref["peak"] = vals
+    return ref, ok
+
+
+def _bead_quality(ref, ok, radius) -> float:
+    with np.errstate(invalid="ignore"):
+        good = ok & (ref["inliers"] >= 0.75 * len(ref["edge"][0] if len(ref["edge"]) else 1))
+    if not good.any():
+        return 0.0
+    pts = np.column_stack([ref["x"][good], ref["y"][good]])
+    keep = _unique_points(pts, 0.6 * radius)
+    return float(np.sum(ref["contrast"][good][keep] * ref["r"][good][keep] ** 2))
+
+
+def calibrate_bead(
+    image: np.ndarray,
+    *,
+    diameter: float | None = None,
+    polarity: str = "auto",
+    n_rays: int = N_RAYS,
+) -> DetectorSettings:
+    """Settings for translucent beads (``look="bead"``), decided on one frame.
+
+    The channel is the colour frame's first principal component oriented so that beads
+    are bright (they darken the background: ``polarity="dark"``); candidates are the peaks
+    of :func:`bead_votes`; each is sized by the ray edges and circle fit of the disk look.
+    Without ``diameter`` the radius is the scale whose well-fitted circles explain the
+    most edge contrast times area, then iterated to the median fitted radius.
+    """
+    projection, raw = _calibration_input(image)
+    if diameter is not None and not diameter > 2:
+        raise ParameterError(f"diameter must be > 2 px, got {diameter!r}")
+    offset, gain = _channel_levels(raw)
+    tries = ("bright", "dark") if polarity == "auto" else (polarity,)
+    best = None
+    for pol in tries:
+        settings = DetectorSettings(
+            diameter=0.0,
+            polarity=pol,
+            look="bead",
+            projection=projection,
+            offset=offset,
+            gain=gain,
+        )
+        channel = to_channel_from_raw(raw, settings)
+        h, w = channel.shape
+        if diameter is None:
+            guesses = np.geomspace(3.0, max(min(h, w) / 8.0, 4.0), 16)
+            scores = [_bead_quality(*_bead_probe(channel, g, n_rays=n_rays), g) for g in guesses]
+            if max(scores) <= 0:
+                continue
+            radius = float(guesses[int(np.argmax(scores))])
+        else:
+            radius = 0.5 * float(diameter)
+        ref = ok = None
+        for _ in range(5):
+            ref, ok = _bead_probe(channel, radius, n_rays=n_rays)
+            if not ok.any():
+                break
+            new = float(np.median(ref["r"][ok]))
+            done = abs(new - radius) < 0.005 * radius
+            if diameter is None:
+                radius = new
+            if done or diameter is not None:
+                break
+        if ref is None or not ok.any():
+            continue
+        quality = _bead_quality(ref, ok, radius)
+        if best is None or quality > best[0]:
+            best = (quality, settings, radius, ref, ok)
+    if best is None or best[0] <= 0:
+        raise ParameterError("no particles found in the image")
+    _, settings, radius, ref, ok = best
+    uniq = np.flatnonzero(ok)[
+        _unique_points(np.column_stack([ref["x"][ok], ref["y"][ok]]), 0.6 * radius)
+    ]
+    return replace(
+        settings,
+        diameter=float(2.0 * radius),
+        peak_threshold=float(0.15 * np.median(ref["peak"][uniq])),
+        min_contrast=float(0.3 * np.median(ref["contrast"][uniq])),
+    )
+
+
+def _detect_bead(channel, settings: DetectorSettings, frame: int, *, n_rays=N_RAYS):
+    radius = settings.diameter / 2.0
+    ref, ok = _bead_probe(
+        channel,
+        radius,
+        threshold=settings.peak_threshold,
+        min_contrast=settings.min_contrast,
+        n_rays=n_rays,
+    )
+    # which candidates are beads is decided on the usual smoothing (lighter smoothing
+    # lets phantoms in the tinted gaps of a pile pass); their size, on the lighter one
+    light = _smooth_for_rays(channel, radius, per_radius=BEAD_RAY_SMOOTHING, floor=0.4)
+    x, y, r = ref["x"][ok], ref["y"][ok], ref["r"][ok]
+    sized = refine(light, x, y, r, ring=False, n_rays=n_rays, passes=1, span=(0.85, 1.15))
+    resized = np.isfinite(sized["r"]) & (sized["inliers"] >= 0.5 * n_rays)
+    x = np.where(resized, sized["x"], x)
+    y = np.where(resized, sized["y"], y)
+    r = np.where(resized, sized["r"], r)
+    df = pd.DataFrame(
+        {
+            "frame": np.full(int(ok.sum()), int(frame), dtype=np.int64),
+            "x": x,
+            "y": y,
+            "r": r,
+            "score": ref["inliers"][ok] / n_rays,
+            "contrast": ref["contrast"][ok],
+            "rms": ref["rms"][ok],
+        }
+    )
+    # a circle whose centre lies about within another's (closer than
+    # BEAD_MIN_SEPARATION larger radii) is not a second bead: beads pressed together
+    # overlap far less; it is a phantom fitted across the overlap or contact of two
+    # beads, with less edge evidence than the bead it sits in
+    df = _dedupe(df, reach=BEAD_MIN_SEPARATION, by_evidence=True)
+    h, w = channel.shape
+    xr, yr, rr = df["x"].to_numpy(), df["y"].to_numpy(), df["r"].to_numpy()
+    df["edge"] = (xr - rr < -0.5) | (yr - rr < -0.5) | (xr + rr > w - 0.5) | (yr + rr > h - 0.5)
+    return df.sort_values(["y", "x"]).reset_index(drop=True)[list(DETECTION_COLUMNS)]
+
+
+def calibrate(image, *, diameter=None, polarity="auto", n_rays=N_RAYS):
+    """Settings of the ``bead`` look (:func:`calibrate_bead`)."""
+    return calibrate_bead(image, diameter=diameter, polarity=polarity, n_rays=n_rays)
+
+
+def detect(channel, settings, frame, *, n_rays=N_RAYS):
+    """Detections of one particles-bright channel."""
+    return _detect_bead(channel, settings, frame, n_rays=n_rays)
