@@ -277,3 +277,21 @@ def test_clicks_sort_the_table_and_open_a_trial(analysis, tmp_path):
         assert len(widths) == 2 and min(widths) > 0  # the full overlay and particles left
     finally:
         session.quit()
+
+
+@pytest.mark.parametrize("median, expected", [(0.9, 0.0), (0.75, 0.0), (0.6, 0.6), (0.5, 1.0)])
+def test_low_detection_scores_raise_doubt(tmp_path, median, expected):
+    trial = tmp_path / "video" / "trial_01"
+    trial.mkdir(parents=True)
+    scores = np.array([median - 0.05, median, median + 0.05])
+    detections = pd.DataFrame(
+        {"frame": [0, 0, 1], "x": [1.0, 5.0, 9.0], "y": 1.0, "r": 2.0, "score": scores}
+    )
+    tables.write_table(detections, trial / "detections.parquet", kind="detections")
+    trials = pd.DataFrame(
+        {"trial": ["video#1"], "kind": "experiment", "outcome": "drained", "n_initial": [50]}
+    )
+    doubt = doubt_scores(trials, tmp_path)
+    assert doubt["median_score"].item() == pytest.approx(median)
+    assert doubt["doubt_score"].item() == pytest.approx(expected)
+    assert ("low detection score" in doubt["reasons"].item()) == (expected > 0)
