@@ -584,6 +584,14 @@ def write_report(
             else ""
         ),
         fit_lines="\n".join(f"<li>{html.escape(line)}</li>" for line in fit_lines),
+        table_hint=(
+            "Click a column header to sort"
+            + (
+                "; click a thumbnail for the full overlay and the particles-left plot."
+                if has_images
+                else "."
+            )
+        ),
         table_head="".join(head),
         table_rows="\n".join(rows),
         viewers="\n".join(viewers),
