@@ -391,7 +391,7 @@ def test_stability_bound_is_where_rk4_stops_damping_the_wall_mode():
 
     assert abs(_rk4_amplification(-RK4_STABILITY)) == pytest.approx(1.0, abs=1e-12)
     radius, g = 0.7, 1e-3
-    bound = stability_bound(radius, f0=1.0, b=1.0, c=1.0, weight=g)
+    bound = stability_bound([radius], f0=1.0, b=1.0, c=1.0, weight=g)
     h = 1.0 / (1.0 / radius + g * radius**2)  # where its weight holds it on the wall
     segs = np.array([[-20.0, 0.0, 20.0, 0.0]])
     normals = np.array([[0.0, 1.0]])
@@ -412,3 +412,16 @@ def test_stability_bound_is_where_rk4_stops_damping_the_wall_mode():
         amplitude[factor] = abs(y - h)
     assert amplitude[0.95] < 1e-9 * 0.5
     assert amplitude[1.05] > 1e-9 * 2.0
+
+
+def test_stability_bound_is_set_by_small_droplets_at_low_g_and_large_ones_at_high_g():
+    # On a wall under its own weight h = 1/(1/R + rho g R^2/F0): at low g the wall
+    # stiffness F0/h^2 over the drag c R^2 falls with R, at high g it grows with R.
+    from clogkit.sim.model import stability_bound
+
+    model = {"f0": 1.0, "b": 1.0, "c": 1.0}
+    low = [stability_bound([r], weight=1e-3, **model) for r in (0.7, 1.3)]
+    high = [stability_bound([r], weight=10.0, **model) for r in (0.7, 1.3)]
+    assert low[0] < low[1] and high[0] > high[1]
+    assert stability_bound([0.7, 1.3], weight=1e-3, **model) == pytest.approx(low[0], rel=0.05)
+    assert stability_bound([0.7, 1.3], weight=10.0, **model) == pytest.approx(high[1], rel=0.05)

@@ -64,27 +64,30 @@ def draw_radii(n: int, mean: float, sd: float, rng: np.random.Generator) -> np.n
     return r
 
 
-def stability_bound(r_min: float, *, f0: float, b: float, c: float, weight: float) -> float:
-    """Largest stable RK4 time step of the model for droplets no smaller than ``r_min``.
+def stability_bound(radii, *, f0: float, b: float, c: float, weight: float) -> float:
+    """Largest stable RK4 time step of the model for droplets of these radii.
 
     The model is overdamped, ``v_i = F_i / (c R_i^2 + b n_i)``, so a small displacement
-    relaxes at the rate of the linearised force over the mobility. The stiffest contact
-    is that of the smallest droplet: a pair contact (``F0 (1 - d/s)``, ``s = R_i + R_j >=
-    2 r_min``) has normal stiffness ``F0 / s``; a wall (``F0 (1/h - 1/R)``) has ``F0 /
-    h^2``, taken at the height ``h = 1 / (1/r_min + weight r_min^2 / F0)`` at which the
-    droplet's own weight holds it on the wall. With ``n`` pair contacts and one wall,
-    Gershgorin's theorem bounds the largest relaxation rate by::
+    relaxes at the rate of the linearised force over the mobility. A pair contact
+    (``F0 (1 - d/s)``, ``s = R_i + R_j >= R_i + R_min``) has normal stiffness ``F0 / s``;
+    a wall (``F0 (1/h - 1/R)``) has ``F0 / h^2``, taken at the height ``h = 1 / (1/R +
+    weight R^2 / F0)`` at which the droplet's own weight holds it on the wall (small
+    droplets are stiffest at low gravity, large ones at high gravity). For a droplet of
+    radius R with ``n`` pair contacts and one wall, Gershgorin's theorem bounds the
+    largest relaxation rate by::
 
-        lam(n) = (n F0 / r_min + F0 / h^2) / (c r_min^2 + b n)
+        lam(R, n) = (2 n F0 / (R + R_min) + F0 / h(R)^2) / (c R^2 + b n)
 
     (the pair viscosity ``b`` only adds damping: its lagged part contracts by
     ``b n / (c R^2 + b n) < 1``). The bound is :data:`RK4_STABILITY` over the largest
-    ``lam(n)``, ``n = 0 .. MAX_CONTACTS``.
+    ``lam`` over the radii and ``n = 0 .. MAX_CONTACTS``. It is the bound of one droplet
+    on a wall under its own weight; a pile pressing droplets deeper into a wall is
+    stiffer still, which the run's invariant check catches (a droplet through a wall).
 
     Parameters
     ----------
-    r_min : float
-        Smallest radius of the run (length units R).
+    radii : array_like
+        Radii of the run (length units R).
     f0, b, c : float
         Contact stiffness, pair viscosity and plate drag.
     weight : float
@@ -97,12 +100,14 @@ def stability_bound(r_min: float, *, f0: float, b: float, c: float, weight: floa
 
     Examples
     --------
-    >>> round(stability_bound(1.0, f0=1.0, b=1.0, c=1.0, weight=0.0), 4)  # lam = 1
+    >>> round(stability_bound([1.0], f0=1.0, b=1.0, c=1.0, weight=0.0), 4)  # lam = 1
     2.7853
     """
-    h = 1.0 / (1.0 / r_min + weight * r_min**2 / f0)
-    n = np.arange(MAX_CONTACTS + 1)
-    lam = (n * f0 / r_min + f0 / h**2) / (c * r_min**2 + b * n)
+    r = np.unique(np.asarray(radii, dtype=float))[:, None]
+    r_min = float(r.min())
+    h = 1.0 / (1.0 / r + weight * r**2 / f0)
+    n = np.arange(MAX_CONTACTS + 1)[None, :]
+    lam = (2.0 * n * f0 / (r + r_min) + f0 / h**2) / (c * r**2 + b * n)
     return float(RK4_STABILITY / lam.max())
 
 
@@ -248,13 +253,12 @@ class SimParams:
         self._check_size()
         bound = self.dt_bound
         if self.dt is not None and self.dt > bound:
-            r_min = float(self.radii().min())
             raise ParameterError(
                 f"dt = {self.dt:g} is above the stability bound {bound:.3g} of this run: RK4 "
-                f"needs dt * lam < {RK4_STABILITY:.4g}, and the smallest droplet (R = "
-                f"{r_min:.3g}) on a wall relaxes at lam = {RK4_STABILITY / bound:.3g} "
-                f"(F0 = {self.f0:g}, c = {self.c:g}, b = {self.b:g}); use dt <= "
-                f"{bound:.3g} or leave dt at its default"
+                f"needs dt * lam < {RK4_STABILITY:.4g}, and its stiffest contact (a droplet "
+                f"on a wall under its weight) relaxes at lam = {RK4_STABILITY / bound:.3g} "
+                f"(F0 = {self.f0:g}, c = {self.c:g}, b = {self.b:g}, rho g = "
+                f"{self.rho * self.g:g}); use dt <= {bound:.3g} or leave dt at its default"
             )
 
     def _check_size(self) -> None:
@@ -294,12 +298,12 @@ class SimParams:
 
     @property
     def dt_bound(self) -> float:
-        """The RK4 stability bound of this run's time step (:func:`stability_bound` for
-        its smallest radius)."""
+        """The RK4 stability bound of this run's time step (:func:`stability_bound` of its
+        radii)."""
         cached = self.__dict__.get("_dt_bound")
         if cached is None:
             cached = stability_bound(
-                float(self.radii().min()),
+                self.radii(),
                 f0=self.f0,
                 b=self.b,
                 c=self.c,
