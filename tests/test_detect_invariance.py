@@ -135,3 +135,18 @@ def test_textures_give_few_particles(texture, limit):
     except ParameterError:
         return
     assert len(found) <= limit
+
+
+def test_video_later_frames_find_the_calibration_frames_particles():
+    """A Detector calibrated on a frame searches later frames over the radii that frame
+    showed (±30 %); on the same picture it finds the same coins at the same radii."""
+    from clogkit.vision.detect import Detector
+
+    img = _coins()
+    det = Detector()
+    first = det(img, frame=0)
+    assert det.settings.r_min > 4.0 and det.settings.r_max < 75.0  # narrowed from 4-75
+    again = det(img, frame=1)
+    assert len(again) == len(first) == 24
+    _, ratio = _pairs(first, again)
+    assert np.all(np.abs(ratio - 1) <= 0.02)

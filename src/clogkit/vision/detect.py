@@ -82,8 +82,9 @@ class DetectorSettings:
         rim (typical radius ``inner_radius``, px) and the outer radius is that edge's
         radius times ``outer_fraction`` (see :func:`calibrate_core`).
     r_min, r_max : float
-        ``look="auto"``: the radius range searched, px (``diameter`` is then the median
-        diameter found on the calibration frame).
+        ``look="auto"``: the radius range searched in a video's later frames, px: the
+        radii found on the calibration frame ±30 % (that frame itself is searched over
+        the whole range or the hint); ``diameter`` is then the median diameter found.
     quantum : float
         ``look="auto"``: quantisation step of the channel (floor of the noise estimate).
     """

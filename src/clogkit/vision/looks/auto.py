@@ -30,6 +30,9 @@ MIN_SNR = 6.0
 #: Floor of the circularity test, px (0: none; a floor of 0.4 px let small texture
 #: circles through on brick, grass and gravel).
 MIN_RMS_PX = 0.0
+#: A video's later frames search the radii of its calibration frame's particles, widened
+#: by this factor either side.
+VIDEO_SIZE_MARGIN = 1.3
 #: A diameter range hint is widened by this factor either side.
 HINT_MARGIN = 1.1
 MAX_OVERLAP = 0.5
@@ -247,7 +250,14 @@ def calibrate_detect(image, *, diameter=None, polarity="auto", frame=0):
     if area <= 0:
         raise ParameterError("no particles found in the image")
     d = float(2.0 * np.median(found["r"]))
-    settings = replace(base, polarity="bright" if sign > 0 else "dark", diameter=d)
+    # later frames of a video search the sizes this frame showed (±VIDEO_SIZE_MARGIN):
+    # particles keep their size from frame to frame, and the search is then a few scales
+    # instead of the whole range; this frame's own detections come from the whole range
+    r_lo = max(r_range[0], float(found["r"].min()) / VIDEO_SIZE_MARGIN)
+    r_hi = min(r_range[1], float(found["r"].max()) * VIDEO_SIZE_MARGIN)
+    settings = replace(
+        base, polarity="bright" if sign > 0 else "dark", diameter=d, r_min=r_lo, r_max=r_hi
+    )
     return settings, _table(found, channel.shape, frame)
 
 
