@@ -27,7 +27,8 @@ trials
     drained or clogged), ``arch_size`` (0 when drained), ``t_end``, ``d, d_std, w,
     w_over_d, hopper_angle_deg``, ``length_unit`` (px|mm|um|R); condition columns where
     they apply: ``g_over_f0, f0`` (simulation), ``tilt_deg`` (hydrogel),
-    ``delta_over_d``. Other columns pass through untouched.
+    ``delta_over_d``; ``w_err`` (px) and ``geometry`` (auto|file) on video trials.
+    Other columns pass through untouched.
 pclog
     one row per condition: condition columns, ``w_over_d, n_trials, n_clogged, p_clog,
     p_lo, p_hi``.
@@ -109,6 +110,8 @@ TRIALS_OPTIONAL = _cols(
     ("seed", "int", "random seed of a simulation", True),
     ("dt", "float", "time step of a simulation", True),
     ("steps", "int", "RK4 steps taken", True),
+    ("w_err", "float", "standard error of w from the hopper fit, px (videos)", True),
+    ("geometry", "str", "where the hopper came from: auto (fitted) | file (videos)"),
 )
 PCLOG = _cols(
     ("w_over_d", "float", "exit width over diameter (bin centre when binned)"),
@@ -153,6 +156,7 @@ TRIAL_VALUES = {
     "material": ("emulsion", "hydrogel", "bubble-model"),
     "outcome": ("drained", "clogged", "unfinished", "ambiguous"),
     "length_unit": ("px", "mm", "um", "R"),
+    "geometry": ("auto", "file"),
 }
 
 _PANDAS_DTYPE = {"int": "Int64", "float": "float64", "bool": "boolean", "str": "string"}

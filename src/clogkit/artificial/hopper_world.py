@@ -547,9 +547,10 @@ def _frame_samples(trajectory: pd.DataFrame, hopper: Hopper, spec: WorldSpec):
         # drained: the last particles were removed below the exit; the end is empty
         return times, np.concatenate([moving, np.full(spec.frames_still, -1)]).astype(int)
     if rest.size >= spec.frames_still:
-        still = rest[
-            np.unique(np.linspace(0, rest.size - 1, spec.frames_still).round().astype(int))
-        ]
+        # the final state at rest: the last third of the settling after the last count
+        # change, where the run's speeds have decayed to its arch criterion
+        stride = max(1, rest.size // (3 * spec.frames_still))
+        still = rest[::-1][::stride][: spec.frames_still][::-1]
     else:
         still = np.concatenate([rest, np.full(spec.frames_still - rest.size, len(times) - 1)])
     return times, np.concatenate([moving, still]).astype(int)
@@ -632,6 +633,7 @@ class WorldVideo:
     truth: dict
     particles: pd.DataFrame
     path: Path | None = None
+    empty_frame: np.ndarray | None = None
 
 
 def simulate_trial(
@@ -721,7 +723,9 @@ def render_trial(run, spec: WorldSpec, path: str | os.PathLike | None = None) ->
         "material": "emulsion" if spec.look == "droplet" else "hydrogel",
     }
     truth = {"trial": trial, "world": spec.to_dict()}
-    video = WorldVideo(frames=frames, truth=truth, particles=truth_tab)
+    # the same view with the hopper empty (for the calibration path, clogkit hopper)
+    empty_frame = render_frame(scene, traj.iloc[:0], np.random.default_rng(spec.seed + 1))
+    video = WorldVideo(frames=frames, truth=truth, particles=truth_tab, empty_frame=empty_frame)
     if path is not None:
         path = write_frames(path, frames, spec)
         trial["source"] = Path(path).name

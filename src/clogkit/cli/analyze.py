@@ -48,6 +48,14 @@ import click
     help="Mask image the size of the frames (non-zero: analysed).",
 )
 @click.option(
+    "--hopper",
+    "hopper_path",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="hopper.toml (from clogkit hopper): use this geometry instead of fitting it.",
+)
+@click.option("--frames", default=None, help="Analyse only frames START:STOP.")
+@click.option(
     "--workers",
     type=int,
     default=1,
@@ -66,15 +74,20 @@ def command(
     diameter,
     roi,
     mask_path,
+    hopper_path,
+    frames,
     workers,
     scheduler,
     as_json,
 ):
     """Analyse hopper videos: one row per trial in OUT/trials.csv.
 
-    Per trial it writes detections.parquet, tracks.parquet, overlay.png and
-    particles_left.png under OUT/<source>/trial_NN/. A file that fails is reported by
-    name with the reason on stderr; the others complete; the exit status is then 2.
+    A clogkit.toml in a video's folder sets options for the videos in it ([defaults]
+    and one table per file: hopper, frames, flow, material, scale, diameter; other keys
+    are condition columns); options given here win. Per trial it writes
+    detections.parquet, tracks.parquet, overlay.png and particles_left.png under
+    OUT/<source>/trial_NN/. A file that fails is reported by name with the reason on
+    stderr; the others complete; the exit status is then 2.
     """
     import json
     from pathlib import Path
@@ -84,11 +97,15 @@ def command(
     matplotlib.use("Agg")
     import pandas as pd
 
+    from clogkit.config import parse_frames, read_hopper_file
     from clogkit.io.atomic import to_jsonable
     from clogkit.vision.analyze import AnalyzeOptions, analyze_paths, parse_scale
     from clogkit.vision.detect import parse_diameter, parse_roi, read_mask
 
     parse_scale(scale)  # fail early on a bad --scale
+    parse_frames(frames)  # and on a bad --frames or --hopper
+    if hopper_path is not None:
+        read_hopper_file(hopper_path)
     if mask_path is not None:
         read_mask(mask_path)  # fail early on a bad --mask
     options = AnalyzeOptions(
@@ -98,6 +115,8 @@ def command(
         diameter=parse_diameter(diameter),
         roi=parse_roi(roi),
         mask=str(mask_path) if mask_path is not None else None,
+        hopper_file=str(Path(hopper_path).resolve()) if hopper_path is not None else None,
+        frames=frames,
     )
 
     def report(source, result, error):

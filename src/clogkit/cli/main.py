@@ -38,6 +38,7 @@ SUBCOMMANDS = [
     "collapse",
     "plot",
     "detect",
+    "hopper",
     "analyze",
     "demo",
     "validate",

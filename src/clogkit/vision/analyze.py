@@ -59,6 +59,13 @@ class AnalyzeOptions:
         Path of a mask image (non-zero: analysed); detections centred elsewhere dropped.
     still_seconds : float
         Still time that makes a clog (frames when the frame rate is unknown: 10).
+    hopper_file : str, optional
+        A hopper.toml (:func:`clogkit.config.read_hopper_file`): the geometry is taken
+        from it (``geometry = "file"``) instead of fitted.
+    frames : str, optional
+        ``"START:STOP"``: analyse only these frames (row frame numbers stay the video's).
+    config : str, optional
+        The folder ``clogkit.toml`` that set some of these options (recorded in the rows).
     metadata : dict
         Extra columns for this source's rows.
     """
@@ -70,6 +77,9 @@ class AnalyzeOptions:
     roi: tuple[int, int, int, int] | None = None
     mask: str | None = None
     still_seconds: float = 1.0
+    hopper_file: str | None = None
+    frames: str | None = None
+    config: str | None = None
     metadata: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
@@ -300,13 +310,18 @@ def analyze_frames(
             static_dets = None
     else:
         static_u8, static_dets = first, detections
-    try:
-        fit = fit_hopper(static_u8, detections=static_dets, flow=options.flow)
-    except FitError as exc:
-        reason = str(exc) if "no hopper" in str(exc) else f"no hopper in view ({exc})"
-        raise InputError(path, reason) from None
-    if n > 1:
-        fit = _refit_on_clear_frames(frames, detections, fit, detector, options, first.dtype)
+    if options.hopper_file is not None:
+        from clogkit.config import read_hopper_file
+
+        fit = read_hopper_file(options.hopper_file, frame_size=(first.shape[1], first.shape[0]))
+    else:
+        try:
+            fit = fit_hopper(static_u8, detections=static_dets, flow=options.flow)
+        except FitError as exc:
+            reason = str(exc) if "no hopper" in str(exc) else f"no hopper in view ({exc})"
+            raise InputError(path, reason) from None
+        if n > 1:
+            fit = _refit_on_clear_frames(frames, detections, fit, detector, options, first.dtype)
     in_material, wall, in_hopper = chamber_flags(detections, fit)
     detections = detections[~in_material].reset_index(drop=True)
     detections["wall"] = wall[~in_material]
@@ -418,6 +433,11 @@ def trial_rows(
             "fps": fps if fps else np.nan,
             "time_unit": "s" if fps else "frame",
             "note": tr.note,
+            "w_err": float(result.fit.w_err),
+            "geometry": result.fit.geometry,
+            "hopper_file": options.hopper_file or "",
+            "frames": options.frames or "",
+            "config": options.config or "",
         }
         for key, value in options.metadata.items():
             row.setdefault(key, value)
@@ -562,9 +582,20 @@ def analyze_video(frames, source: Path, *, options: AnalyzeOptions, trial_prefix
     fps = float(fps) if fps and math.isfinite(fps) and fps > 0 else None
     if len(frames) == 1:
         fps = None
-    frame_list = frames if len(frames) > 400 else [frames[i] for i in range(len(frames))]
+    from clogkit.config import parse_frames
+
+    span = parse_frames(options.frames, len(frames))
+    start, stop = span if span is not None else (0, len(frames))
+    if span is not None or len(frames) <= 400:
+        frame_list = [frames[i] for i in range(start, stop)]
+    else:
+        frame_list = frames
     result = analyze_frames(frame_list, fps=fps, options=options, path=source)
     rows = trial_rows(result, str(source), options=options, trial_prefix=trial_prefix)
+    for row in rows:  # frame numbers of the video, not of the analysed stretch
+        for key in ("start_frame", "end_frame", "clog_frame"):
+            if row[key] is not pd.NA:
+                row[key] = int(row[key]) + start
     return frame_list, result, rows
 
 
@@ -607,6 +638,49 @@ def unique_prefixes(sources: list[Path]) -> list[str]:
     return out
 
 
+def with_folder_config(options: AnalyzeOptions, source: Path) -> AnalyzeOptions:
+    """``options`` with what a ``clogkit.toml`` beside ``source`` sets for it.
+
+    Options given on the command line (anything not at its default) win over the file;
+    the file's other keys become condition columns.
+    """
+    from clogkit.config import OPTION_KEYS, folder_config
+
+    path, values = folder_config(Path(source))
+    if path is None:
+        return options
+    default = AnalyzeOptions()
+    changes: dict = {"config": str(path)}
+    names = {"hopper": "hopper_file"}
+    for key in OPTION_KEYS:
+        if key not in values:
+            continue
+        name = names.get(key, key)
+        if getattr(options, name) == getattr(default, name):
+            changes[name] = values[key]
+    if "material" in changes:
+        try:
+            _material(changes["material"], False)
+        except ParameterError as exc:
+            raise InputError(path, str(exc)) from None
+    if "diameter" in changes:
+        from clogkit.vision.detect import parse_diameter
+
+        try:
+            changes["diameter"] = parse_diameter(str(changes["diameter"]))
+        except ParameterError as exc:
+            raise InputError(path, str(exc)) from None
+    if changes.get("flow") not in (None, "auto", "up", "down"):
+        raise InputError(path, f"flow must be auto, up or down, got {changes['flow']!r}")
+    if "scale" in changes:
+        try:
+            parse_scale(changes["scale"])
+        except ParameterError as exc:
+            raise InputError(path, str(exc)) from None
+    columns = {k: v for k, v in values.items() if k not in OPTION_KEYS}
+    return replace(options, metadata={**columns, **options.metadata}, **changes)
+
+
 def run_batch(
     paths,
     out_dir,
@@ -632,6 +706,7 @@ def run_batch(
     items = []
     for src, prefix in zip(sources, prefixes):
         opts = replace(options, metadata={**options.metadata, **metadata_for(metadata, src)})
+        opts = with_folder_config(opts, src)
         items.append((str(src), str(out_dir), prefix, opts.to_dict()))
     failed = 0
     with Progress(len(items), desc="analyze", unit="file", enabled=progress) as bar:

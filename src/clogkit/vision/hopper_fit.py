@@ -1172,7 +1172,10 @@ def fit_hopper(
     except FitError:
         if plate_fit is not None:
             return plate_fit
-        raise plate_error from None
+        reason = str(plate_error)
+        if "no hopper" not in reason:
+            reason = f"no hopper in view ({reason})"
+        raise FitError(reason) from None
 
 
 def chamber_flags(detections: pd.DataFrame, fit: HopperFit, *, tolerance: float = 0.5):

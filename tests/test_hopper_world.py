@@ -1,0 +1,256 @@
+"""The second test world (clogkit.artificial.hopper_world) and the hopper fit on it.
+
+Truth is exact: the plates' inner corners are the simulated exit corners, the angles
+and tips are mapped into the image by the world's own view. Tolerances are the issue's
+(w/d within 0.03, angles within 0.5°), on the variants where the fit reaches them; the
+variants it does not yet reach are listed in docs/video_analysis.md (known limits).
+"""
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from clogkit.artificial.hopper_world import (
+    WallStyle,
+    WorldSpec,
+    empty_hopper_image,
+    render_trial,
+    simulate_trial,
+)
+from clogkit.cli.main import main
+from clogkit.vision.hopper_fit import fit_hopper
+
+REAL = Path(__file__).resolve().parents[1] / ".." / "shared" / "realdata" / "granular_discs_box"
+
+
+def _fit_errors(spec, **kw):
+    img, truth = empty_hopper_image(spec, **kw)
+    fit = fit_hopper(img)
+    return fit, truth, fit.exit_width - truth["w"]
+
+
+@pytest.mark.parametrize(
+    ("look", "thickness", "end", "flow", "tilt"),
+    [
+        ("droplet", 2.5, "square", "down", 0.0),
+        ("bead", 2.5, "square", "up", 0.7),
+        ("droplet", 8.0, "square", "up", -0.5),
+        ("bead", 30.0, "square", "down", 1.0),
+        ("droplet", 30.0, "horizontal", "down", 0.0),
+        ("droplet", 30.0, "horizontal", "up", 0.7),
+    ],
+)
+def test_plate_walls_exit_and_angles(look, thickness, end, flow, tilt):
+    spec = WorldSpec(
+        look=look,
+        flow=flow,
+        tilt_deg=tilt,
+        px_per_d=24.0,
+        wall=WallStyle(thickness=thickness, end=end, level=0.35 if look == "droplet" else 0.6),
+        seed=1,
+    )
+    fit, truth, dw = _fit_errors(spec, w_over_d=1.2, angle_deg=40.0)
+    assert fit.pixel_frame.flow == flow
+    assert abs(fit.hopper.left_angle_deg - truth["left_angle_deg"]) < 0.2
+    assert abs(fit.hopper.right_angle_deg - truth["right_angle_deg"]) < 0.2
+    assert abs(dw) / truth["d"] <= 0.03
+    # the fit's own uncertainty is finite and small against d
+    assert 0 < fit.w_err < 0.1 * truth["d"]
+
+
+def test_every_end_shape_keeps_the_angles():
+    """Whatever the end shape, glare or shadow, both wall angles within 0.2 degrees."""
+    for end in ("square", "horizontal", "bevelled", "rounded"):
+        for glare, shadow in ((0.3, 0.0), (0.0, 0.25)):
+            spec = WorldSpec(
+                look="bead",
+                wall=WallStyle(thickness=20.0, end=end, level=0.6, glare=glare, shadow=shadow),
+                seed=3,
+            )
+            fit, truth, _ = _fit_errors(spec, w_over_d=1.5, angle_deg=34.0)
+            assert abs(fit.hopper.left_angle_deg - truth["left_angle_deg"]) < 0.2, end
+            assert abs(fit.hopper.right_angle_deg - truth["right_angle_deg"]) < 0.2, end
+
+
+def test_world_truth_is_exact_geometry():
+    """The world's truth: tips at the view's image of the exit corners, w = their gap."""
+    spec = WorldSpec(tilt_deg=0.8, wall=WallStyle(thickness=10.0, end="bevelled"), seed=0)
+    _, truth = empty_hopper_image(spec, w_over_d=1.0, angle_deg=45.0)
+    (xl, yl), (xr, yr) = truth["exit_left_px"], truth["exit_right_px"]
+    assert math.hypot(xr - xl, yr - yl) == pytest.approx(truth["w"], abs=1e-9)
+    # a counter-clockwise tilt raises the right tip and turns both walls with it
+    assert yr < yl
+    assert truth["left_angle_deg"] == pytest.approx(44.2, abs=1e-9)
+    assert truth["right_angle_deg"] == pytest.approx(45.8, abs=1e-9)
+
+
+@pytest.fixture(scope="module")
+def square_run():
+    return simulate_trial(0.8, n=60, g=0.1, angle_deg=34.0, seed=5)
+
+
+def _analyse(path):
+    from clogkit.io.video import open_video
+    from clogkit.vision.analyze import AnalyzeOptions, analyze_video
+
+    with open_video(path) as frames:
+        _, result, rows = analyze_video(frames, path, options=AnalyzeOptions(), trial_prefix="t")
+    return result, max(rows, key=lambda r: r["n_initial"])
+
+
+def test_ffv1_and_h264_copies_agree(square_run, tmp_path):
+    """The same trial as FFV1 and as H.264: w/d within 0.01, angles within 0.2 deg."""
+    rows = {}
+    for codec, name in (("FFV1", "t.avi"), ("H264", "t.mp4")):
+        spec = WorldSpec(
+            look="droplet",
+            flow="down",
+            wall=WallStyle(thickness=3.0, end="square", level=0.25),
+            codec=codec,
+            quality=20,
+            seed=4,
+        )
+        video = render_trial(square_run, spec, tmp_path / name)
+        _, rows[codec] = _analyse(video.path)
+    a, b = rows["FFV1"], rows["H264"]
+    assert abs(a["w_over_d"] - b["w_over_d"]) <= 0.01
+    assert abs(a["left_angle_deg"] - b["left_angle_deg"]) <= 0.2
+    assert abs(a["right_angle_deg"] - b["right_angle_deg"]) <= 0.2
+    truth = video.truth["trial"]
+    assert a["outcome"] == truth["outcome"] == b["outcome"]
+    assert a["geometry"] == "auto" and np.isfinite(a["w_err"])
+
+
+def test_hopper_file_round_trip(square_run, tmp_path, capsys):
+    """clogkit hopper on the empty view -> hopper.toml -> clogkit analyze --hopper."""
+    from clogkit.io.video import write_image
+
+    spec = WorldSpec(look="droplet", wall=WallStyle(thickness=3.0, end="square"), seed=6)
+    video = render_trial(square_run, spec, tmp_path / "trial.avi")
+    write_image(tmp_path / "empty.png", video.empty_frame)
+    assert (
+        main(["hopper", str(tmp_path / "empty.png"), "--out", str(tmp_path / "hopper.toml")]) == 0
+    )
+    printed = capsys.readouterr().out
+    assert "left wall" in printed and "exit" in printed
+    assert (tmp_path / "hopper.png").is_file()
+    import tomllib
+
+    stored = tomllib.loads((tmp_path / "hopper.toml").read_text())["hopper"]
+    truth = video.truth["trial"]
+    assert abs(stored["exit_width_px"] - truth["w"]) / truth["d"] <= 0.03
+    out = tmp_path / "out"
+    status = main(
+        [
+            "analyze",
+            str(video.path),
+            "--hopper",
+            str(tmp_path / "hopper.toml"),
+            "--frames",
+            "0:40",
+            "--out",
+            str(out),
+            "--json",
+        ],
+    )
+    assert status == 0
+    row = json.loads(capsys.readouterr().out.strip().splitlines()[0])
+    assert row["geometry"] == "file"
+    assert row["hopper_file"].endswith("hopper.toml")
+    assert row["frames"] == "0:40"
+    assert row["w"] == pytest.approx(stored["exit_width_px"], abs=1e-3)
+    assert row["outcome"] == truth["outcome"]
+    meta = json.loads((out / "trials.csv.meta.json").read_text())
+    assert "hopper.toml" in json.dumps(meta)
+
+
+def test_folder_config_sets_hopper_frames_and_columns(square_run, tmp_path, capsys):
+    from clogkit.io.video import write_image
+
+    spec = WorldSpec(look="droplet", wall=WallStyle(thickness=3.0, end="square"), seed=7)
+    folder = tmp_path / "videos"
+    folder.mkdir()
+    video = render_trial(square_run, spec, folder / "run1.avi")
+    write_image(tmp_path / "empty.png", video.empty_frame)
+    overlay = str(tmp_path / "overlay.png")
+    out = str(folder / "hopper.toml")
+    assert main(["hopper", str(tmp_path / "empty.png"), "--out", out, "--overlay", overlay]) == 0
+    capsys.readouterr()
+    (folder / "clogkit.toml").write_text(
+        '[defaults]\nfluid = "water"\n\n["run1.avi"]\nhopper = "hopper.toml"\n'
+        'frames = "2:40"\ntilt_deg = 3.0\n'
+    )
+    assert main(["analyze", str(folder), "--out", str(tmp_path / "o"), "--json"]) == 0
+    row = json.loads(capsys.readouterr().out.strip().splitlines()[0])
+    assert row["geometry"] == "file"
+    assert row["frames"] == "2:40"
+    assert row["config"].endswith("clogkit.toml")
+    assert row["tilt_deg"] == 3.0 and row["fluid"] == "water"
+    assert row["start_frame"] >= 2
+
+
+@pytest.mark.parametrize(
+    ("text", "words"),
+    [
+        ("[hopper]\nleft_tip = [1, 2]\n", "right_tip"),
+        ("not toml [[[", "cannot be read as TOML"),
+        (
+            "[hopper]\nleft_tip = [10, 20]\nright_tip = [30, 20]\nleft_angle_deg = 34\n"
+            'right_angle_deg = 34\nflow = "down"\nexit_width_px = 25\n',
+            "disagrees with the tips",
+        ),
+        (
+            "[hopper]\nleft_tip = [30, 20]\nright_tip = [10, 20]\nleft_angle_deg = 34\n"
+            'right_angle_deg = 34\nflow = "down"\n',
+            "right of left_tip",
+        ),
+        (
+            "[hopper]\nleft_tip = [10, 20]\nright_tip = [30, 20]\nleft_angle_deg = 95\n"
+            'right_angle_deg = 34\nflow = "down"\n',
+            "left_angle_deg",
+        ),
+    ],
+)
+def test_bad_hopper_file_is_one_line_naming_it(tmp_path, capsys, text, words):
+    bad = tmp_path / "hopper.toml"
+    bad.write_text(text)
+    still = tmp_path / "x.png"
+    from clogkit.io.video import write_image
+
+    write_image(still, np.full((64, 64), 128, np.uint8))
+    status = main(["analyze", str(still), "--hopper", str(bad), "--out", str(tmp_path / "o")])
+    assert status == 2
+    err = capsys.readouterr().err
+    lines = [ln for ln in err.strip().splitlines() if ln]
+    assert len(lines) == 1 and str(bad) in lines[0] and words in lines[0]
+    assert not (tmp_path / "o").exists()
+
+
+def test_real_disc_video_is_tracked_and_has_no_hopper(tmp_path, capsys):
+    """The real 60-frame disc packing: read, detected, linked; analyze says no hopper."""
+    video = REAL / "discs.mp4"
+    if not video.is_file():
+        pytest.skip(f"real data not present: {video}")
+    import pandas as pd
+
+    from clogkit.io.video import open_video
+    from clogkit.vision.detect import Detector
+    from clogkit.vision.track import link
+
+    with open_video(video) as frames:
+        assert len(frames) == 60
+        det = Detector(look="disk")
+        det.calibrate(np.asarray(frames[0]))
+        found = pd.concat([det(np.asarray(frames[i]), frame=i) for i in range(60)])
+    assert found.groupby("frame").size().min() > 10
+    tracks = link(found, 0.3 * det.settings.diameter, memory=2, predict=False)
+    lengths = tracks.groupby("particle").size()
+    # a dense packing barely moves: particles are followed through most of the video
+    assert (lengths >= 40).sum() >= 10
+    assert main(["analyze", str(video), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "no hopper in view" in err and "discs.mp4" in err
+    assert not (tmp_path / "o" / "trials.csv").exists()
