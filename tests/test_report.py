@@ -295,3 +295,23 @@ def test_low_detection_scores_raise_doubt(tmp_path, median, expected):
     assert doubt["median_score"].item() == pytest.approx(median)
     assert doubt["doubt_score"].item() == pytest.approx(expected)
     assert ("low detection score" in doubt["reasons"].item()) == (expected > 0)
+
+
+def test_w_err_is_in_px_whatever_the_length_unit(tmp_path):
+    _one_particle_arch(tmp_path, 9.5)  # its tracks record an exit of 20 px
+    trials = pd.DataFrame(
+        {
+            "trial": ["video#1", "video#1"],
+            "kind": "experiment",
+            "outcome": "drained",
+            "n_initial": 50,
+            "w": [2.0, 20.0],  # the same exit in mm (--scale 0.1mm) and in px
+            "w_over_d": 1.25,
+            "w_err": 0.4,  # px
+            "length_unit": ["mm", "px"],
+        }
+    )
+    doubt = doubt_scores(trials, tmp_path)
+    # σ(w/d) = 1.25 × 0.4 / 20 = 0.025 either way: half of SIGMA_WD_REF
+    assert doubt["sigma_w_over_d"].tolist() == pytest.approx([0.025, 0.025])
+    assert doubt["doubt_w_err"].tolist() == pytest.approx([0.5, 0.5])

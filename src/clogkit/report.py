@@ -18,10 +18,11 @@ The sum of five parts, each between 0 (no doubt) and 1 (:func:`doubt_scores`):
     1 for ``ambiguous`` or ``unfinished`` (the trial does not count in P_clog until a
     person decides); 0.5 for ``clogged`` without an arch spanning the exit.
 ``w_err``
-    The standard error of w/d implied by ``w_err`` (same length unit as ``w``) or
-    ``w_err_px`` (with ``w`` in px), over :data:`SIGMA_WD_REF` = 0.05, half the narrowest
+    The standard error of w/d implied by ``w_err`` (px, as the trials contract has it:
+    σ(w/d) = (w/d) w_err / w_px, with w_px = w for trials in px, else the exit width in
+    px recorded with the trial's tracks), over :data:`SIGMA_WD_REF` = 0.05, half the narrowest
     sigmoid width b the paper reports (0.11): a trial whose w/d is that uncertain could
-    sit in a neighbouring bin. Capped at 1; 0 where neither column is present.
+    sit in a neighbouring bin. Capped at 1; 0 without a ``w_err``.
 ``score``
     From the median detection score of the trial (``detections.parquet``: the fraction
     of rim rays that support a circle; the detector accepts from 0.5): 0 at
@@ -155,17 +156,33 @@ def arch_tolerance_needed(folder: Path | None, *, steps: int = 7) -> float:
     return hi
 
 
-def _sigma_wd(trials: pd.DataFrame) -> pd.Series:
-    """Standard error of w/d from ``w_err`` (unit of w) or ``w_err_px`` (w in px)."""
-    sigma = pd.Series(np.nan, index=trials.index)
-    w = pd.to_numeric(trials.get("w"), errors="coerce")
-    wd = pd.to_numeric(trials.get("w_over_d"), errors="coerce")
-    if "w_err" in trials.columns:
-        sigma = wd * pd.to_numeric(trials["w_err"], errors="coerce") / w
-    elif "w_err_px" in trials.columns and "length_unit" in trials.columns:
-        px = trials["length_unit"].astype(str) == "px"
-        sigma = (wd * pd.to_numeric(trials["w_err_px"], errors="coerce") / w).where(px)
-    return sigma
+def _exit_width_px(folder: Path | None) -> float:
+    """Exit width in px recorded with a video trial's tracks (NaN if not found)."""
+    if folder is None or not (folder / "tracks.parquet").is_file():
+        return math.nan
+    from clogkit.tables import read_provenance
+
+    meta = read_provenance(folder / "tracks.parquet") or {}
+    value = ((meta.get("parameters") or {}).get("hopper") or {}).get("exit_width_px")
+    return float(value) if value is not None else math.nan
+
+
+def _sigma_wd(trials: pd.DataFrame, dirs: list) -> pd.Series:
+    """Standard error of w/d from ``w_err`` (px): (w/d) w_err / w_px."""
+    if "w_err" not in trials.columns:
+        return pd.Series(np.nan, index=trials.index)
+    wd = pd.to_numeric(trials["w_over_d"], errors="coerce")
+    w_err = pd.to_numeric(trials["w_err"], errors="coerce")
+    in_px = trials.get("length_unit", pd.Series("px", index=trials.index)).astype(str) == "px"
+    w = pd.to_numeric(trials["w"], errors="coerce")
+    w_px = pd.Series(
+        [
+            float(width) if px else (_exit_width_px(d) if pd.notna(err) else math.nan)
+            for width, px, err, d in zip(w, in_px, w_err, dirs)
+        ],
+        index=trials.index,
+    )
+    return wd * w_err / w_px
 
 
 def doubt_scores(trials: pd.DataFrame, folder: str | os.PathLike | None = None) -> pd.DataFrame:
@@ -202,11 +219,11 @@ def doubt_scores(trials: pd.DataFrame, folder: str | os.PathLike | None = None) 
     out["doubt_outcome"] = np.where(
         outcome.isin(["ambiguous", "unfinished"]), 1.0, np.where(no_arch, 0.5, 0.0)
     )
-    sigma = _sigma_wd(trials)
+    dirs = [trial_dir(Path(folder), t) if folder else None for t in trials["trial"]]
+    sigma = _sigma_wd(trials, dirs)
     out["sigma_w_over_d"] = sigma
     out["doubt_w_err"] = (sigma / SIGMA_WD_REF).clip(0.0, 1.0).fillna(0.0)
 
-    dirs = [trial_dir(Path(folder), t) if folder else None for t in trials["trial"]]
     is_video = trials.get("kind", pd.Series("", index=trials.index)).astype(str) != "simulation"
     out["median_score"] = [_median_score(d) for d in dirs]
     out["doubt_score"] = (
