@@ -59,6 +59,26 @@ TARGETS = {
     "centre_error": ("median centre error <= 0.05 d", 0.05),
 }
 
+#: The second world (:mod:`clogkit.artificial.hopper_world`): (look, flow, plate
+#: thickness px, end shape, codec, camera tilt deg, w/d, wall angle deg, g/F0, seed).
+PLATE_QUICK = (
+    ("droplet", "up", 3.0, "square", "FFV1", 0.0, 0.8, 34.0, 0.1, 11),
+    ("bead", "down", 12.0, "horizontal", "MJPG", 0.5, 2.0, 40.0, 0.1, 12),
+    ("droplet", "down", 20.0, "bevelled", "H264", -0.7, 1.2, 34.0, 0.1, 13),
+    ("bead", "up", 30.0, "rounded", "FFV1", 1.0, 3.0, 45.0, 0.1, 14),
+)
+PLATE_EXTRA = (
+    ("droplet", "down", 2.5, "square", "MJPG", 0.3, 0.6, 30.0, 0.1, 15),
+    ("bead", "up", 8.0, "bevelled", "H264", 0.0, 1.6, 34.0, 0.1, 16),
+    ("droplet", "up", 40.0, "horizontal", "FFV1", -1.0, 2.5, 50.0, 0.1, 17),
+    ("bead", "down", 16.0, "rounded", "MJPG", 0.8, 1.0, 34.0, 0.1, 18),
+    ("droplet", "down", 10.0, "square", "H264", 0.0, 1.3, 60.0, 0.1, 19),
+    ("bead", "down", 24.0, "horizontal", "FFV1", -0.4, 0.8, 34.0, 0.1, 20),
+    ("droplet", "up", 6.0, "rounded", "MJPG", 0.6, 2.0, 40.0, 0.1, 21),
+    ("bead", "up", 14.0, "square", "H264", -0.9, 3.0, 34.0, 0.1, 22),
+)
+WORLDS = ("render", "plates")
+
 PX_PER_D = 16.0
 #: Static frames that end every rendered video (the clogged pile at rest, or the empty
 #: hopper after draining).
@@ -250,6 +270,97 @@ def compare_trial(truth: dict, result, rows: list[dict], *, score_frames=3) -> d
     return row
 
 
+def _plate_case(case, folder: Path, *, seed: int):
+    """Simulate and draw one second-world trial; ``(name, video path, truth)``."""
+    from clogkit.artificial.hopper_world import WallStyle, WorldSpec, render_trial, simulate_trial
+
+    look, flow, thick, end, codec, tilt, wd, angle, g, sd = case
+    run = simulate_trial(wd, n=70, g=g, angle_deg=angle, seed=sd + seed)
+    spec = WorldSpec(
+        look=look,
+        flow=flow,
+        tilt_deg=tilt,
+        codec=codec,
+        quality=85 if codec == "MJPG" else 20,
+        wall=WallStyle(
+            thickness=thick,
+            end=end,
+            level=0.35 if look == "droplet" else 0.6,
+            glare=0.25 if sd % 3 == 0 else 0.0,
+            shadow=0.2 if sd % 3 == 1 else 0.0,
+        ),
+        seed=sd + seed,
+    )
+    name = f"{look}_{end}{thick:g}_{codec}_{flow}_w{wd:g}_s{sd + seed}"
+    video = render_trial(run, spec, folder / (name + (".mp4" if codec == "H264" else ".avi")))
+    return name, video.path, video.truth, video.particles
+
+
+def compare_plate_trial(name, truth, particles, result, rows, *, score_frames=3) -> dict:
+    """One validation row of the second world (same columns as :func:`compare_trial`)."""
+    t = truth["trial"]
+    row = {
+        "trial": name,
+        "style": t["material"],
+        "outcome_true": t["outcome"],
+        "arch_true": int(t["arch_size"]) if t["clogged"] else 0,
+        "n_true": int(t["n_initial"]),
+        "d_true": float(t["d"]),
+        "w_over_d_true": float(t["w_over_d"]),
+        "angle_true": float(t["hopper_angle_deg"]),
+    }
+    empty = {
+        "n_trials": 0,
+        "outcome_meas": "error",
+        "arch_meas": np.nan,
+        "n_meas": np.nan,
+        "d_meas": np.nan,
+        "w_over_d_meas": np.nan,
+        "angle_meas": np.nan,
+        "recall": np.nan,
+        "precision": np.nan,
+        "centre_error": np.nan,
+    }
+    if result is None or not rows:
+        return {**row, **empty}
+    main = max(rows, key=lambda r: r["n_initial"])
+    arch = main["arch_size"]
+    row.update(
+        {
+            "n_trials": len(rows),
+            "outcome_meas": main["outcome"] if len(rows) == 1 else f"{len(rows)} trials",
+            "arch_meas": float(arch) if arch is not None and arch is not pd.NA else np.nan,
+            "n_meas": float(main["n_initial"]),
+            "d_meas": float(main["d"]),
+            "w_over_d_meas": float(main["w_over_d"]),
+            "angle_meas": float(main["hopper_angle_deg"]),
+        }
+    )
+    n_frames = int(t["n_frames"])
+    picks = np.unique(np.linspace(0, n_frames - 1, score_frames).round().astype(int))
+    found = result.detections
+    scores = []
+    for f in picks:
+        sc = detection_scores(
+            found[found["frame"] == f], particles[particles["frame"] == f], t["d"]
+        )
+        if sc["n_true"] > 0:
+            scores.append(sc)
+    if scores:
+        total = sum(sc["n_true"] for sc in scores)
+        row["recall"] = float(sum(sc["recall"] * sc["n_true"] for sc in scores) / total)
+        prec = [sc for sc in scores if np.isfinite(sc["precision"])]
+        n_f = sum(sc["n_found"] for sc in prec)
+        row["precision"] = (
+            float(sum(sc["precision"] * sc["n_found"] for sc in prec) / n_f) if n_f else np.nan
+        )
+        errors = [sc["centre_error"] for sc in scores if np.isfinite(sc["centre_error"])]
+        row["centre_error"] = float(np.median(errors)) if errors else np.nan
+    else:
+        row.update({"recall": np.nan, "precision": np.nan, "centre_error": np.nan})
+    return row
+
+
 def summarise(table: pd.DataFrame) -> tuple[dict, list[str]]:
     """Per-target aggregate, limit and verdict over the trials of ``table``."""
 
@@ -303,6 +414,7 @@ def validate(
     out_dir=None,
     seed: int = 0,
     progress=None,
+    world: str = "render",
 ) -> ValidationReport:
     """Simulate, render, analyse and compare; see the module doc.
 
@@ -321,6 +433,11 @@ def validate(
         Added to every case's simulation and noise seed.
     progress : callable, optional
         Called as ``progress(done, total, name)`` after each trial.
+    world : {"render", "plates"}
+        ``"render"``: :mod:`clogkit.sim.render`'s videos (``styles``, ``runs`` apply);
+        ``"plates"``: the second world, :mod:`clogkit.artificial.hopper_world` (wall
+        plates of several thicknesses and end shapes, FFV1/MJPG/H.264, tilt; the
+        :data:`PLATE_QUICK` cases, plus :data:`PLATE_EXTRA` unless ``quick``).
 
     Returns
     -------
@@ -330,6 +447,10 @@ def validate(
     from clogkit.io.video import open_video
     from clogkit.vision.analyze import AnalyzeOptions, analyze_video
 
+    if world not in WORLDS:
+        raise ParameterError(f"world must be one of {', '.join(WORLDS)}, got {world!r}")
+    if world == "plates":
+        return _validate_plates(quick=quick, out_dir=out_dir, seed=seed, progress=progress)
     todo = [
         (s, g, wd, n, sd + seed)
         for s, g, wd, n, sd in cases(runs=runs, styles=tuple(styles), quick=quick)
@@ -383,12 +504,59 @@ def validate(
     return ValidationReport(table=table, summary=summary, passed=not failed, failed=failed)
 
 
+def _validate_plates(*, quick, out_dir, seed, progress) -> ValidationReport:
+    from clogkit.errors import ClogkitError
+    from clogkit.io.video import open_video
+    from clogkit.vision.analyze import AnalyzeOptions, analyze_video
+
+    todo = list(PLATE_QUICK) + ([] if quick else list(PLATE_EXTRA))
+    tmp = None
+    if out_dir is None:
+        tmp = tempfile.TemporaryDirectory(prefix="clogkit-validate-plates-")
+        folder = Path(tmp.name)
+    else:
+        folder = Path(out_dir) / "plates"
+        folder.mkdir(parents=True, exist_ok=True)
+    rows = []
+    try:
+        for k, case in enumerate(todo):
+            name, video, truth, particles = _plate_case(case, folder, seed=seed)
+            result, trial_rows_, note = None, [], ""
+            try:
+                with open_video(video) as fr:
+                    _, result, trial_rows_ = analyze_video(
+                        fr, video, options=AnalyzeOptions(), trial_prefix=name
+                    )
+            except ClogkitError as exc:
+                note = " ".join(str(exc).split())
+            row = compare_plate_trial(name, truth, particles, result, trial_rows_)
+            row["g_over_f0"] = case[8]
+            row["note"] = note
+            rows.append(row)
+            if progress is not None:
+                progress(k + 1, len(todo), name)
+        table = pd.DataFrame(rows).assign(world="plates")
+        summary, failed = summarise(table)
+        if out_dir is not None:
+            from clogkit.tables import write_table
+
+            write_table(
+                table,
+                folder / "validation.csv",
+                parameters={"cases": [list(c) for c in todo], "seed": seed, "summary": summary},
+            )
+    finally:
+        if tmp is not None:
+            tmp.cleanup()
+    return ValidationReport(table=table, summary=summary, passed=not failed, failed=failed)
+
+
 def format_table(report: ValidationReport) -> str:
     """The per-trial table and the PASS/FAIL lines, as printed by ``clogkit validate``."""
     t = report.table
     lines = []
     head = (
-        f"{'trial':<34} {'outcome true/meas':<22} {'arch':>5} {'N true/meas':>12} "
+        f"{'trial':<40} {'outcome true/meas':<22} {'arch':>5} {'N true/meas':>12} "
         f"{'d err':>7} {'w/d true/meas':>14} {'angle':>7} {'recall':>7} {'prec':>6} "
         f"{'c.err':>6}"
     )
@@ -408,7 +576,7 @@ def format_table(report: ValidationReport) -> str:
         d_err = r["d_meas"] / r["d_true"] - 1 if np.isfinite(r["d_meas"]) else np.nan
         wd = f"{r['w_over_d_true']:.3f}/{f(r['w_over_d_meas'], '.3f')}"
         lines.append(
-            f"{r['trial']:<34} {r['outcome_true'] + '/' + str(r['outcome_meas']):<22} "
+            f"{r['trial']:<40} {r['outcome_true'] + '/' + str(r['outcome_meas']):<22} "
             f"{arch:>5} {n:>12} {f(d_err, '+.3f'):>7} {wd:>14} "
             f"{f(r['angle_meas'], '.2f'):>7} {f(r['recall'], '.3f'):>7} "
             f"{f(r['precision'], '.3f'):>6} {f(r['centre_error'], '.3f'):>6}"
@@ -424,10 +592,14 @@ def format_table(report: ValidationReport) -> str:
 
 
 __all__ = [
+    "PLATE_EXTRA",
+    "PLATE_QUICK",
     "QUICK_CASES",
     "TARGETS",
+    "WORLDS",
     "ValidationReport",
     "cases",
+    "compare_plate_trial",
     "compare_trial",
     "detection_scores",
     "format_table",

@@ -28,26 +28,44 @@ import click
     help="Keep the videos, truths and validation.csv here.",
 )
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed offset.")
-def command(runs, styles, quick, out_dir, seed):
+@click.option(
+    "--world",
+    "worlds",
+    multiple=True,
+    type=click.Choice(["render", "plates"]),
+    help="Test world(s): render (clogkit's renderer), plates (the second, independent "
+    "world: wall plates, codecs, tilt). Repeatable; default both, one table each.",
+)
+def command(runs, styles, quick, out_dir, seed, worlds):
     """Simulate trials, render them, analyse the videos and compare with the truth.
 
     Prints one row per trial (truth vs measured) and a PASS/FAIL line against the
     targets; the exit status is 1 if any target is missed.
     """
     from clogkit.progress import Progress
-    from clogkit.validate import cases, format_table, validate
+    from clogkit.validate import PLATE_EXTRA, PLATE_QUICK, cases, format_table, validate
 
     styles = tuple(styles) or ("emulsion", "hydrogel")
-    total = len(cases(runs=runs, styles=styles, quick=quick))
-    with Progress(total, desc="validate", unit="trial") as bar:
-        report = validate(
-            runs=runs,
-            styles=styles,
-            quick=quick,
-            out_dir=out_dir,
-            seed=seed,
-            progress=lambda _done, _total, name: bar.update(1, last=name),
-        )
-    click.echo(format_table(report))
-    if not report.passed:
+    worlds = tuple(dict.fromkeys(worlds)) or ("render", "plates")
+    failed = False
+    for world in worlds:
+        if world == "render":
+            total = len(cases(runs=runs, styles=styles, quick=quick))
+        else:
+            total = len(PLATE_QUICK) + (0 if quick else len(PLATE_EXTRA))
+        with Progress(total, desc=f"validate {world}", unit="trial") as bar:
+            report = validate(
+                runs=runs,
+                styles=styles,
+                quick=quick,
+                out_dir=out_dir,
+                seed=seed,
+                world=world,
+                progress=lambda _done, _total, name: bar.update(1, last=name),
+            )
+        click.echo(f"== world: {world} ==")
+        click.echo(format_table(report))
+        click.echo("")
+        failed |= not report.passed
+    if failed:
         raise click.exceptions.Exit(1)
