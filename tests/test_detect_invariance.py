@@ -120,9 +120,9 @@ def test_empty_chamber_gives_no_particles():
 
 @pytest.mark.parametrize(
     ("texture", "limit"),
-    # reached, not the target (<= 1 per MP = 0 in these 0.26 MP images): brick 4,
-    # grass 31, gravel 139 detections (gravel's stones are round blobs)
-    [("brick", 5), ("grass", 35), ("gravel", 150)],
+    # reached, not the target (<= 1 per MP = 0 in these 0.26 MP images): brick 2,
+    # grass 27, gravel 127 detections (gravel's stones are round blobs)
+    [("brick", 3), ("grass", 30), ("gravel", 135)],
 )
 def test_textures_give_few_particles(texture, limit):
     from skimage import data

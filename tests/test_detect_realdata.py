@@ -73,14 +73,14 @@ def test_brightfield_colloids_five_and_nothing_else(frame):
 
 def test_pegs2_bidisperse_photoelastic():
     """Recall target met (29/29, both sizes, dim and bright), centres 0.015 d, mean d
-    -3.7 % (truth: PeGS2's integer radii; target 2 % not met). Precision 0.78 reached,
-    not the target: small circles on the chamber walls and the black margin pass the
-    evidence tests."""
+    -3.7 % (truth: PeGS2's integer radii; target 2 % not met). Precision 0.94 reached,
+    not the target: two small circles on the chamber walls and the black margin pass
+    the evidence tests."""
     s, *_ = _scores("pegs2_bidisperse", "Step09-0002.jpg")
     assert s["recall"] >= 0.97
     assert s["centre_error"] <= 0.05
     assert abs(s["d_error"]) <= 0.05
-    assert s["precision"] >= 0.75  # reached, not the target
+    assert s["precision"] >= 0.9  # reached, not the target
 
 
 def test_hydrogel_beads_monolayer():
@@ -94,9 +94,9 @@ def test_hydrogel_beads_monolayer():
 
 
 def test_granular_discs_box():
-    """Reached, not the target: recall 0.64, precision 0.30, centre 0.08 d. The discs
+    """Reached, not the target: recall 0.62, precision 0.38, centre 0.085 d. The discs
     are transparent with a thin bright rim and glare streaks; the steepest edge is often
     the rim's inner edge (d -43 %) and highlights pass as small particles."""
     s, *_ = _scores("granular_discs_box", "discs_frame020.png")
     assert s["recall"] >= 0.6
-    assert s["precision"] >= 0.25
+    assert s["precision"] >= 0.35

@@ -204,3 +204,48 @@ def refine_at_scale(
         out["rms"][sel] = rms / fr
     out["moved"] = np.hypot(out["x"] - x, out["y"] - y) / r
     return out
+
+
+def region_contrast(pyr: Pyramid, x, y, r, *, n_rays: int = N_RAYS) -> np.ndarray:
+    """How much a particle's interior differs from its surroundings, in their spread.
+
+    ``(median inside - median outside) / sqrt(s_in² + s_out²)``, with the inside sampled on
+    rays at 0.2-0.75 r and the outside at 1.15-1.45 r, ``s`` their robust spreads (1.4826
+    MAD), on each particle's own pyramid level (lightly smoothed). A disk is a region of
+    its own: positive and of order one or more even with fringes inside; a circle drawn
+    on texture has an inside and an outside alike (about 0).
+    """
+    x, y, r = (np.asarray(v, float) for v in (x, y, r))
+    out = np.full(len(x), np.nan)
+    if len(x) == 0:
+        return out
+    from clogkit.vision.kernels import sample_points
+
+    lv = pyr.level_of(r)
+    theta = 2.0 * np.pi * np.arange(n_rays) / n_rays
+    rin = np.array([0.2, 0.4, 0.6, 0.75])
+    rout = np.array([1.15, 1.3, 1.45])
+    for level in np.unique(lv):
+        sel = np.flatnonzero(lv == level)
+        f = float(2**level)
+        img = pyr.smoothed(level, 1.0)
+        cx = ((x[sel] + 0.5) / f - 0.5)[:, None, None]
+        cy = ((y[sel] + 0.5) / f - 0.5)[:, None, None]
+        rr = (r[sel] / f)[:, None, None]
+
+        n = len(sel)
+
+        def ring(fr, cx=cx, cy=cy, rr=rr, img=img, n=n):
+            xs = (cx + fr[None, None, :] * rr * np.cos(theta)[None, :, None]).ravel()
+            ys = (cy + fr[None, None, :] * rr * np.sin(theta)[None, :, None]).ravel()
+            v = sample_points(img, np.ascontiguousarray(xs), np.ascontiguousarray(ys))
+            return v.reshape(n, -1)
+
+        vi, vo = ring(rin), ring(rout)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            mi, mo = np.nanmedian(vi, axis=1), np.nanmedian(vo, axis=1)
+            si = 1.4826 * np.nanmedian(np.abs(vi - mi[:, None]), axis=1)
+            so = 1.4826 * np.nanmedian(np.abs(vo - mo[:, None]), axis=1)
+        out[sel] = (mi - mo) / np.sqrt(si**2 + so**2 + 1e-12)
+    return out

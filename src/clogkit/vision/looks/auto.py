@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from clogkit.vision.evidence import Pyramid, refine_at_scale
+from clogkit.vision.evidence import Pyramid, refine_at_scale, region_contrast
 from clogkit.vision.scale_space import noise_level, scale_space_candidates
 
 MIN_SEEN = 0.6
@@ -33,6 +33,9 @@ MIN_RMS_PX = 0.0
 #: A video's later frames search the radii of its calibration frame's particles, widened
 #: by this factor either side.
 VIDEO_SIZE_MARGIN = 1.3
+#: Least :func:`~clogkit.vision.evidence.region_contrast` of a particle: its interior's
+#: median differs from its surroundings' by 0.7 of their combined robust spread.
+MIN_REGION_CONTRAST = 0.7
 #: A diameter range hint is widened by this factor either side.
 HINT_MARGIN = 1.1
 MAX_OVERLAP = 0.5
@@ -192,7 +195,12 @@ def _found(channel, r_range, quantum, sign, noise=None):
     found = compete(
         circles(channel, r_range, noise=noise, signs=(sign,), quantum=quantum, pyramids=pyramids)
     )
-    return polish(pyramids[sign], found)
+    found = polish(pyramids[sign], found)
+    if len(found):
+        # a region of its own: interior unlike its surroundings (texture circles are not)
+        t = region_contrast(pyramids[sign], found["x"], found["y"], found["r"])
+        found = found[t >= MIN_REGION_CONTRAST].reset_index(drop=True)
+    return found
 
 
 def calibrate(image, *, diameter=None, polarity="auto", n_rays=None):
