@@ -84,17 +84,17 @@ def test_pegs2_bidisperse_photoelastic():
 
 
 def test_hydrogel_beads_monolayer():
-    """Reached, not the target: recall 0.54, precision 0.98, centre 0.047 d. The beads
+    """Reached, not the target: recall 0.61, precision 0.985, centre 0.047 d. The beads
     are blurred translucent lenses (intensity ramps from core to boundary over ~10 px,
-    MJPG blocks), so the steepest edge wanders and half the beads see < 60 % of rim."""
+    MJPG blocks), so the steepest edge wanders and 40 % of the beads see < 60 % of rim."""
     s, *_ = _scores("hydrogel_beads_monolayer", "hydrogel_frame000_crop.png")
-    assert s["recall"] >= 0.5
+    assert s["recall"] >= 0.58
     assert s["precision"] >= 0.97
     assert s["centre_error"] <= 0.05
 
 
 def test_granular_discs_box():
-    """Reached, not the target: recall 0.62, precision 0.38, centre 0.085 d. The discs
+    """Reached, not the target: recall 0.64, precision 0.38, centre 0.085 d. The discs
     are transparent with a thin bright rim and glare streaks; the steepest edge is often
     the rim's inner edge (d -43 %) and highlights pass as small particles."""
     s, *_ = _scores("granular_discs_box", "discs_frame020.png")

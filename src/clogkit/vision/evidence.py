@@ -19,6 +19,8 @@ from clogkit.vision.detect import N_RAYS
 #: circle, or this fraction of the radius, whichever is larger.
 RIM_TOLERANCE_PX = 1.0
 RIM_TOLERANCE_FRACTION = 0.08
+#: ... or this fraction of the edge's own width (FWHM of the drop), whichever is larger.
+RIM_TOLERANCE_WIDTH = 0.2
 
 #: ... and if its edge drop exceeds this many standard deviations of the derivative of
 #: the local noise (the steepest of ~30 samples of pure noise rarely reaches 3.5 σ).
@@ -134,7 +136,7 @@ def refine_at_scale(
     drop of those rays / derivative noise), ``contrast`` (their median drop, channel units
     per full-res px), ``rms`` (fit residual / r), ``moved`` (centre shift / initial r).
     """
-    from clogkit.vision.kernels import fit_circles, ray_edges
+    from clogkit.vision.kernels import edge_widths, fit_circles, ray_edges
 
     x = np.asarray(x, float)
     y = np.asarray(y, float)
@@ -180,7 +182,15 @@ def refine_at_scale(
         px = edge * np.cos(theta)[None, :]
         py = edge * np.sin(theta)[None, :]
         res = np.abs(np.hypot(px - (fx - cx)[:, None], py - (fy - cy)[:, None]) - fr[:, None])
-        tol = np.maximum(RIM_TOLERANCE_PX, RIM_TOLERANCE_FRACTION * fr)[:, None]
+        tol = np.maximum(RIM_TOLERANCE_PX, RIM_TOLERANCE_FRACTION * fr)
+        if RIM_TOLERANCE_WIDTH > 0:
+            # a blurred edge is located only to a fraction of its own width
+            width = edge_widths(img, cx, cy, edge, step, np.ascontiguousarray(0.4 * r0))
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                w_med = np.nanmedian(width, axis=1)
+            tol = np.maximum(tol, RIM_TOLERANCE_WIDTH * np.nan_to_num(w_med))
+        tol = tol[:, None]
         sigma_n = _noise_at(pyr.noise[level], fx, fy)
         # derivative of Gaussian-smoothed white noise: sd = σ_n / (σ_s² √(8π))
         sigma_d = np.maximum(sigma_n, 1e-6) / (sigma_s**2 * math.sqrt(8.0 * math.pi))

@@ -402,3 +402,61 @@ def _splat_ray(acc, j, i, ux, uy, g, r_lo, step, m):
         acc[ii, jj + 1] += g * fx * (1 - fy)
         acc[ii + 1, jj] += g * (1 - fx) * fy
         acc[ii + 1, jj + 1] += g * fx * fy
+
+
+@numba.njit(cache=True)
+def edge_widths(img, xc, yc, edge, step, reach):
+    """Width of each ray's edge: the span over which the intensity drop is at least half
+    its steepest (full width at half maximum of the derivative), px.
+
+    Along ray ``k`` of particle ``p`` (angle 2πk / n_rays, from ``(xc[p], yc[p])``) the
+    image is sampled every ``step`` px within ``reach[p]`` px of ``edge[p, k]``; nan where
+    the edge is nan, the ray leaves the image, or the half-maximum is not reached within
+    the reach.
+    """
+    n, n_rays = edge.shape
+    out = np.full((n, n_rays), np.nan)
+    for p in range(n):
+        m = int(reach[p] / step)
+        if m < 2:
+            continue
+        prof = np.empty(2 * m + 3)
+        for k in range(n_rays):
+            e = edge[p, k]
+            if math.isnan(e):
+                continue
+            theta = 2.0 * math.pi * k / n_rays
+            c = math.cos(theta)
+            s = math.sin(theta)
+            ok = True
+            for t in range(2 * m + 3):
+                rad = e + (t - m - 1) * step
+                v = _bilinear(img, xc[p] + rad * c, yc[p] + rad * s)
+                if math.isnan(v):
+                    ok = False
+                    break
+                prof[t] = v
+            if not ok:
+                continue
+            # derivative at the edge (sample m + 1) and its half-maximum crossings
+            d0 = (prof[m + 2] - prof[m]) / (2.0 * step)
+            if d0 >= 0.0:
+                continue
+            half = 0.5 * d0
+            left = -1.0
+            for t in range(m, 0, -1):
+                d = (prof[t + 1] - prof[t - 1]) / (2.0 * step)
+                if d > half:
+                    dn = (prof[t + 2] - prof[t]) / (2.0 * step)
+                    left = t + (half - d) / (dn - d) if dn != d else float(t)
+                    break
+            right = -1.0
+            for t in range(m + 2, 2 * m + 2):
+                d = (prof[t + 1] - prof[t - 1]) / (2.0 * step)
+                if d > half:
+                    dp = (prof[t] - prof[t - 2]) / (2.0 * step)
+                    right = t - (half - d) / (dp - d) if dp != d else float(t)
+                    break
+            if left >= 0.0 and right >= 0.0:
+                out[p, k] = (right - left) * step
+    return out
