@@ -893,6 +893,7 @@ def _tip(img, line: WallLine, chamber_n, s_wall, s_apex, thickness, *, noise: fl
         deltas = np.array([max(0.5, 0.5 * thickness)])
     v = _sample_grid(img, line, chamber_n, s, -deltas)
     ends = []
+    unevenness = []
     for k in range(deltas.size):
         p = median_filter(np.nan_to_num(v[:, k], nan=np.nanmedian(v[:, k])), size=5)
         plate_part = (s - far) * toward < 0.6 * span
@@ -901,9 +902,27 @@ def _tip(img, line: WallLine, chamber_n, s_wall, s_apex, thickness, *, noise: fl
             raise FitError("the wall runs out of the image before its tip")
         plate = np.median(p[plate_part])
         opened = np.median(p[open_part])
+        # beyond the apex the line may run under the other plate (a wide exit) or an
+        # arch: then the open view is the other of two classes (Otsu) of the values
+        # between the wall's far end and the apex, the stretch from tip to apex
+        before_apex = (s - s_apex) * toward <= 2.0
+        if before_apex.sum() > 16:
+            from skimage.filters import threshold_otsu
+
+            vals = p[before_apex]
+            cut = threshold_otsu(vals)
+            other = vals[(vals > cut) != (plate > cut)]
+            if other.size >= 8:
+                alt = float(np.median(other))
+                if abs(opened - plate) < 0.5 * abs(alt - plate):
+                    opened = alt
         jump = opened - plate
         if abs(jump) < max(4.0 * noise, 0.02):
             raise FitError("no exit tip found: the plate does not end before the apex")
+        # a wall plate is one material along the wall: its level varies (texture,
+        # lighting) far less than it differs from the open view; the "plate" beside an
+        # edge found in a packing of particles is other particles
+        unevenness.append(1.4826 * float(np.median(np.abs(p[plate_part] - plate))) / abs(jump))
         q = (p - plate) / jump  # 0 on the plate, 1 in the open
         # candidate ends: upward crossings of 1/2 that hold for 3 px; the end is the
         # first whose surroundings are plate before it and open view after it (medians
@@ -943,6 +962,10 @@ def _tip(img, line: WallLine, chamber_n, s_wall, s_apex, thickness, *, noise: fl
             end = end + toward * (rel[win].min() - 0.125 + 0.25 * float(np.sum(1.0 - q[win])))
         ends.append(end)
     ends = np.asarray(ends)
+    if np.median(unevenness) > MAX_PLATE_UNEVENNESS:
+        raise FitError(
+            "no hopper in view: the material beside the inclined edges is not one plate"
+        )
     if deltas.size == 1:
         return float(ends[0]), 0.25
     # s_end is linear in δ for straight ends, and near the tip for a rounded one: the
@@ -981,6 +1004,10 @@ def _inner_face(candidates, other_point):
 
     return min(candidates, key=lambda t: dist(t[1]))
 
+
+#: Largest robust spread of a plate's level along its wall, as a fraction of the step
+#: from plate to open view (texture and lighting of real plates stay well below it).
+MAX_PLATE_UNEVENNESS = 0.3
 
 #: Material reaching this far (px) behind a wall's inner edge makes the wall a block.
 PLATE_REACH = 60.0
@@ -1044,7 +1071,9 @@ def _plate_fit(
     mask = particle_mask(shape, detections, pad=3.0)
     u8 = np.clip(cv2.GaussianBlur(img, (0, 0), 1.0) * 255, 0, 255).astype(np.uint8)
     edges = cv2.Canny(u8, 20, 50, L2gradient=True) > 0
-    edges &= ~mask
+    # particles are not masked out of the Hough votes here: their edges are circles, not
+    # lines, and false detections on a textured plate would cut its edges away (the
+    # refinement still drops edge points inside detected particles)
     lines = _hough_walls(edges, num_peaks=24, min_distance=2, min_angle=1)
     min_votes = 0.06 * min(shape)
     pos = [(v, ln) for v, ln in lines if ln.ux * ln.uy > 0 and v >= min_votes]
