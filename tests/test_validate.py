@@ -122,3 +122,55 @@ def test_colour_look_not_fooled_by_an_almost_empty_chamber(tmp_path):
     assert detector.settings.look == "bead"
     assert abs(detector.settings.diameter / truth["trial"]["d"] - 1) < 0.05
     assert abs(len(found) / n_true - 1) <= 0.02
+
+
+def test_unknown_world_is_refused():
+    with pytest.raises(ParameterError, match="world"):
+        validate(quick=True, world="elsewhere")
+
+
+def test_plate_world_row_compares_with_the_world_truth():
+    """compare_plate_trial scores a measured row against the second world's truth."""
+    import pandas as pd
+
+    from clogkit.validate import compare_plate_trial
+
+    truth = {
+        "trial": {
+            "material": "emulsion",
+            "outcome": "clogged",
+            "clogged": True,
+            "arch_size": 2,
+            "n_initial": 50,
+            "d": 16.0,
+            "w_over_d": 1.2,
+            "hopper_angle_deg": 34.0,
+            "n_frames": 3,
+        }
+    }
+    particles = pd.DataFrame(
+        {"frame": [0, 1, 2], "x": [10.0, 10.0, 10.0], "y": [5.0, 5.0, 5.0], "in_view": True}
+    )
+
+    class Result:
+        detections = pd.DataFrame(
+            {"frame": [0, 1, 2], "x": [10.2, 10.0, 40.0], "y": [5.0, 5.0, 5.0], "edge": False}
+        )
+
+    rows = [
+        {
+            "outcome": "clogged",
+            "arch_size": 2,
+            "n_initial": 49,
+            "d": 16.5,
+            "w_over_d": 1.25,
+            "hopper_angle_deg": 34.1,
+        }
+    ]
+    row = compare_plate_trial("t", truth, particles, Result(), rows)
+    assert row["outcome_meas"] == "clogged" and row["arch_meas"] == 2
+    assert row["w_over_d_meas"] == 1.25 and row["n_meas"] == 49
+    assert row["recall"] == pytest.approx(2 / 3)
+    table = pd.DataFrame([row])
+    _, failed = summarise(table)
+    assert "w_over_d" in failed and "n" in failed  # 0.05 > 0.03, 2 % > 1 %
