@@ -150,3 +150,13 @@ def test_video_later_frames_find_the_calibration_frames_particles():
     assert len(again) == len(first) == 24
     _, ratio = _pairs(first, again)
     assert np.all(np.abs(ratio - 1) <= 0.02)
+
+
+def test_evidence_columns():
+    """Every auto-look detection carries its evidence: rim seen (score) of at least 0.6,
+    snr of at least 6, residual within 6 % of r."""
+    found = locate(_coins())
+    assert {"score", "snr", "rms", "contrast"} <= set(found.columns)
+    assert (found["score"] >= 0.6).all() and (found["score"] <= 1).all()
+    assert (found["snr"] >= 6).all()
+    assert (found["rms"] <= 0.06 * found["r"] + 1e-9).all()

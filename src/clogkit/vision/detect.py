@@ -547,8 +547,11 @@ class Detector:
         """Detections of one frame: ``frame, x, y, r, score, contrast, rms, edge``.
 
         ``x, y, r`` in px (image coordinates, pixel centres at integers); ``score``: the
-        fraction of rays on the fitted circle; ``contrast``: median edge drop; ``rms``:
-        circle-fit residual, px; ``edge``: the circle is cut by the image border.
+        fraction of rays on the fitted circle (``auto``: of rays whose edge is on the
+        circle *and* above 4 σ of the local noise, the rim seen); ``contrast``: median
+        edge drop (channel units per px); ``rms``: circle-fit residual, px; ``edge``: the
+        circle is cut by the image border. The ``auto`` look adds ``snr``: the median
+        edge drop of the rim seen, in standard deviations of the local noise's derivative.
         """
         from clogkit.vision.looks import get_look
 

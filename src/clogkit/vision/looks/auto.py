@@ -319,6 +319,7 @@ def _table(found, shape, frame):
             "contrast": found["contrast"].to_numpy(),
             "rms": found["rms"].to_numpy() * r,
             "edge": (x - r < -0.5) | (y - r < -0.5) | (x + r > w - 0.5) | (y + r > h - 0.5),
+            "snr": found["snr"].to_numpy(),
         }
     )
-    return df.sort_values(["y", "x"]).reset_index(drop=True)[list(DETECTION_COLUMNS)]
+    return df.sort_values(["y", "x"]).reset_index(drop=True)[[*DETECTION_COLUMNS, "snr"]]
