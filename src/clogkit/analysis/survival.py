@@ -17,12 +17,13 @@ T = Σ s (censored trials counting n_initial), the log-likelihood is
 **Interval.** The likelihood-ratio interval {p : 2 (ℓ(p̂) − ℓ(p)) ≤ χ²₁(level)}. Why not
 the "exact" χ² interval 2T/⟨s⟩ ~ χ²(2k): that is exact for type-II censoring (observation
 stopped after the k-th event), while hopper trials are type-I censored (each trial stops
-at its own n_initial, and k is random); the Poisson (Garwood) variant is conservative,
-covering up to ~98–99 % at a nominal 95 % when k is small. The likelihood-ratio interval
-is invariant under p ↔ ⟨s⟩ ↔ P_clog(N) (all monotone), stays inside [0, 1], and is
+at its own n_initial, and k is random); the Poisson (Garwood) variant is conservative.
+Measured over 300 seeded synthetic data sets in each of three regimes (⟨s⟩ = 100, 800,
+5000; N = 200 to 800; 20 to 50 trials; tests/test_survival.py): likelihood ratio
+94.7–95.7 %, χ²(2k) 93.7–96.0 %, Garwood 96.3–97.3 %. The likelihood-ratio interval is
+also invariant under p ↔ ⟨s⟩ ↔ P_clog(N) (all monotone), stays inside [0, 1], and is
 defined when no trial clogged (p̂ = 0, upper limit 1 − exp(−χ²₁/(2T))) or every trial
-clogged at once (T = 0); its coverage over seeded synthetic data sets is 94–96 %
-(tests/test_survival.py). Predictions at another N map the limits of p.
+clogged at once (T = 0). Predictions at another N map the limits of p.
 
 **The model is an assumption.** A hopper that drains a finite pile changes its driving as
 it empties, so p need not be constant along a trial; compare predictions with trials at
