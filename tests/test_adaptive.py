@@ -252,3 +252,14 @@ def test_sweep_command_adaptive(tmp_path, capsys):
     assert "add --adaptive" in capsys.readouterr().err
     assert main([*args, "--adaptive"]) == 2
     assert "needs --target-ci" in capsys.readouterr().err
+
+
+def test_resume_refuses_runs_made_with_another_time_step(tmp_path):
+    s = AdaptiveSpec(g=0.1, grid=(0.5, 1.5, 3.0), start=1.5, batch=1, n=40, seed=3)
+    run_adaptive(s, tmp_path, target_ci=1e-6, max_runs=1, workers=1)
+    path = tmp_path / "trials.csv"
+    rows = pd.read_csv(path)
+    assert rows["dt"].tolist() == [0.1]
+    rows.assign(dt=0.05).to_csv(path, index=False)
+    with pytest.raises(ParameterError, match=r"used dt = 0\.05, the simulator now gives 0\.1"):
+        run_adaptive(s, tmp_path, target_ci=1e-6, max_runs=2, workers=1)

@@ -418,6 +418,35 @@ def _write(out_dir: Path, rows: pd.DataFrame, spec: AdaptiveSpec) -> None:
     )
 
 
+def _check_protocol(rows: pd.DataFrame, spec: AdaptiveSpec) -> None:
+    """Refuse to extend recorded runs that the current simulator would not reproduce.
+
+    The time step is the one protocol setting the simulator derives rather than takes
+    from the spec (its default is capped by a stability bound); a changed derivation
+    would mix two protocols in one sweep without a word.
+    """
+    from clogkit.sim.model import SimParams
+
+    if not len(rows) or "dt" not in rows.columns:
+        return
+    for row in rows.head(4).itertuples(index=False):
+        task = spec.task(row.w_over_d, row.run)
+        params = SimParams(
+            g=task["g"],
+            f0=task["f0"],
+            w_over_d=task["w_over_d"],
+            n=task["n"],
+            seed=task["seed"],
+            **task["sim"],
+        )
+        if not np.isclose(params.time_step, float(row.dt), rtol=1e-12, atol=0.0):
+            raise ParameterError(
+                f"the recorded run {row.run} at w/d = {row.w_over_d:g} used dt = {row.dt:g}, "
+                f"the simulator now gives {params.time_step:g}: not the same protocol; "
+                f"rerun with --dt {row.dt:g} (if that is the paper's) or use a new --out"
+            )
+
+
 def _key(w, run) -> tuple:
     return (round(float(w), _DECIMALS), int(run))
 
@@ -478,6 +507,8 @@ def run_adaptive(
         record.update(adaptive=spec.to_dict(), batches=[])
         atomic_write_json(out_dir / ADAPTIVE_FILE, to_jsonable(record))
     rows = _load_rows(out_dir)
+    if runner is run_one:
+        _check_protocol(rows, spec)
     start = time.monotonic()
     report = AdaptiveReport(
         runs=len(rows), completed=0, batches=len(record["batches"]), stopped=""
