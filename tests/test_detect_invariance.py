@@ -120,9 +120,9 @@ def test_empty_chamber_gives_no_particles():
 
 @pytest.mark.parametrize(
     ("texture", "limit"),
-    # reached, not the target (<= 1 per MP = 0 in these 0.26 MP images): brick 2,
-    # grass 27, gravel 127 detections (gravel's stones are round blobs)
-    [("brick", 3), ("grass", 30), ("gravel", 135)],
+    # brick meets the target (<= 1 per MP: 1 in 0.26 MP); reached, not the target:
+    # grass 24, gravel 121 detections (gravel's stones are round blobs)
+    [("brick", 1), ("grass", 26), ("gravel", 126)],
 )
 def test_textures_give_few_particles(texture, limit):
     from skimage import data

@@ -72,19 +72,19 @@ def test_brightfield_colloids_five_and_nothing_else(frame):
 
 
 def test_pegs2_bidisperse_photoelastic():
-    """Recall target met (29/29, both sizes, dim and bright), centres 0.015 d, mean d
-    -3.7 % (truth: PeGS2's integer radii; target 2 % not met). Precision 0.94 reached,
-    not the target: two small circles on the chamber walls and the black margin pass
-    the evidence tests."""
+    """Recall and precision targets met (29/29, both sizes, dim and bright, nothing else:
+    the small circles on the chamber walls were LoG maxima along edges, which Lowe's
+    edge test now drops), centres 0.015 d. Mean d -3.7 % (truth: PeGS2's integer radii;
+    target 2 % not met: asserted at the level reached)."""
     s, *_ = _scores("pegs2_bidisperse", "Step09-0002.jpg")
     assert s["recall"] >= 0.97
+    assert s["precision"] >= 0.97
     assert s["centre_error"] <= 0.05
-    assert abs(s["d_error"]) <= 0.05
-    assert s["precision"] >= 0.9  # reached, not the target
+    assert abs(s["d_error"]) <= 0.05  # reached, not the target (2 %)
 
 
 def test_hydrogel_beads_monolayer():
-    """Reached, not the target: recall 0.61, precision 0.985, centre 0.047 d. The beads
+    """Reached, not the target: recall 0.60, precision 0.988, centre 0.047 d. The beads
     are blurred translucent lenses (intensity ramps from core to boundary over ~10 px,
     MJPG blocks), so the steepest edge wanders and 40 % of the beads see < 60 % of rim."""
     s, *_ = _scores("hydrogel_beads_monolayer", "hydrogel_frame000_crop.png")
@@ -94,9 +94,11 @@ def test_hydrogel_beads_monolayer():
 
 
 def test_granular_discs_box():
-    """Reached, not the target: recall 0.64, precision 0.38, centre 0.085 d. The discs
+    """Reached, not the target: recall 0.61, precision 0.40, centre 0.085 d. The discs
     are transparent with a thin bright rim and glare streaks; the steepest edge is often
-    the rim's inner edge (d -43 %) and highlights pass as small particles."""
+    the rim's inner edge (d -43 %) and highlights pass as small particles. (Only 27 of
+    the 72 discs are found at their own size, r > 0.6 r_true; the other matches are
+    highlights within the 0.25 d gate of a disc's centre.)"""
     s, *_ = _scores("granular_discs_box", "discs_frame020.png")
     assert s["recall"] >= 0.6
     assert s["precision"] >= 0.35

@@ -146,9 +146,14 @@ def refine_at_scale(
     out["seen"][:] = 0.0
     lv = pyr.level_of(r)
     sm = pyr.smoothing_of(r / 2.0**lv)
+    # sampling step along the rays, level px: r/16 in √2 steps, 0.25-0.5 px, a property
+    # of each circle (not of the other circles refined with it)
+    with np.errstate(divide="ignore"):
+        q = np.round(2.0 * np.log2(np.maximum(r / 2.0**lv, 1e-3) / 16.0)) / 2.0
+    st = np.where(lv > 0, 0.5, np.clip(2.0**q, 0.25, 0.5))
     theta = 2.0 * np.pi * np.arange(n_rays) / n_rays
-    for level, sigma_s in sorted(set(zip(lv.tolist(), sm.tolist()))):
-        sel = np.flatnonzero((lv == level) & (sm == sigma_s))
+    for level, sigma_s, step in sorted(set(zip(lv.tolist(), sm.tolist(), st.tolist()))):
+        sel = np.flatnonzero((lv == level) & (sm == sigma_s) & (st == step))
         f = float(2**level)
         img = pyr.smoothed(level, sigma_s)
         cx = np.ascontiguousarray((x[sel] + 0.5) / f - 0.5)
@@ -156,7 +161,6 @@ def refine_at_scale(
         r0 = r[sel] / f
         lo_px, hi_px = span[0] * r0, span[1] * r0
         for k in range(passes):
-            step = 0.5 if level > 0 else float(np.clip(np.median(r0) / 16.0, 0.25, 0.5))
             edge, strength, _, _ = ray_edges(
                 img,
                 cx,

@@ -23,6 +23,10 @@ SCALES_PER_OCTAVE = 4
 #: the discrete Laplacian is no longer a good approximation of the continuous one.
 OCTAVE_SIGMA0 = 1.6
 
+#: Largest ratio of the principal curvatures of the LoG response at a candidate (Lowe's
+#: edge test, his value): larger ratios are maxima along edges, not blobs.
+EDGE_RATIO = 10.0
+
 #: A candidate's LoG response must exceed this many standard deviations of the response
 #: of white noise of the image's noise level at its scale.
 CANDIDATE_SIGMAS = 5.0
@@ -76,16 +80,19 @@ def _octave_layers(img: np.ndarray, sigmas: np.ndarray) -> np.ndarray:
     return layers
 
 
-def _maxima_3d(layers: np.ndarray, threshold: np.ndarray):
-    """(k, i, j) of strict local maxima over 3×3×3 neighbours above ``threshold[k]``,
-    for the inner layers only."""
+def _maxima_3d(layers: np.ndarray, threshold: np.ndarray, sign: float = 1.0):
+    """(k, i, j) of local maxima of ``sign * layers`` over their 3×3 neighbours in each
+    inner layer, above ``threshold[k]`` (``sign`` -1: minima of ``layers``)."""
     import cv2
 
     kernel = np.ones((3, 3), np.uint8)
     out = []
     for k in range(1, len(layers) - 1):
         cur = layers[k]
-        m = (cur >= cv2.dilate(cur, kernel)) & (cur > threshold[k])
+        if sign > 0:
+            m = (cur >= cv2.dilate(cur, kernel)) & (cur > threshold[k])
+        else:
+            m = (cur <= cv2.erode(cur, kernel)) & (cur < -threshold[k])
         m[0, :] = m[-1, :] = False
         m[:, 0] = m[:, -1] = False
         ii, jj = np.nonzero(m)
@@ -93,6 +100,48 @@ def _maxima_3d(layers: np.ndarray, threshold: np.ndarray):
     if not out:
         return np.zeros(0, int), np.zeros(0, int), np.zeros(0, int)
     return tuple(np.concatenate(a) for a in zip(*out))
+
+
+def _peaks(layers, sign, thr, kk, ii, jj, full, ratio, s_lo, s_hi, factor, n_sigmas):
+    """Candidates (DataFrame) at the extrema (k, i, j) of ``sign * layers``, refined in
+    scale and position, Lowe's edge test applied."""
+
+    def at(dk, di, dj):
+        return sign * layers[kk + dk, ii + di, jj + dj]
+
+    val = at(0, 0, 0)
+    a, c = at(-1, 0, 0), at(1, 0, 0)
+    den = a - 2 * val + c
+    with np.errstate(divide="ignore", invalid="ignore"):
+        off = np.where(den < 0, 0.5 * (a - c) / den, 0.0)
+    off = np.clip(np.nan_to_num(off), -0.5, 0.5)
+    sig = full[kk] * ratio**off
+    # position: parabola in the layer
+    dx = 0.5 * (at(0, 0, 1) - at(0, 0, -1))
+    dy = 0.5 * (at(0, 1, 0) - at(0, -1, 0))
+    dxx = at(0, 0, 1) - 2 * val + at(0, 0, -1)
+    dyy = at(0, 1, 0) - 2 * val + at(0, -1, 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ox = np.clip(np.nan_to_num(np.where(dxx < 0, -dx / dxx, 0.0)), -0.5, 0.5)
+        oy = np.clip(np.nan_to_num(np.where(dyy < 0, -dy / dyy, 0.0)), -0.5, 0.5)
+    keep = (sig >= s_lo / ratio) & (sig <= s_hi * ratio)
+    # a blob, not an edge: along a straight or gently curved edge the LoG has maxima too
+    # (at scales below the particle's), with one principal curvature much larger than
+    # the other; Lowe's (2004) test on the Hessian of the response keeps maxima whose
+    # curvatures differ by less than EDGE_RATIO
+    dxy = 0.25 * (at(0, 1, 1) - at(0, 1, -1) - at(0, -1, 1) + at(0, -1, -1))
+    tr = dxx + dyy
+    det = dxx * dyy - dxy**2
+    keep &= (det > 0) & (tr**2 * EDGE_RATIO < (EDGE_RATIO + 1.0) ** 2 * det)
+    return pd.DataFrame(
+        {
+            "x": ((jj + ox + 0.5) * factor - 0.5)[keep],
+            "y": ((ii + oy + 0.5) * factor - 0.5)[keep],
+            "r": (math.sqrt(2.0) * sig)[keep],
+            "peak": val[keep],
+            "snr": (val / thr[kk] * n_sigmas)[keep],
+        }
+    )
 
 
 def scale_space_candidates(
@@ -113,8 +162,9 @@ def scale_space_candidates(
         Smallest and largest particle radius searched, px.
     noise : float, optional
         Pixel-noise σ of ``channel`` (default: :func:`noise_level`).
-    polarity : {"bright", "dark"}
-        Look for maxima of bright blobs (``"bright"``) or of dark ones.
+    polarity : {"bright", "dark", "both"}
+        Look for bright blobs (maxima of the response), dark ones (minima), or both from
+        one scale space.
     n_sigmas : float
         Threshold on the response, in standard deviations of white noise's response
         (``noise / (σ √(2π))`` for the σ²-normalised LoG of white noise).
@@ -122,13 +172,15 @@ def scale_space_candidates(
     Returns
     -------
     DataFrame with ``x, y`` (px, full resolution), ``r`` (√2 σ at the maximum, refined by a
-    parabola in log σ), ``peak`` (response) and ``snr`` (response / noise response).
+    parabola in log σ), ``peak`` (response, > 0 in the blob's own polarity), ``snr``
+    (response / noise response) and ``sign`` (+1 bright blob, -1 dark).
     """
     import cv2
 
     r_lo, r_hi = float(r_range[0]), float(r_range[1])
-    sign = 1.0 if polarity == "bright" else -1.0
-    img = np.ascontiguousarray(sign * channel, np.float32)
+    # the LoG of the negated channel is the negated LoG: one scale space serves both
+    signs = {"bright": (1.0,), "dark": (-1.0,), "both": (1.0, -1.0)}[polarity]
+    img = np.ascontiguousarray(channel, np.float32)
     if noise is None:
         noise = noise_level(img)
     noise = max(float(noise), 1e-4)
@@ -163,36 +215,12 @@ def scale_space_candidates(
             * max(level_noise, noise_level(img), 2.0 * noise_level(half))
             / (local * math.sqrt(2.0 * math.pi))
         )
-        kk, ii, jj = _maxima_3d(layers, thr)
-        if len(kk):
-            val = layers[kk, ii, jj]
-            a = layers[kk - 1, ii, jj]
-            c = layers[kk + 1, ii, jj]
-            den = a - 2 * val + c
-            with np.errstate(divide="ignore", invalid="ignore"):
-                off = np.where(den < 0, 0.5 * (a - c) / den, 0.0)
-            off = np.clip(np.nan_to_num(off), -0.5, 0.5)
-            sig = full[kk] * ratio**off
-            # position: parabola in the layer
-            dx = 0.5 * (layers[kk, ii, jj + 1] - layers[kk, ii, jj - 1])
-            dy = 0.5 * (layers[kk, ii + 1, jj] - layers[kk, ii - 1, jj])
-            dxx = layers[kk, ii, jj + 1] - 2 * val + layers[kk, ii, jj - 1]
-            dyy = layers[kk, ii + 1, jj] - 2 * val + layers[kk, ii - 1, jj]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                ox = np.clip(np.nan_to_num(np.where(dxx < 0, -dx / dxx, 0.0)), -0.5, 0.5)
-                oy = np.clip(np.nan_to_num(np.where(dyy < 0, -dy / dyy, 0.0)), -0.5, 0.5)
-            keep = (sig >= s_lo / ratio) & (sig <= s_hi * ratio)
-            rows.append(
-                pd.DataFrame(
-                    {
-                        "x": ((jj + ox + 0.5) * factor - 0.5)[keep],
-                        "y": ((ii + oy + 0.5) * factor - 0.5)[keep],
-                        "r": (math.sqrt(2.0) * sig)[keep],
-                        "peak": val[keep],
-                        "snr": (val / thr[kk] * n_sigmas)[keep],
-                    }
-                )
-            )
+        for sg in signs:
+            kk, ii, jj = _maxima_3d(layers, thr, sg)
+            if len(kk):
+                df = _peaks(layers, sg, thr, kk, ii, jj, full, ratio, s_lo, s_hi, factor, n_sigmas)
+                df["sign"] = sg
+                rows.append(df)
         s_start *= 2.0
         if s_start / factor >= 2 * OCTAVE_SIGMA0 and min(img.shape) > 32:
             img = cv2.resize(
@@ -201,5 +229,5 @@ def scale_space_candidates(
             factor *= 2
             level_noise /= 2.0
     if not rows:
-        return pd.DataFrame({c: np.zeros(0) for c in ("x", "y", "r", "peak", "snr")})
+        return pd.DataFrame({c: np.zeros(0) for c in ("x", "y", "r", "peak", "snr", "sign")})
     return pd.concat(rows, ignore_index=True)

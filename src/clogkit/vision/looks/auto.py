@@ -56,19 +56,23 @@ def default_range(shape) -> tuple[float, float]:
     return lo, max(min(hi, min(shape[:2]) / 4.0), lo + 1.0)
 
 
-def circles(channel, r_range, noise=None, signs=(1.0, -1.0), quantum=0.0, pyramids=None):
+def circles(
+    channel, r_range, noise=None, signs=(1.0, -1.0), quantum=0.0, pyramids=None, cands=None
+):
     """All passing circles (in the orientations ``signs``), before competition.
 
     ``pyramids``: a dict that receives the :class:`Pyramid` of each sign (for
-    :func:`polish`)."""
+    :func:`polish`). ``cands``: the scale-space candidates of both polarities
+    (:func:`scale_space_candidates` with ``polarity="both"``), if already computed."""
     if noise is None:
         noise = noise_level(channel)
     h, w = channel.shape
+    if cands is None:
+        pol = "both" if len(signs) > 1 else ("bright" if signs[0] > 0 else "dark")
+        cands = scale_space_candidates(channel, r_range, noise=noise, polarity=pol)
     parts = []
     for sign in signs:
-        cand = scale_space_candidates(
-            channel, r_range, noise=noise, polarity="bright" if sign > 0 else "dark"
-        )
+        cand = cands[cands["sign"] == sign]
         pyr = Pyramid(sign * channel, 1.5 * r_range[1], quantum=quantum)
         if pyramids is not None:
             pyramids[sign] = pyr
@@ -190,10 +194,18 @@ def polish(pyr: Pyramid, df: pd.DataFrame) -> pd.DataFrame:
     return out
 
 
-def _found(channel, r_range, quantum, sign, noise=None):
+def _found(channel, r_range, quantum, sign, noise=None, cands=None):
     pyramids = {}
     found = compete(
-        circles(channel, r_range, noise=noise, signs=(sign,), quantum=quantum, pyramids=pyramids)
+        circles(
+            channel,
+            r_range,
+            noise=noise,
+            signs=(sign,),
+            quantum=quantum,
+            pyramids=pyramids,
+            cands=cands,
+        )
     )
     found = polish(pyramids[sign], found)
     if len(found):
@@ -248,9 +260,11 @@ def calibrate_detect(image, *, diameter=None, polarity="auto", frame=0):
     channel = to_channel_from_raw(raw, base)
     noise = noise_level(channel)
     tries = {"bright": (1.0,), "dark": (-1.0,), "auto": (1.0, -1.0)}[polarity]
+    pol = "both" if len(tries) > 1 else polarity
+    cands = scale_space_candidates(channel, r_range, noise=noise, polarity=pol)
     best = None
     for sign in tries:
-        found = _found(channel, r_range, base.quantum, sign, noise)
+        found = _found(channel, r_range, base.quantum, sign, noise, cands)
         area = float(np.sum(found["seen"] * found["r"] ** 2)) if len(found) else 0.0
         if best is None or area > best[0]:
             best = (area, sign, found)
