@@ -61,6 +61,76 @@ def test_plate_walls_exit_and_angles(look, thickness, end, flow, tilt):
     assert 0 < fit.w_err < 0.1 * truth["d"]
 
 
+def test_plate_end_model_is_the_blurred_polygon():
+    """plate_end_cover equals a supersampled, Gaussian-blurred drawing of the plate end."""
+    import cv2
+    from skimage.draw import polygon
+
+    from clogkit.vision.hopper_fit import plate_end_cover
+
+    ss, half = 8, 24.0  # sub-pixels per px, half-size of the patch (px)
+    n = int(2 * half * ss)
+    for theta_deg, thickness, sigma in ((90.0, 50.0, 0.8), (34.0, 50.0, 1.2), (22.0, 2.5, 0.7)):
+        th = math.radians(theta_deg)
+        # local frame: a along the edge (beyond the tip > 0), b into the plate
+        far = 200.0
+        end_dir = np.array([-math.cos(th), math.sin(th)])
+        # the band 0 < b < thickness, cut by the end line through the tip
+        hit = end_dir * (thickness / math.sin(th))
+        poly = np.array([[0.0, 0.0], [-far, 0.0], [-far, thickness], hit])
+        img = np.zeros((n, n), np.float32)
+        p = (poly + half) * ss - 0.5
+        rr, cc = polygon(p[:, 1], p[:, 0], img.shape)
+        img[rr, cc] = 1.0
+        img = cv2.GaussianBlur(img, (0, 0), sigma * ss)
+        cover = cv2.resize(img, (int(2 * half), int(2 * half)), interpolation=cv2.INTER_AREA)
+        centres = np.arange(int(2 * half)) + 0.5 - half
+        bb, aa = np.meshgrid(centres, centres, indexing="ij")
+        # pixel area adds a box of 1 px: variance 1/12 on top of the blur
+        model = plate_end_cover(aa, bb, th, math.sqrt(sigma**2 + 1 / 12), thickness)
+        inner = (np.abs(aa) < 12) & (np.abs(bb) < 12)
+        assert np.max(np.abs(model - cover)[inner]) < 0.01, theta_deg
+
+
+@pytest.mark.parametrize("end", ["square", "horizontal", "bevelled", "rounded"])
+@pytest.mark.parametrize("thickness", [2.5, 20.0])
+def test_exit_tips_of_every_end_shape(end, thickness):
+    """Each tip where the wall's inner edge ends: w/d within 0.03 and each tip within
+    0.5 px, on every end shape, thin lines and plates (d = 16 px, an empty still)."""
+    spec = WorldSpec(
+        look="droplet",
+        flow="down" if thickness > 5 else "up",
+        px_per_d=16.0,
+        wall=WallStyle(thickness=thickness, end=end, level=0.35),
+        seed=7,
+    )
+    fit, truth, dw = _fit_errors(spec, w_over_d=1.5, angle_deg=34.0)
+    assert abs(dw) / truth["d"] <= 0.03
+    for got, want in (
+        (fit.left_corner, truth["exit_left_px"]),
+        (fit.right_corner, truth["exit_right_px"]),
+    ):
+        assert math.dist(got, want) < 0.5
+
+
+@pytest.mark.parametrize(
+    ("end", "glare", "shadow", "flow"),
+    [("rounded", 0.3, 0.0, "up"), ("horizontal", 0.3, 0.0, "down"), ("square", 0.0, 0.25, "up")],
+)
+def test_w_err_covers_glare_and_shadow(end, glare, shadow, flow):
+    """Light along the wall face moves the tips; w_err (fit + model check) says so."""
+    spec = WorldSpec(
+        look="bead",
+        flow=flow,
+        px_per_d=16.0,
+        wall=WallStyle(thickness=8.0, end=end, level=0.6, glare=glare, shadow=shadow),
+        seed=6,
+    )
+    fit, truth, dw = _fit_errors(spec, w_over_d=2.5, angle_deg=45.0)
+    assert abs(dw) <= 3.0 * fit.w_err
+    assert fit.w_err < 0.15 * truth["d"]
+
+
 def test_every_end_shape_keeps_the_angles():
     """Whatever the end shape, glare or shadow, both wall angles within 0.2 degrees."""
     for end in ("square", "horizontal", "bevelled", "rounded"):

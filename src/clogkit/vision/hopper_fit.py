@@ -15,10 +15,15 @@ to the line itself removes the offset a slanted underside would cause.
 Walls that are *plates* (a band with a parallel outer face: spacers, plates of any
 thickness, drawn lines) take the plate fit instead (:func:`fit_plate_walls`): of the
 parallel edges of each plate the one nearest the chamber is its inner edge; the tip is
-where the plate behind it ends, found at several depths into the plate (2.5 px and more
-from both faces, clear of blur and glare) and extrapolated to the edge, which holds for
-square, horizontal, bevelled and rounded ends; it also gives w's standard error
-(``w_err``). :func:`fit_hopper` chooses between the two from the walls themselves.
+where the inner edge line ends: a first estimate where the plate behind it ends (found
+at several depths into the plate and extrapolated to the edge, :func:`_tip`), then a
+least-squares fit to the pixels around it of the blurred image of the plate's end
+(:func:`plate_end_cover`: the band between the plate's faces cut by an end face of any
+angle and slight curvature, through a Gaussian blur; light bands along the face for
+glare and shadow), which holds for square, horizontal, bevelled and rounded ends and for
+thin lines. ``w_err`` combines the fit's covariance with the tip's shift under two model
+checks (no face bands; a smaller window). :func:`fit_hopper` chooses between the two
+methods from the walls themselves.
 
 Angles are to the image horizontal (rotate photographs so the exit line is horizontal,
 as the lab does). The result is a :class:`clogkit.hopper.Hopper` in pixel lengths, with
@@ -987,6 +992,179 @@ def _tip(img, line: WallLine, chamber_n, s_wall, s_apex, thickness, *, noise: fl
     return float(coef[1]), float(math.sqrt(max(cov[1, 1], 0.0)) + 0.02)
 
 
+#: Half-size of the tip fit's window, px, and of the smaller window that checks it.
+TIP_WINDOW = 8.0
+TIP_WINDOW_CHECK = 5.5
+
+#: Width of the bands along a wall's inner face (each side) whose light the tip fit
+#: takes as free: glare on the face, shadow beside it, px.
+FACE_BAND = 2.0
+
+#: Largest curvature of a plate's end face the tip fit allows, 1/px: a radius of two
+#: windows, within which the second-order (parabola) end face of the model holds.
+MAX_END_CURVATURE = 1.0 / (2.0 * TIP_WINDOW)
+
+
+def _bvn_cdf(h, k, rho: float):
+    """Standard bivariate normal CDF P(X < h, Y < k) at correlation ``rho`` (Owen's T)."""
+    from scipy.special import ndtr, owens_t
+
+    h = np.where(h == 0.0, 1e-12, h)
+    k = np.where(k == 0.0, 1e-12, k)
+    root = math.sqrt(max(1.0 - rho * rho, 1e-12))
+    beta = np.where(h * k < 0.0, 0.5, 0.0)
+    return (
+        0.5 * ndtr(h)
+        + 0.5 * ndtr(k)
+        - owens_t(h, (k - rho * h) / (h * root))
+        - owens_t(k, (h - rho * k) / (k * root))
+        - beta
+    )
+
+
+def plate_end_cover(a, b, theta: float, sigma: float, thickness: float, curvature: float = 0.0):
+    """Blurred coverage of a plate's end: the model the tip fit matches to the image.
+
+    Local frame at the tip: ``a`` along the inner edge (positive beyond the tip, toward
+    the apex), ``b`` across it (positive into the plate), px. The plate is the band
+    ``0 < b < thickness`` on the side of its end face away from the apex; the end face
+    is a straight line through the tip at interior angle ``theta`` (radians) to the
+    inner edge (π/2 a square end, the wall angle a horizontal cut, less a bevel; a
+    rounded end is tangent to its cut at the tip). The image of that polygon through an
+    isotropic Gaussian blur ``sigma`` (px) is a difference of two bivariate normal
+    probabilities (the band's two faces, each cut by the end face): exact for every
+    such end, with no free threshold. ``curvature`` (1/px, positive: a convex, rounded
+    end) bends the end face into a parabola through the tip, tangent there to the
+    straight face (the distance to it to second order; the pair's correlation is the
+    tip's).
+    """
+    st, ct = math.sin(theta), math.cos(theta)
+    along_m = a * st + b * ct
+    k = -(along_m + 0.5 * curvature * (a * a + b * b - along_m * along_m)) / sigma
+    return _bvn_cdf(b / sigma, k, -ct) - _bvn_cdf((b - thickness) / sigma, k, -ct)
+
+
+def _fit_tip_model(
+    img,
+    line: WallLine,
+    chamber_n,
+    s0: float,
+    toward: float,
+    thickness,
+    *,
+    mask=None,
+    half: float = TIP_WINDOW,
+    face_bands: bool = True,
+):
+    """Tip of a wall by fitting :func:`plate_end_cover` to the pixels around it.
+
+    Every pixel centre within ``half`` px of the first estimate ``s0`` (along the inner
+    edge and across it) enters a least-squares fit of
+    ``I = c0 + c1 cover(a, b) + c2 a + c3 b (+ face bands)`` (levels and a linear light
+    gradient solved linearly for each trial geometry) over the tip position along the
+    line, the end's interior angle and curvature and the blur; for walls thinner than the
+    window (drawn lines, whose two blurred faces pull the edge line off the inner face)
+    also the thickness and the face's offset across the line, for plates the tip lies on
+    the fitted edge line. ``face_bands`` adds free-amplitude bands along the face that end
+    with it: one on the plate (glare, cut by the end face), two in the chamber beside it
+    (shadow, cut square at the tip). Pixels inside detected particles are left out; a
+    robust loss keeps a stray particle from pulling it. Starts at four end angles.
+
+    Returns ``(s_tip, d_offset, sigma_s, info)``: the tip along the line and across it
+    (along ``chamber_n``, px), the standard error of ``s_tip`` from the fit's
+    covariance (residual variance), and the fitted end angle, blur, curvature and rms.
+    """
+    from scipy.optimize import least_squares
+    from scipy.special import ndtr
+
+    h, w = img.shape
+    ux, uy = line.ux, line.uy
+    n = np.asarray(chamber_n, dtype=float)
+    c = line.point(s0)
+    reach = half + 2.0
+    x0, x1 = (
+        int(max(0, math.floor(c[0] - reach * 1.5))),
+        int(min(w, math.ceil(c[0] + reach * 1.5))),
+    )
+    y0, y1 = (
+        int(max(0, math.floor(c[1] - reach * 1.5))),
+        int(min(h, math.ceil(c[1] + reach * 1.5))),
+    )
+    yy, xx = np.mgrid[y0:y1, x0:x1]
+    dx, dy = xx - c[0], yy - c[1]
+    a = (dx * ux + dy * uy) * toward
+    b = -(dx * n[0] + dy * n[1])
+    top = min(thickness + 4.0, half) if thickness < half else half
+    keep = (np.abs(a) <= half) & (b >= -half) & (b <= top)
+    if mask is not None:
+        keep &= ~mask[y0:y1, x0:x1]
+    a, b, v = a[keep].astype(float), b[keep].astype(float), img[y0:y1, x0:x1][keep].astype(float)
+    if v.size < 60:
+        raise FitError("too few clean pixels around a wall tip")
+    thin = thickness < half
+    ones = np.ones_like(v)
+
+    def design(p):
+        da, theta, sigma, kappa = p[:4]
+        t, db = (p[4], p[5]) if thin else (1e6, 0.0)
+        aa, bb = a - da, b - db
+        cov = plate_end_cover(aa, bb, theta, sigma, t, kappa)
+        cols = [ones, cov, a, b]
+        if face_bands:
+            # light along the inner face that ends with it: glare on the plate's face
+            # (a band of the plate, cut by its end) and shadow beside it in the chamber
+            # (cut square at the tip); free amplitudes, zero where there is none
+            g = min(FACE_BAND, 0.5 * t)
+            cols.append(plate_end_cover(aa, bb, theta, sigma, g, kappa))
+            along = ndtr(-aa / sigma)
+            for lo_b, hi_b in ((-FACE_BAND, 0.0), (-3 * FACE_BAND, -FACE_BAND)):
+                cols.append(along * (ndtr((bb - lo_b) / sigma) - ndtr((bb - hi_b) / sigma)))
+        return np.column_stack(cols)
+
+    def resid(p):
+        m = design(p)
+        coef, *_ = np.linalg.lstsq(m, v, rcond=None)
+        return m @ coef - v
+
+    p0 = [0.0, math.radians(60.0), 1.0, 0.0] + ([max(thickness, 1.0), 0.0] if thin else [])
+    lo = [-half / 2, math.radians(5.0), 0.3, -MAX_END_CURVATURE] + ([0.8, -2.0] if thin else [])
+    hi = [half / 2, math.radians(175.0), 3.0, MAX_END_CURVATURE] + ([half, 2.0] if thin else [])
+    best = None
+    for th0 in (30.0, 60.0, 90.0, 130.0):
+        p0[1] = math.radians(th0)
+        r = least_squares(
+            resid,
+            p0,
+            bounds=(lo, hi),
+            loss="soft_l1",
+            f_scale=_mad(v - np.median(v)) + 1e-3,
+            x_scale="jac",
+        )
+        if best is None or r.cost < best.cost:
+            best = r
+    res = resid(best.x)
+    dof = max(v.size - best.x.size - 4, 1)
+    s2 = float(np.sum(res**2) / dof)
+    try:
+        covm = np.linalg.inv(best.jac.T @ best.jac) * s2
+        sig = float(math.sqrt(max(covm[0, 0], 0.0)))
+    except np.linalg.LinAlgError:
+        sig = float("nan")
+    da, theta, sigma, kappa = best.x[:4]
+    db = float(best.x[5]) if thin else 0.0
+    info = {
+        "theta_deg": math.degrees(theta),
+        "sigma": float(sigma),
+        "curvature": float(kappa),
+        "rms": math.sqrt(s2),
+    }
+    return s0 + toward * da, -db, sig, info
+
+
+def _mad(x) -> float:
+    return float(1.4826 * np.median(np.abs(x - np.median(x))))
+
+
 def _noise_level(img) -> float:
     """Pixel noise of a (static) image: MAD of its Laplacian, in intensity units."""
     import cv2
@@ -1038,8 +1216,9 @@ def _plate_fit(
     sides of a drawn line), the one nearest the other wall is its inner edge. Each inner
     edge is refined to sub-pixel precision (:func:`_edge_offsets`, a robust line fit).
     The walls meet at the apex, beyond the exit; the flow runs toward it. Each tip is
-    where the plate behind the
-    inner edge ends (:func:`_tip`), found on the plate side, which particles never cover.
+    where the inner edge ends: first where the plate behind it ends (:func:`_tip`), then
+    the vertex of the blurred plate-end model fitted to the pixels around it
+    (:func:`_fit_tip_model`), detected particles left out.
 
     Parameters
     ----------
@@ -1053,7 +1232,9 @@ def _plate_fit(
     Returns
     -------
     HopperFit
-        With ``w_err``: the standard error of w, px, from the two tips' and edges' fits.
+        With ``w_err``: the uncertainty of w, px: per tip, the model fit's standard error,
+        the tip's shift under the two model checks and the edge line's offset error, added
+        in quadrature over both tips.
 
     Raises
     ------
@@ -1121,9 +1302,20 @@ def _plate_fit(
             raise FitError("no hopper in view: a wall edge is too short")
         thickness, is_plate = _plate_thickness(smooth, ln, n, s_wall, reach=PLATE_REACH)
         thicknesses.append(is_plate)
-        s_tip, err = _tip(smooth, ln, n, s_wall, s_apex, thickness, noise=noise)
-        tips.append(ln.point(s_tip))
-        tip_err.append(math.hypot(err, stats["sigma_offset"]))
+        s_tip, _ = _tip(smooth, ln, n, s_wall, s_apex, thickness, noise=noise)
+        toward = 1.0 if s_apex > np.median(s_wall) else -1.0
+        # the tip from the blurred plate-end model (with light bands along the face);
+        # the same model without the bands, and on a smaller window, bound what light
+        # along the face and a curved end (a straight end face in the model) do to it
+        fitted = _fit_tip_model(img, ln, n, s_tip, toward, thickness, mask=mask)
+        tip = ln.point(fitted[0]) + fitted[1] * n
+        model_err = 0.0
+        for kw in ({"face_bands": False}, {"half": TIP_WINDOW_CHECK}):
+            alt = _fit_tip_model(img, ln, n, s_tip, toward, thickness, mask=mask, **kw)
+            shift = float(np.hypot(*(tip - (ln.point(alt[0]) + alt[1] * n))))
+            model_err = math.hypot(model_err, shift)
+        tips.append(tip)
+        tip_err.append(math.sqrt(fitted[2] ** 2 + model_err**2 + stats["sigma_offset"] ** 2))
     (xl, yl), (xr, yr) = tips
     if xr <= xl:
         raise FitError("no hopper in view: the wall tips are crossed")
