@@ -73,6 +73,19 @@ class Pyramid:
             )
             f *= 2
 
+    #: +1, or -1 for a pyramid that reads its levels negated (:meth:`negated`).
+    sign = 1.0
+
+    def negated(self) -> Pyramid:
+        """The pyramid of the negated channel, sharing this one's levels, smoothed levels
+        and noise maps: its ``sign`` is -1, and the kernels read the levels negated."""
+        out = object.__new__(Pyramid)
+        out.raw = self.raw
+        out.noise = self.noise
+        out._smooth = self._smooth
+        out.sign = -self.sign
+        return out
+
     def level_of(self, r: np.ndarray) -> np.ndarray:
         """Pyramid level on which a circle of radius ``r`` (full-res px) is refined."""
         lv = np.floor(np.log2(np.maximum(np.asarray(r, float), 1e-3) / (LEVEL_RADIUS / 2.0)))
@@ -84,6 +97,8 @@ class Pyramid:
         return 0.7 * np.sqrt(2.0) ** np.round(np.log2(s / 0.7) * 2.0)
 
     def smoothed(self, level: int, sigma: float) -> np.ndarray:
+        """Level ``level`` smoothed by ``sigma`` (level px), as stored: multiply by
+        :attr:`sign` for the particles-bright values."""
         import cv2
 
         key = (int(level), round(float(sigma), 3))
@@ -170,6 +185,7 @@ def refine_at_scale(
                 n_rays,
                 step,
                 False,
+                pyr.sign,
             )
             fx, fy, fr, _, _ = fit_circles(cx, cy, edge, 3, max(0.6, 0.5 * step))
             good = np.isfinite(fr) & (fr > lo_px) & (fr < hi_px)
@@ -189,7 +205,7 @@ def refine_at_scale(
         tol = np.maximum(RIM_TOLERANCE_PX, RIM_TOLERANCE_FRACTION * fr)
         if RIM_TOLERANCE_WIDTH > 0:
             # a blurred edge is located only to a fraction of its own width
-            width = edge_widths(img, cx, cy, edge, step, np.ascontiguousarray(0.4 * r0))
+            width = edge_widths(img, cx, cy, edge, step, np.ascontiguousarray(0.4 * r0), pyr.sign)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)
                 w_med = np.nanmedian(width, axis=1)
@@ -252,7 +268,7 @@ def region_contrast(pyr: Pyramid, x, y, r, *, n_rays: int = N_RAYS) -> np.ndarra
         def ring(fr, cx=cx, cy=cy, rr=rr, img=img, n=n):
             xs = (cx + fr[None, None, :] * rr * np.cos(theta)[None, :, None]).ravel()
             ys = (cy + fr[None, None, :] * rr * np.sin(theta)[None, :, None]).ravel()
-            v = sample_points(img, np.ascontiguousarray(xs), np.ascontiguousarray(ys))
+            v = pyr.sign * sample_points(img, np.ascontiguousarray(xs), np.ascontiguousarray(ys))
             return v.reshape(n, -1)
 
         vi, vo = ring(rin), ring(rout)

@@ -85,13 +85,14 @@ def _vertex_offset(a, b, c):
 
 
 @numba.njit(cache=True)
-def ray_edges(img, xc, yc, r_lo, r_hi, n_rays, step, ring):
+def ray_edges(img, xc, yc, r_lo, r_hi, n_rays, step, ring, sign=1.0):
     """Edge radius of each particle along ``n_rays`` rays, with sub-pixel precision.
 
     Along each ray from the centre the image (particles bright) is sampled every ``step``
     px between ``r_lo[p]`` and ``r_hi[p]``; the edge is the steepest *drop* of intensity
     (parabola-refined). With ``ring`` true the kernel also reports where the intensity
     rises again after the dark rim that follows the drop (the outer edge of a rim).
+    ``sign`` -1 reads the image negated (particles dark), without a negated copy.
 
     Returns
     -------
@@ -129,7 +130,7 @@ def ray_edges(img, xc, yc, r_lo, r_hi, n_rays, step, ring):
                 if math.isnan(v):
                     ok = False
                     break
-                prof[t] = v
+                prof[t] = sign * v
             if not ok:
                 continue
             # central differences; der[t] is the slope at sample t
@@ -405,14 +406,14 @@ def _splat_ray(acc, j, i, ux, uy, g, r_lo, step, m):
 
 
 @numba.njit(cache=True)
-def edge_widths(img, xc, yc, edge, step, reach):
+def edge_widths(img, xc, yc, edge, step, reach, sign=1.0):
     """Width of each ray's edge: the span over which the intensity drop is at least half
     its steepest (full width at half maximum of the derivative), px.
 
     Along ray ``k`` of particle ``p`` (angle 2πk / n_rays, from ``(xc[p], yc[p])``) the
     image is sampled every ``step`` px within ``reach[p]`` px of ``edge[p, k]``; nan where
     the edge is nan, the ray leaves the image, or the half-maximum is not reached within
-    the reach.
+    the reach. ``sign`` -1 reads the image negated.
     """
     n, n_rays = edge.shape
     out = np.full((n, n_rays), np.nan)
@@ -435,7 +436,7 @@ def edge_widths(img, xc, yc, edge, step, reach):
                 if math.isnan(v):
                     ok = False
                     break
-                prof[t] = v
+                prof[t] = sign * v
             if not ok:
                 continue
             # derivative at the edge (sample m + 1) and its half-maximum crossings

@@ -45,6 +45,10 @@ def noise_level(channel: np.ndarray) -> float:
     k = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
     resp = cv2.filter2D(np.ascontiguousarray(channel, np.float32), cv2.CV_32F, k)
     core = np.abs(resp[1:-1, 1:-1])
+    # a large frame: the median of every other row and column (a quarter of the
+    # responses, still millions) estimates the same quantile to well under 0.1 %
+    if core.size > 4_000_000:
+        core = core[::2, ::2]
     return float(np.median(core) / (0.6745 * 6.0)) if core.size else 0.0
 
 
@@ -76,7 +80,7 @@ def _octave_layers(img: np.ndarray, sigmas: np.ndarray) -> np.ndarray:
     for k, s in enumerate(sigmas):
         blurred = cv2.GaussianBlur(img, (0, 0), float(s), borderType=cv2.BORDER_REPLICATE)
         lap = cv2.Laplacian(blurred, cv2.CV_32F, ksize=1, borderType=cv2.BORDER_REPLICATE)
-        layers[k] = -(float(s) ** 2) * lap
+        np.multiply(lap, np.float32(-(float(s) ** 2)), out=layers[k])
     return layers
 
 

@@ -73,7 +73,10 @@ def circles(
     parts = []
     for sign in signs:
         cand = cands[cands["sign"] == sign]
-        pyr = Pyramid(sign * channel, 1.5 * r_range[1], quantum=quantum)
+        if pyramids is not None and -sign in pyramids:
+            pyr = pyramids[-sign].negated()
+        else:
+            pyr = Pyramid(sign * channel, 1.5 * r_range[1], quantum=quantum)
         if pyramids is not None:
             pyramids[sign] = pyr
         x0, y0, r0 = (cand[c].to_numpy() for c in ("x", "y", "r"))
@@ -194,8 +197,11 @@ def polish(pyr: Pyramid, df: pd.DataFrame) -> pd.DataFrame:
     return out
 
 
-def _found(channel, r_range, quantum, sign, noise=None, cands=None):
-    pyramids = {}
+def _found(channel, r_range, quantum, sign, noise=None, cands=None, pyramids=None):
+    """Particles of one orientation: passing circles, competition, polish, region test.
+    ``pyramids``: a dict of the :class:`Pyramid` of each sign, shared between calls on
+    the same channel."""
+    pyramids = {} if pyramids is None else pyramids
     found = compete(
         circles(
             channel,
@@ -263,8 +269,9 @@ def calibrate_detect(image, *, diameter=None, polarity="auto", frame=0):
     pol = "both" if len(tries) > 1 else polarity
     cands = scale_space_candidates(channel, r_range, noise=noise, polarity=pol)
     best = None
+    pyramids = {}
     for sign in tries:
-        found = _found(channel, r_range, base.quantum, sign, noise, cands)
+        found = _found(channel, r_range, base.quantum, sign, noise, cands, pyramids)
         area = float(np.sum(found["seen"] * found["r"] ** 2)) if len(found) else 0.0
         if best is None or area > best[0]:
             best = (area, sign, found)
