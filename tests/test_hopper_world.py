@@ -131,6 +131,25 @@ def test_w_err_covers_glare_and_shadow(end, glare, shadow, flow):
     assert fit.w_err < 0.15 * truth["d"]
 
 
+@pytest.mark.parametrize(("flow", "tilt"), [("down", 0.7), ("up", -1.0)])
+def test_camera_tilt_is_the_funnel_axis_tilt(flow, tilt):
+    """A symmetric hopper seen by a tilted camera: the walls' bisector gives the tilt."""
+    spec = WorldSpec(
+        look="droplet",
+        flow=flow,
+        tilt_deg=tilt,
+        wall=WallStyle(thickness=8.0, end="horizontal"),
+        seed=2,
+    )
+    fit, _, _ = _fit_errors(spec, w_over_d=1.5, angle_deg=40.0)
+    assert abs(fit.axis_tilt_deg - tilt) < 0.05
+    assert abs(fit.exit_tilt_deg - tilt) < 1.0
+    # to the hopper's own horizontal both walls are at the design angle again
+    sign = 1.0 if flow == "down" else -1.0
+    assert abs(fit.hopper.left_angle_deg + sign * fit.axis_tilt_deg - 40.0) < 0.05
+    assert abs(fit.hopper.right_angle_deg - sign * fit.axis_tilt_deg - 40.0) < 0.05
+
+
 def test_every_end_shape_keeps_the_angles():
     """Whatever the end shape, glare or shadow, both wall angles within 0.2 degrees."""
     for end in ("square", "horizontal", "bevelled", "rounded"):

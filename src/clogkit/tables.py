@@ -110,8 +110,9 @@ TRIALS_OPTIONAL = _cols(
     ("seed", "int", "random seed of a simulation", True),
     ("dt", "float", "time step of a simulation", True),
     ("steps", "int", "RK4 steps taken", True),
-    ("w_err", "float", "standard error of w from the hopper fit, px (videos)", True),
+    ("w_err", "float", "uncertainty of w from the hopper fit, px (videos)", True),
     ("geometry", "str", "where the hopper came from: auto (fitted) | file (videos)"),
+    ("axis_tilt_deg", "float", "funnel axis from the image vertical, degrees (videos)", True),
 )
 PCLOG = _cols(
     ("w_over_d", "float", "exit width over diameter (bin centre when binned)"),

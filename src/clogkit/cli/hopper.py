@@ -87,4 +87,8 @@ def command(source, out_path, overlay_path, flow, frame_index):
     )
     err = f" ± {fit.w_err:.2f}" if np.isfinite(fit.w_err) else ""
     click.echo(f"exit        w = {fit.exit_width:.2f}{err} px, flow {fit.pixel_frame.flow}")
+    click.echo(
+        f"axis        {fit.axis_tilt_deg:+.3f} deg from the image vertical "
+        f"(the camera's tilt if the hopper is symmetric; exit line {fit.exit_tilt_deg:+.2f} deg)"
+    )
     click.echo(f"-> {out_path} (overlay {overlay})")

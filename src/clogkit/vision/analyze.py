@@ -435,6 +435,7 @@ def trial_rows(
             "note": tr.note,
             "w_err": float(result.fit.w_err),
             "geometry": result.fit.geometry,
+            "axis_tilt_deg": result.fit.axis_tilt_deg,
             "hopper_file": options.hopper_file or "",
             "frames": options.frames or "",
             "config": options.config or "",

@@ -106,6 +106,41 @@ class HopperFit:
         """Exit width w, px."""
         return float(self.hopper.exit_width)
 
+    @property
+    def axis_tilt_deg(self) -> float:
+        """Tilt of the funnel's symmetry axis from the image vertical, degrees.
+
+        The axis is the bisector of the two wall lines (each oriented toward their
+        apex); positive when it is turned counter-clockwise in the image (a camera
+        rotated clockwise). For a symmetric hopper this is the camera's tilt against
+        gravity, to the precision of the angles (0.02°), and each wall's angle to the
+        hopper's own horizontal is ``left_angle_deg + tilt`` and ``right_angle_deg -
+        tilt`` (flow down; the other signs for flow up); NaN if the walls are parallel.
+        """
+        try:
+            apex = self.left_wall.intersect(self.right_wall)
+        except np.linalg.LinAlgError:
+            return float("nan")
+        b = np.zeros(2)
+        for ln, tip in ((self.left_wall, self.left_corner), (self.right_wall, self.right_corner)):
+            u = np.array([ln.ux, ln.uy])
+            if np.dot(apex - np.asarray(tip), u) < 0:
+                u = -u
+            b += u
+        return float(math.degrees(math.atan2(math.copysign(1.0, b[1]) * b[0], abs(b[1]))))
+
+    @property
+    def exit_tilt_deg(self) -> float:
+        """Angle of the tip-to-tip exit line to the image horizontal, degrees.
+
+        Counter-clockwise positive (the right tip higher in the image). Independent of
+        the walls' symmetry but only as precise as the tips over w (about 1° at w = 30
+        px); agreeing with :attr:`axis_tilt_deg` it says the hopper is symmetric and the
+        camera tilted.
+        """
+        (xl, yl), (xr, yr) = self.left_corner, self.right_corner
+        return float(math.degrees(math.atan2(yl - yr, xr - xl)))
+
     def to_dict(self) -> dict:
         """Plain numbers for reports."""
         return {
@@ -120,6 +155,8 @@ class HopperFit:
             "geometry": self.geometry,
             "left_tip_px": list(self.left_corner),
             "right_tip_px": list(self.right_corner),
+            "axis_tilt_deg": self.axis_tilt_deg,
+            "exit_tilt_deg": self.exit_tilt_deg,
         }
 
 
