@@ -489,7 +489,7 @@ def draw_frame(
     """
     import cv2
 
-    from clogkit.vision.kernels import nearest_disk_map
+    from clogkit.artificial.kernels import nearest_disk_map
 
     _check_look(look)
     height, width = int(shape[0]), int(shape[1])
