@@ -11,8 +11,8 @@ import pytest
 
 from clogkit import tables
 from clogkit.cli.main import main
-from clogkit.cli.plot import run_reference
 from clogkit.hopper import Hopper
+from clogkit.sim.run import run_reference
 
 SAMPLE = Path(__file__).resolve().parents[1] / "sample_data"
 TABLE1 = SAMPLE / "paper_table1_emulsion_pclog.csv"

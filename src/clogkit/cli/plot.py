@@ -18,9 +18,6 @@ import click
 #: Resolution of written figures (dots per inch).
 DPI = 100
 
-#: The paper's clog criterion: max speed below this times the terminal speed ρg/c.
-CLOG_SPEED_FACTOR = 1e-10
-
 
 def save_figure(fig, path, *, dpi: int = DPI, provenance: dict | None = None) -> Path:
     """Write a figure atomically at this command's resolution (see io.atomic), with
@@ -56,50 +53,6 @@ def _read(path: Path, columns: list[str]):
     return df
 
 
-def _trial_value(trial: dict, key: str):
-    """``key`` from trial.json: top level, then the ``trial_row`` (or ``trial``) dict."""
-    if trial.get(key) is not None:
-        return trial[key]
-    for section in ("trial_row", "trial"):
-        if isinstance(trial.get(section), dict) and trial[section].get(key) is not None:
-            return trial[section][key]
-    return None
-
-
-def run_reference(trial: dict) -> tuple[float | None, float | None]:
-    """Weight of a droplet of the mean size, and the clog-criterion speed, of a run.
-
-    From the run's ``parameters`` (the simulator's SimParams: ``g, rho, c, radius_mean,
-    clog_speed``) when trial.json has them: weight ρ g ⟨R⟩², clog speed
-    ``clog_speed`` · ρ g / c, both in the model's own units (those of contacts.force, which
-    already include F0). Otherwise from the trial row's ``g_over_f0`` and ``f0`` with
-    ρ = c = ⟨R⟩ = 1: weight g/F0 · F0, clog speed 1e-10 g. ``(None, None)`` if neither.
-
-    Parameters
-    ----------
-    trial : dict
-        The parsed trial.json.
-
-    Returns
-    -------
-    weight, clog_speed : float or None
-    """
-    params = trial.get("parameters")
-    if isinstance(params, dict) and params.get("g") is not None:
-        g = float(params["g"])
-        rho = float(params.get("rho", 1.0))
-        c = float(params.get("c", 1.0))
-        radius = float(params.get("radius_mean", 1.0))
-        factor = float(params.get("clog_speed", CLOG_SPEED_FACTOR))
-        return rho * g * radius**2, factor * rho * g / c
-    g_over_f0 = _trial_value(trial, "g_over_f0")
-    if g_over_f0 is None:
-        return None, None
-    f0 = _trial_value(trial, "f0")
-    g = float(g_over_f0) * (1.0 if f0 is None else float(f0))
-    return g, CLOG_SPEED_FACTOR * g
-
-
 def _use_agg():
     import matplotlib
 
@@ -127,9 +80,10 @@ def speeds(run_dir, out_path):
     """Max and mean speed in the hopper against time for RUN_DIR (paper Fig. 5 style).
 
     Draws the clog criterion (1e-10 ρg/c by default) when trial.json gives the run's
-    parameters or its g_over_f0 (see :func:`run_reference`).
+    parameters or its g_over_f0 (see :func:`clogkit.sim.run.run_reference`).
     """
     from clogkit.analysis.plots import plot_speeds
+    from clogkit.sim.run import run_reference
 
     plt = _use_agg()
     run = Path(run_dir)
@@ -175,6 +129,7 @@ def forces(run_dir, out_path, weight, max_ratio):
     from clogkit.analysis.plots import plot_contact_forces
     from clogkit.errors import InputError, ParameterError
     from clogkit.hopper import Hopper
+    from clogkit.sim.run import run_reference, trial_value
 
     plt = _use_agg()
     run = Path(run_dir)
@@ -204,8 +159,8 @@ def forces(run_dir, out_path, weight, max_ratio):
     final = _read(run / "final.parquet", ["x", "y", "r"])
     contacts = _read(run / "contacts.parquet", ["x_i", "y_i", "x_j", "y_j", "force"])
     ax = plot_contact_forces(final, contacts, hopper, weight=weight, max_ratio=max_ratio)
-    g_text = _trial_value(trial, "g_over_f0")
-    w_text = _trial_value(trial, "w_over_d")
+    g_text = trial_value(trial, "g_over_f0")
+    w_text = trial_value(trial, "w_over_d")
     details = []
     try:
         if g_text is not None:

@@ -7,7 +7,7 @@ import click
 
 @click.command(name="simulate")
 @click.option("--g", "g", type=float, required=True, help="Gravity g (the control is g/F0).")
-@click.option("--f0", type=float, default=1.0, show_default=True, help="Contact stiffness F0.")
+@click.option("--f0", type=float, default=None, help="Contact stiffness F0 [default: 1].")
 @click.option(
     "--w-over-d",
     "w_over_d",
@@ -15,13 +15,12 @@ import click
     required=True,
     help="Exit width over the mean diameter d = 2<R>.",
 )
-@click.option("--n", "n", type=int, default=800, show_default=True, help="Number of droplets.")
+@click.option("--n", "n", type=int, default=None, help="Number of droplets [default: 800].")
 @click.option(
     "--angle",
     type=float,
-    default=34.0,
-    show_default=True,
-    help="Wall angle to the HORIZONTAL, degrees, in (0, 90).",
+    default=None,
+    help="Wall angle to the HORIZONTAL, degrees, in (0, 90) [default: 34].",
 )
 @click.option("--seed", type=int, default=0, show_default=True, help="Random seed.")
 @click.option(
@@ -40,17 +39,15 @@ import click
 @click.option(
     "--wall-force",
     type=click.Choice(["corner", "normal"]),
-    default="corner",
-    show_default=True,
-    help="Direction of the wall force at the exit corners.",
+    default=None,
+    help="Direction of the wall force at the exit corners [default: corner].",
 )
 @click.option(
     "--stop",
     type=click.Choice(["exact", "arch"]),
-    default="exact",
-    show_default=True,
+    default=None,
     help="Clog criterion: the paper's max speed < 1e-10 rho g/c, or also the "
-    "cheaper arch-based early stop.",
+    "cheaper arch-based early stop [default: exact].",
 )
 @click.option(
     "--out",
@@ -101,18 +98,16 @@ def command(
         raise ParameterError("--trajectory needs --out DIR to write trajectory.parquet into")
     if every < 1:
         raise ParameterError(f"--every must be >= 1, got {every}")
+    # options left out take the model's own defaults (declared once, in SimParams)
+    given = {"f0": f0, "n": n, "wall_angle_deg": angle, "wall_force": wall_force, "stop": stop}
     params = SimParams(
         g=g,
-        f0=f0,
         w_over_d=w_over_d,
-        n=n,
-        wall_angle_deg=angle,
         seed=seed,
         dt=dt,
         max_time=max_time,
-        wall_force=wall_force,
-        stop=stop,
         trajectory_every=every if trajectory else None,
+        **{name: value for name, value in given.items() if value is not None},
     )
     from clogkit.progress import Progress
 

@@ -33,6 +33,9 @@ WALL_FORCES = ("corner", "normal")
 #: Stop rules: the paper's exact criterion, and the cheaper arch-based early stop.
 STOP_RULES = ("exact", "arch")
 
+#: The paper's clog criterion: a run has clogged when the largest droplet speed is below
+#: this times the terminal speed rho g / c.
+CLOG_SPEED = 1e-10
 #: Area fraction assumed for the settled pile when sizing the funnel.
 PILE_PACKING = 0.85
 #: Area fraction of the random start in the box above the funnel.
@@ -205,7 +208,7 @@ class SimParams:
     wall_force: str = "corner"
     stop: str = "exact"
     trajectory_every: int | None = None
-    clog_speed: float = 1e-10
+    clog_speed: float = CLOG_SPEED
     arch_speed: float = 1e-6
     relax_speed: float = 1e-2
     relax_max_time: float | None = None

@@ -38,7 +38,7 @@ from clogkit.arch import find_arch
 from clogkit.errors import ClogkitError, InputError
 from clogkit.hopper import Hopper
 from clogkit.sim import kernels
-from clogkit.sim.model import PLACEMENT_PACKING, SimParams, draw_radii
+from clogkit.sim.model import CLOG_SPEED, PLACEMENT_PACKING, SimParams, draw_radii
 
 #: Verlet skin, in units of radius_mean (a speed/memory trade-off, no physics).
 SKIN = 0.3
@@ -196,6 +196,50 @@ def load_run(run_dir: str | os.PathLike) -> SimResult:
 
 
 # -- outputs --------------------------------------------------------------------------
+def trial_value(trial: dict, key: str):
+    """``key`` from trial.json: top level, then the ``trial_row`` (or ``trial``) dict."""
+    if trial.get(key) is not None:
+        return trial[key]
+    for section in ("trial_row", "trial"):
+        if isinstance(trial.get(section), dict) and trial[section].get(key) is not None:
+            return trial[section][key]
+    return None
+
+
+def run_reference(trial: dict) -> tuple[float | None, float | None]:
+    """Weight of a droplet of the mean size, and the clog-criterion speed, of a run.
+
+    From the run's ``parameters`` (the simulator's SimParams: ``g, rho, c, radius_mean,
+    clog_speed``) when trial.json has them: weight ρ g ⟨R⟩², clog speed
+    ``clog_speed`` · ρ g / c, both in the model's own units (those of contacts.force, which
+    already include F0). Otherwise from the trial row's ``g_over_f0`` and ``f0`` with
+    ρ = c = ⟨R⟩ = 1: weight g/F0 · F0, clog speed 1e-10 g. ``(None, None)`` if neither.
+
+    Parameters
+    ----------
+    trial : dict
+        The parsed trial.json.
+
+    Returns
+    -------
+    weight, clog_speed : float or None
+    """
+    params = trial.get("parameters")
+    if isinstance(params, dict) and params.get("g") is not None:
+        g = float(params["g"])
+        rho = float(params.get("rho", 1.0))
+        c = float(params.get("c", 1.0))
+        radius = float(params.get("radius_mean", 1.0))
+        factor = float(params.get("clog_speed", CLOG_SPEED))
+        return rho * g * radius**2, factor * rho * g / c
+    g_over_f0 = trial_value(trial, "g_over_f0")
+    if g_over_f0 is None:
+        return None, None
+    f0 = trial_value(trial, "f0")
+    g = float(g_over_f0) * (1.0 if f0 is None else float(f0))
+    return g, CLOG_SPEED * g
+
+
 def contacts_table(
     x: np.ndarray,
     y: np.ndarray,
