@@ -66,7 +66,7 @@ class DemoResult:
 def _savefig(ax, path: Path) -> Path:
     from clogkit.io.atomic import save_figure
 
-    return save_figure(ax.figure, path, dpi=110)
+    return save_figure(ax.figure, path)
 
 
 def _analyse_videos(sample: Path, out: Path, result: DemoResult, workers: int) -> pd.DataFrame:

@@ -328,7 +328,9 @@ def _pclog_figure(trials: pd.DataFrame, by):
         lines.append(f"{label}: not fitted ({reason})")
     ax = plot_pclog(points, fits if len(fits) else None, by=by)
     buffer = io.BytesIO()
-    ax.figure.savefig(buffer, format="png", dpi=100, bbox_inches="tight")
+    from clogkit.io.atomic import FIGURE_DPI
+
+    ax.figure.savefig(buffer, format="png", dpi=FIGURE_DPI, bbox_inches="tight")
     plt.close(ax.figure)
     return _data_uri(buffer.getvalue(), "image/png"), lines
 

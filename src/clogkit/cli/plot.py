@@ -15,16 +15,13 @@ from pathlib import Path
 
 import click
 
-#: Resolution of written figures (dots per inch).
-DPI = 100
 
-
-def save_figure(fig, path, *, dpi: int = DPI, provenance: dict | None = None) -> Path:
-    """Write a figure atomically at this command's resolution (see io.atomic), with
+def save_figure(fig, path, *, provenance: dict | None = None) -> Path:
+    """Write a figure atomically (see io.atomic, which sets the one resolution), with
     ``provenance`` in its metadata if given."""
     from clogkit.io.atomic import save_figure as _save
 
-    return _save(fig, path, dpi=dpi, close=False, provenance=provenance)
+    return _save(fig, path, close=False, provenance=provenance)
 
 
 def read_trial_json(run_dir: Path) -> dict:

@@ -73,7 +73,7 @@ def _unique_stems(paths: list[Path]) -> list[str]:
 def _save_figure(ax, path: Path) -> None:
     from clogkit.io.atomic import save_figure
 
-    save_figure(ax.figure, path, dpi=120)
+    save_figure(ax.figure, path)
 
 
 def _write_record(

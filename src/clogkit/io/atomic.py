@@ -75,6 +75,9 @@ def remove_stale_partials(folder: str | os.PathLike) -> list[Path]:
     return removed
 
 
+#: Resolution of every figure clogkit writes, dots per inch (one value for all commands).
+FIGURE_DPI = 110
+
 #: Metadata key that carries a figure's provenance, per format (others carry none).
 FIGURE_PROVENANCE_KEY = {".png": "Description", ".svg": "Description", ".pdf": "Subject"}
 
@@ -83,7 +86,7 @@ def save_figure(
     fig,
     path: str | os.PathLike,
     *,
-    dpi: int = 110,
+    dpi: int = FIGURE_DPI,
     close: bool = True,
     provenance: dict | None = None,
 ) -> Path:

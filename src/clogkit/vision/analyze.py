@@ -510,7 +510,7 @@ def write_trial_outputs(
         fig.tight_layout()
         from clogkit.io.atomic import save_figure
 
-        save_figure(fig, out / "particles_left.png", dpi=110)
+        save_figure(fig, out / "particles_left.png")
 
 
 def read_metadata(path: str | os.PathLike) -> dict[str, dict]:
