@@ -8,7 +8,6 @@ from __future__ import annotations
 import math
 
 import numba
-import numpy as np
 
 
 @numba.njit(cache=True)
@@ -78,9 +77,3 @@ def paint_hydrogel(canvas, xs, ys, rs, colour, rim_colour, alpha, highlight, edg
                     bead = (1.0 - rim_weight) * colour[c] + rim_weight * rim_colour[c]
                     tinted = canvas[i, j, c] * (1.0 - alpha) + bead * alpha + spec
                     canvas[i, j, c] = canvas[i, j, c] * (1.0 - cover) + tinted * cover
-
-
-def empty_canvas(height: int, width: int, channels: int) -> np.ndarray:
-    """A float32 canvas of the given size (grey if ``channels`` is 1)."""
-    shape = (height, width) if channels == 1 else (height, width, channels)
-    return np.zeros(shape, dtype=np.float32)

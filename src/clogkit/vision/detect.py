@@ -637,13 +637,6 @@ def size_summary(detections: pd.DataFrame, *, exclude: tuple[str, ...] = ("edge"
     return int(d.size), float(d.mean()), float(d.std(ddof=1)) if d.size > 1 else 0.0
 
 
-def check_image(image: np.ndarray, path) -> None:
-    """Raise InputError if ``image`` cannot be analysed (empty, blank)."""
-    arr = np.asarray(image)
-    if arr.size == 0 or arr.ndim < 2 or min(arr.shape[:2]) < 8:
-        raise InputError(path, f"image too small to analyse ({arr.shape})")
-
-
 # ---------------------------------------------------------------------------------------
 # region of interest, mask and diameter hint (CLI options, provenance)
 # ---------------------------------------------------------------------------------------

@@ -8,7 +8,6 @@ Gaussian peaks at that size and refines them by the shared ray edges and circle 
 
 from __future__ import annotations
 
-import math
 from dataclasses import replace
 
 import numpy as np
@@ -81,44 +80,6 @@ def _detect_channel(
 # ---------------------------------------------------------------------------------------
 # automatic choices
 # ---------------------------------------------------------------------------------------
-def estimate_radius(channel: np.ndarray) -> float:
-    """Typical radius of the bright blobs of ``channel``, px, by scale-space LoG.
-
-    The scale-normalised LoG response at the blobs' centres peaks at sigma = r/√2; the
-    smallest scale whose high-percentile response is a local maximum (and within half of
-    the best) is taken, so the scale of a whole pile does not win over its particles.
-    """
-    import cv2
-
-    h, w = channel.shape
-    factor = max(1, int(math.ceil(max(h, w) / 512)))
-    img = channel
-    if factor > 1:
-        img = cv2.resize(channel, (w // factor, h // factor), interpolation=cv2.INTER_AREA)
-    sigmas = np.geomspace(1.0, max(min(img.shape) / 12.0, 2.0), 28)
-    scores = np.empty(len(sigmas))
-    for k, s in enumerate(sigmas):
-        blurred = cv2.GaussianBlur(img, (0, 0), float(s), borderType=cv2.BORDER_REPLICATE)
-        resp = -(s**2) * cv2.Laplacian(blurred, cv2.CV_32F, ksize=3)
-        scores[k] = np.percentile(resp, 99.5)
-    best = scores.max()
-    if not best > 0:
-        raise ParameterError("no bright blobs in the image")
-    pick = int(np.argmax(scores))
-    for k in range(1, len(sigmas) - 1):
-        if scores[k] >= scores[k - 1] and scores[k] >= scores[k + 1] and scores[k] >= 0.5 * best:
-            pick = k
-            break
-    s = sigmas[pick]
-    if 0 < pick < len(sigmas) - 1:  # parabola in log sigma
-        a, b, c = scores[pick - 1], scores[pick], scores[pick + 1]
-        denom = a - 2 * b + c
-        if denom < 0:
-            off = 0.5 * (a - c) / denom
-            s = float(np.exp(np.log(s) + off * np.log(sigmas[1] / sigmas[0])))
-    return float(s * math.sqrt(2.0) * factor)
-
-
 def _evidence(channel: np.ndarray, settings: DetectorSettings, radius: float, n_rays: int):
     """Image area covered by well-fitted circles near ``radius`` (inner radius for rings)."""
     probe = replace(
