@@ -122,3 +122,42 @@ def test_unstable_or_absurd_runs_answer_at_once_with_one_line(tmp_path, args, wo
     assert len(err.splitlines()) == 1 and "Traceback" not in err, err
     assert all(word in err for word in words), err
     assert not out.exists()
+
+
+def _sim_option_declarations(command):
+    from clogkit.cli._sim_options import SIM_FIELDS
+
+    return {
+        p.name: (tuple(p.opts), type(p.type).__name__, p.default)
+        for p in command.params
+        if p.name in SIM_FIELDS
+    }
+
+
+def test_simulate_and_sweep_declare_the_model_options_once():
+    from clogkit.cli import simulate, sweep
+    from clogkit.cli._sim_options import SIM_FIELDS
+
+    ours = _sim_option_declarations(simulate.command)
+    assert set(ours) == set(SIM_FIELDS)
+    assert ours == _sim_option_declarations(sweep.command)
+    # left out, every one is None: SimParams decides
+    assert {default for _, _, default in ours.values()} == {None}
+
+
+@pytest.mark.parametrize("command", ["simulate", "sweep"])
+def test_stop_and_wall_force_are_choices_of_the_model_in_both_commands(command, tmp_path, capsys):
+    from clogkit.sim.model import STOP_RULES, WALL_FORCES
+
+    base = ["--g", "0.1", "--w-over-d", "3"]
+    if command == "sweep":
+        base += ["--runs", "1", "--out", str(tmp_path / "sweep")]
+    for flag, allowed in (("--stop", STOP_RULES), ("--wall-force", WALL_FORCES)):
+        assert main([command, *base, flag, "bogus"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and flag in err
+        assert all(repr(value) in err for value in allowed)
+    assert not (tmp_path / "sweep").exists()
+    assert main([command, "--help"]) == 0
+    shown = " ".join(capsys.readouterr().out.split())
+    assert "[default: exact]" in shown and "[default: 800]" in shown

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import click
 
+from clogkit.cli._sim_options import given, sim_options
+
 
 @click.command(name="simulate")
 @click.option("--g", "g", type=float, required=True, help="Gravity g (the control is g/F0).")
-@click.option("--f0", type=float, default=None, help="Contact stiffness F0 [default: 1].")
 @click.option(
     "--w-over-d",
     "w_over_d",
@@ -15,40 +16,8 @@ import click
     required=True,
     help="Exit width over the mean diameter d = 2<R>.",
 )
-@click.option("--n", "n", type=int, default=None, help="Number of droplets [default: 800].")
-@click.option(
-    "--angle",
-    type=float,
-    default=None,
-    help="Wall angle to the HORIZONTAL, degrees, in (0, 90) [default: 34].",
-)
 @click.option("--seed", type=int, default=0, show_default=True, help="Random seed.")
-@click.option(
-    "--dt",
-    type=float,
-    default=None,
-    help="RK4 time step [default: 0.1, or 1.0 when rho g <R>^2/F0 <= 1e-4, capped at the "
-    "RK4 stability bound]; above the bound it is refused.",
-)
-@click.option(
-    "--max-time",
-    type=float,
-    default=None,
-    help="Cap on the simulated time; a run stopped by it is 'unfinished'.",
-)
-@click.option(
-    "--wall-force",
-    type=click.Choice(["corner", "normal"]),
-    default=None,
-    help="Direction of the wall force at the exit corners [default: corner].",
-)
-@click.option(
-    "--stop",
-    type=click.Choice(["exact", "arch"]),
-    default=None,
-    help="Clog criterion: the paper's max speed < 1e-10 rho g/c, or also the "
-    "cheaper arch-based early stop [default: exact].",
-)
+@sim_options
 @click.option(
     "--out",
     "out_dir",
@@ -67,11 +36,11 @@ import click
 @click.option("--json", "as_json", is_flag=True, help="Print the trial row as one JSON object.")
 def command(
     g,
-    f0,
     w_over_d,
-    n,
-    angle,
     seed,
+    f0,
+    n,
+    wall_angle_deg,
     dt,
     max_time,
     wall_force,
@@ -99,16 +68,16 @@ def command(
     if every < 1:
         raise ParameterError(f"--every must be >= 1, got {every}")
     # options left out take the model's own defaults (declared once, in SimParams)
-    given = {"f0": f0, "n": n, "wall_angle_deg": angle, "wall_force": wall_force, "stop": stop}
     params = SimParams(
         g=g,
         w_over_d=w_over_d,
         seed=seed,
-        dt=dt,
-        max_time=max_time,
         trajectory_every=every if trajectory else None,
-        **{name: value for name, value in given.items() if value is not None},
-    )
+        **given(
+            f0=f0, n=n, wall_angle_deg=wall_angle_deg, dt=dt, max_time=max_time,
+            wall_force=wall_force, stop=stop,
+        ),
+    )  # fmt: skip
     from clogkit.progress import Progress
 
     # a bar in a terminal; in a log file a line a minute: simulated time, droplets left

@@ -7,6 +7,7 @@ import sys
 
 import click
 
+from clogkit.cli._sim_options import given, sim_options
 from clogkit.errors import ClogkitError
 
 
@@ -19,7 +20,6 @@ from clogkit.errors import ClogkitError
     required=True,
     help="Gravity g (repeat for several); g/F0 is the control parameter.",
 )
-@click.option("--f0", type=float, default=1.0, show_default=True, help="Contact stiffness F0.")
 @click.option(
     "--w-over-d",
     "widths",
@@ -27,7 +27,6 @@ from clogkit.errors import ClogkitError
     help="Exit widths w/d: START:STOP:STEP (inclusive) or a comma list.",
 )
 @click.option("--runs", type=int, required=True, help="Runs per (g, w/d) point.")
-@click.option("--n", type=int, default=800, show_default=True, help="Droplets per run.")
 @click.option(
     "--seed",
     type=int,
@@ -50,32 +49,7 @@ from clogkit.errors import ClogkitError
     default=None,
     help="Address of a running Dask scheduler, e.g. tcp://10.0.0.5:8786.",
 )
-@click.option(
-    "--angle",
-    "wall_angle_deg",
-    type=float,
-    default=None,
-    help="Wall angle to the horizontal, degrees (default 34).",
-)
-@click.option(
-    "--dt",
-    type=float,
-    default=None,
-    help="RK4 time step (default: 0.1; 1.0 at g/F0 <= 1e-4; capped at the stability bound).",
-)
-@click.option(
-    "--max-time",
-    type=float,
-    default=None,
-    help="Cap on simulated time; runs stopped by it are 'unfinished'.",
-)
-@click.option(
-    "--wall-force",
-    type=click.Choice(["corner", "normal"]),
-    default=None,
-    help="Wall-force reading at the exit corners (default corner).",
-)
-@click.option("--stop", default=None, help="Stop rule (default exact: max speed < 1e-10 ρg/c).")
+@sim_options
 @click.option(
     "--adaptive",
     is_flag=True,
@@ -90,14 +64,14 @@ from clogkit.errors import ClogkitError
 )
 def command(
     g_values,
-    f0,
     widths,
     runs,
-    n,
     seed,
     out_dir,
     workers,
     scheduler,
+    f0,
+    n,
     wall_angle_deg,
     dt,
     max_time,
@@ -119,27 +93,19 @@ def command(
     """
     from clogkit.sim.sweep import parse_widths, run_sweep, sweep_from_options
 
+    # F0 and n are recorded in sweep.json: left out, they take the model's defaults
+    counts = given(f0=f0, n=n)
+    sim = given(wall_angle_deg=wall_angle_deg, dt=dt, max_time=max_time)
+    sim.update(given(wall_force=wall_force, stop=stop))
     if adaptive or target_ci is not None:
         from clogkit.sim.adaptive import adaptive_command
 
-        sim = dict(wall_angle_deg=wall_angle_deg, dt=dt, max_time=max_time)
-        sim.update(wall_force=wall_force, stop=stop)
         return adaptive_command(
-            g_values, f0, parse_widths(widths), runs, n, seed, out_dir, workers, scheduler,
-            sim, target_ci=target_ci, batch=batch, start=start, adaptive=adaptive,
+            g_values, parse_widths(widths), runs, seed, out_dir, workers, scheduler,
+            sim, target_ci=target_ci, batch=batch, start=start, adaptive=adaptive, **counts,
         )  # fmt: skip
     spec = sweep_from_options(
-        g=g_values,
-        w_over_d=parse_widths(widths),
-        runs=runs,
-        f0=f0,
-        n=n,
-        seed=seed,
-        wall_angle_deg=wall_angle_deg,
-        dt=dt,
-        max_time=max_time,
-        wall_force=wall_force,
-        stop=stop,
+        g=g_values, w_over_d=parse_widths(widths), runs=runs, seed=seed, **counts, **sim
     )
     command_line = "clogkit " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     report = run_sweep(spec, out_dir, workers=workers, scheduler=scheduler, command=command_line)

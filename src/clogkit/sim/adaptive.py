@@ -611,10 +611,8 @@ __all__ = [
 
 def adaptive_command(
     g_values,
-    f0,
     widths,
     runs,
-    n,
     seed,
     out_dir,
     workers,
@@ -625,6 +623,8 @@ def adaptive_command(
     batch,
     start,
     adaptive,
+    f0=None,
+    n=None,
 ):
     """``clogkit sweep --adaptive``: check the options, run, print the outcome (CLI layer)."""
     import shlex
@@ -646,10 +646,9 @@ def adaptive_command(
         grid=tuple(grid),
         start=0.5 * (grid[0] + grid[-1]) if start is None else start,
         batch=batch,
-        f0=f0,
-        n=n,
         seed=seed,
         sim={k: v for k, v in sim.items() if v is not None},
+        **{k: v for k, v in {"f0": f0, "n": n}.items() if v is not None},
     )
     command_line = "clogkit " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     report = run_adaptive(

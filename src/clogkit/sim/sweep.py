@@ -554,20 +554,20 @@ def sweep_from_options(
     g: Sequence[float],
     w_over_d: Sequence[float],
     runs: int,
-    f0: float = 1.0,
-    n: int = 800,
+    f0: float | None = None,
+    n: int | None = None,
     seed: int = 0,
     **sim,
 ) -> SweepSpec:
-    """Build a :class:`SweepSpec`, dropping simulator options left at None."""
+    """Build a :class:`SweepSpec`, dropping options left at None (they take the defaults)."""
+    counts = {k: v for k, v in {"f0": f0, "n": n}.items() if v is not None}
     return SweepSpec(
         g=tuple(g),
         w_over_d=tuple(w_over_d),
         runs=runs,
-        f0=f0,
-        n=n,
         seed=seed,
         sim={k: v for k, v in sim.items() if v is not None},
+        **counts,
     )
 
 
