@@ -215,3 +215,31 @@ def test_fit_per_series_with_a_degenerate_series():
     condition, reason = failures[0]
     assert condition["g_over_f0"] == 0.0001
     assert "all 20 trials clogged" in reason
+
+
+def test_pclog_fits_merges_counts_into_trials_and_fits_by_each_method():
+    from clogkit.analysis.pclog import pclog_fits
+
+    trials = make_trials([(1.0, 9, 1), (1.5, 5, 5), (2.0, 1, 9)])
+    counts = pd.DataFrame({"w_over_d": [1.5, 2.5], "n_trials": [10, 10], "n_clogged": [5, 0]})
+    counts = counts.assign(kind="simulation", material="bubble-model")
+    found = pclog_fits(trials, counts, method="both", bins="exact", n_boot=50)
+    # same w/d summed (1.5: 10 + 10 trials), a new w/d added (2.5)
+    merged = found.pclog.set_index("w_over_d")
+    assert merged.loc[1.5, "n_trials"] == 20 and merged.loc[1.5, "n_clogged"] == 10
+    assert merged.loc[2.5, "n_trials"] == 10 and len(merged) == 4
+    assert found.fits["method"].tolist() == ["ls", "mle"] and not found.failures
+    # the ls row is fit_pclog of that table; the centre is at w/d = 1.5 by symmetry
+    ls, _ = fit_pclog(found.pclog, method="ls", n_boot=50)
+    pd.testing.assert_frame_equal(found.fits.iloc[:1], ls)
+    assert found.fits["a"].to_numpy() == pytest.approx([1.5, 1.5], abs=0.05)
+
+
+def test_pclog_fits_refuses_bad_parameters_naming_them():
+    from clogkit.analysis.pclog import pclog_fits
+
+    with pytest.raises(ParameterError, match="method"):
+        pclog_fits(make_trials([(1.0, 1, 1)]), method="median")
+    with pytest.raises(ParameterError, match="per_particle"):
+        counts = pd.DataFrame({"w_over_d": [1.0], "n_trials": [2], "n_clogged": [1]})
+        pclog_fits(None, counts, per_particle=True)

@@ -29,6 +29,7 @@ Examples
 from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
@@ -639,3 +640,222 @@ def series_label(condition: dict) -> str:
             shown += "°"
         parts.append(f"{names.get(column, column)} = {shown}")
     return ", ".join(parts)
+
+
+# --- the read–merge–fit flow (``clogkit pclog``, the demo) -----------------------------
+
+
+def read_pclog_inputs(paths: Sequence, *, columns: Sequence[str] = ()):
+    """Read trials tables and ready P_clog (counts) tables for :func:`pclog_fits`.
+
+    Parameters
+    ----------
+    paths : sequence of path
+        Each a per-trial table (``w_over_d`` and ``outcome``, or a boolean ``clogged``) or
+        a P_clog table (``w_over_d, n_trials, n_clogged``). A ``trials.csv`` gets the
+        ``corrections.csv`` beside it applied (:func:`clogkit.corrections.apply_beside`).
+    columns : sequence of str
+        Further columns a per-trial table must hold (the series columns; ``n_initial,
+        n_remaining`` for the per-particle rate); the message names the one missing.
+
+    Returns
+    -------
+    trials : pandas.DataFrame or None
+        All per-trial tables, concatenated (None if there were none).
+    counts : pandas.DataFrame or None
+        All P_clog tables, concatenated (None if there were none).
+    corrected : list of clogkit.corrections.CorrectionReport
+        One report per ``corrections.csv`` applied.
+    """
+    from clogkit.corrections import apply_beside
+    from clogkit.errors import InputError
+
+    trials, counts, corrected = [], [], []
+    for path in paths:
+        df = tables.read_table(path)
+        if is_counts_table(df) and "clogged" not in df.columns:
+            counts.append(df)
+        elif "outcome" in df.columns or "clogged" in df.columns:
+            df, report = apply_beside(path, df)  # the corrections.csv beside trials.csv
+            if report.path is not None:
+                corrected.append(report)
+            trials.append(outcome_trials(df, columns=columns, name=str(path)))
+        else:
+            raise InputError(
+                path,
+                "neither a per-trial table (no outcome or clogged column) nor a P_clog "
+                "table (w_over_d, n_trials, n_clogged)",
+            )
+    trials_df = pd.concat(trials, ignore_index=True) if trials else None
+    counts_df = pd.concat(counts, ignore_index=True) if counts else None
+    return trials_df, counts_df, corrected
+
+
+def merge_counts(
+    points: pd.DataFrame | None,
+    counts: pd.DataFrame | None,
+    *,
+    by: Sequence[str] = (),
+    ci: str = "wilson",
+    level: float = 0.95,
+) -> pd.DataFrame | None:
+    """Add ready counts to P_clog points from trials (same series and w/d are summed)."""
+    if counts is None:
+        return points
+    if points is None:
+        return pclog_from_counts(counts, by=by, ci=ci, level=level, name="P_clog table")
+    keep = [
+        c
+        for c in points.columns
+        if c not in ("p_clog", "p_lo", "p_hi", "p_err_poisson", "ci_method", "ci_level")
+    ]
+    both = pd.concat([points[keep], counts], ignore_index=True)
+    return pclog_from_counts(both, by=by, ci=ci, level=level, name="P_clog tables")
+
+
+def warn_unconverged(trials: pd.DataFrame) -> None:
+    """One :class:`~clogkit.errors.ClogkitWarning` when the trials hold unfinished runs or
+    runs whose relaxation did not converge (``relaxed`` False), with how many of each."""
+    import warnings
+
+    from clogkit.errors import ClogkitWarning
+
+    unfinished = int((trials["outcome"] == "unfinished").sum()) if "outcome" in trials else 0
+    unrelaxed = 0
+    if "relaxed" in trials:
+        unrelaxed = int(trials["relaxed"].astype(str).str.strip().str.lower().eq("false").sum())
+    if unfinished or unrelaxed:
+        parts = []
+        if unfinished:
+            parts.append(f"{unfinished} unfinished (stopped by max_time, left out)")
+        if unrelaxed:
+            parts.append(f"{unrelaxed} whose start did not converge (relaxed = False)")
+        warnings.warn(
+            f"warning: the trials hold {' and '.join(parts)} of {len(trials)} run(s); "
+            "P_clog may be biased",
+            ClogkitWarning,
+            stacklevel=3,
+        )
+
+
+@dataclass
+class PclogFits:
+    """What :func:`pclog_fits` found.
+
+    Attributes
+    ----------
+    pclog : pandas.DataFrame
+        The P_clog table (``pclog`` contract), trials and ready counts merged.
+    fits : pandas.DataFrame or None
+        The sigmoid fits (``fits`` contract) of every method, None if none succeeded.
+    failures : list of (str, dict, str)
+        ``(method, condition, reason)`` of each series that could not be fitted.
+    rates : pandas.DataFrame or None
+        The per-particle clog rate per series and w/d (when asked for).
+    skipped : dict
+        Outcome → number of trials left out (only drained/clogged count).
+    """
+
+    pclog: pd.DataFrame
+    fits: pd.DataFrame | None
+    failures: list = field(default_factory=list)
+    rates: pd.DataFrame | None = None
+    skipped: dict = field(default_factory=dict)
+
+
+def pclog_fits(
+    trials: pd.DataFrame | None,
+    counts: pd.DataFrame | None = None,
+    *,
+    by: Sequence[str] = (),
+    method: str = "ls",
+    bins: str | int = "auto",
+    bin_width: float | None = None,
+    ci: str = "wilson",
+    level: float = 0.95,
+    fit_ci: str = "profile",
+    n_boot: int = 1000,
+    seed: int | None = 0,
+    per_particle: bool = False,
+    at_n: Sequence[int] = (),
+) -> PclogFits:
+    """P_clog per series and w/d from trials and ready counts, and its sigmoid fits.
+
+    The whole flow of ``clogkit pclog`` and of the demo: :func:`pclog_table` of the
+    trials, ready counts merged in (:func:`merge_counts`), :func:`fit_pclog` by each
+    method, and optionally the per-particle rate
+    (:func:`clogkit.analysis.survival.per_particle_table`). Warns once when the trials
+    hold unfinished or unrelaxed runs (:func:`warn_unconverged`).
+
+    Parameters
+    ----------
+    trials : pandas.DataFrame or None
+        Per-trial table (``w_over_d``, ``outcome`` and the ``by`` columns), e.g. from
+        :func:`read_pclog_inputs`.
+    counts : pandas.DataFrame, optional
+        Ready counts ``w_over_d, n_trials, n_clogged`` (plus the ``by`` columns).
+    by : sequence of str
+        Series columns.
+    method : {"ls", "mle", "both"}
+        Least squares on the points (the paper's), binomial maximum likelihood on the
+        trials at their own w/d, or both.
+    bins, bin_width, ci, level
+        As :func:`pclog_table`; ``level`` is also that of the fits' intervals.
+    fit_ci : {"profile", "bootstrap"}
+        Intervals of the mle fit (the ls fit always uses a parametric bootstrap).
+    n_boot, seed
+        Bootstrap replicates and seed (:func:`fit_pclog`).
+    per_particle : bool
+        Also the per-particle clog rate (needs per-trial tables with ``n_initial,
+        n_remaining``).
+    at_n : sequence of int
+        With ``per_particle``: P_clog predicted for trials of these numbers of particles.
+
+    Returns
+    -------
+    PclogFits
+    """
+    if method not in ("ls", "mle", "both"):
+        raise ParameterError(f"method must be one of ls, mle, both, got {method!r}")
+    if trials is None and counts is None:
+        raise ParameterError("pclog_fits needs trials or counts, got neither")
+    by = list(by)
+    skipped = skipped_outcomes(trials) if trials is not None else {}
+    if trials is not None:
+        warn_unconverged(trials)
+    points = None
+    if trials is not None:
+        points = pclog_table(trials, by=by, bins=bins, bin_width=bin_width, ci=ci, level=level)
+    pclog = merge_counts(points, counts, by=by, ci=ci, level=level)
+    rates = None
+    if per_particle:
+        from clogkit.analysis.survival import per_particle_table
+
+        if trials is None:
+            raise ParameterError("per_particle needs per-trial tables (n_initial, n_remaining)")
+        rates = per_particle_table(trials, by=by, at_n=at_n, level=level)
+
+    fit_tables, failures = [], []
+    for name in ["ls", "mle"] if method == "both" else [method]:
+        fit_points = pclog
+        if name == "mle" and trials is not None:
+            # Likelihood of the trials at their own w/d, not at bin centres.
+            exact = pclog_table(trials, by=by, bins="exact", ci=ci, level=level)
+            fit_points = merge_counts(exact, counts, by=by, ci=ci, level=level)
+        from clogkit.progress import stage
+
+        with stage(f"pclog: {name} fits"):
+            fits, failed = fit_pclog(
+                fit_points,
+                by=by,
+                method=name,
+                level=level,
+                ci=fit_ci if name == "mle" else None,
+                n_boot=n_boot,
+                seed=seed,
+            )
+        fit_tables.append(fits)
+        failures += [(name, condition, reason) for condition, reason in failed]
+    fitted = [f for f in fit_tables if not f.empty]
+    fits = pd.concat(fitted, ignore_index=True) if fitted else None
+    return PclogFits(pclog=pclog, fits=fits, failures=failures, rates=rates, skipped=skipped)

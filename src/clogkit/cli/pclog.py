@@ -7,61 +7,6 @@ import json
 import click
 
 
-def _read_inputs(paths, columns=()):
-    """Split the inputs into per-trial tables and ready P_clog (counts) tables.
-
-    A per-trial table needs only ``w_over_d``, ``outcome`` (or a boolean ``clogged``) and
-    the further ``columns`` used (the --by columns, n_initial/n_remaining for
-    --per-particle); the message names the one missing. A ``trials.csv`` gets the
-    ``corrections.csv`` beside it applied; the third value lists what each applied.
-    """
-    import pandas as pd
-
-    from clogkit import tables
-    from clogkit.analysis.pclog import is_counts_table, outcome_trials
-    from clogkit.corrections import apply_beside
-    from clogkit.errors import InputError
-
-    trials, counts, corrected = [], [], []
-    for path in paths:
-        df = tables.read_table(path)
-        if is_counts_table(df) and "clogged" not in df.columns:
-            counts.append(df)
-        elif "outcome" in df.columns or "clogged" in df.columns:
-            df, report = apply_beside(path, df)  # the corrections.csv beside trials.csv
-            if report.path is not None:
-                corrected.append(report)
-            trials.append(outcome_trials(df, columns=columns, name=str(path)))
-        else:
-            raise InputError(
-                path,
-                "neither a per-trial table (no outcome or clogged column) nor a P_clog "
-                "table (w_over_d, n_trials, n_clogged)",
-            )
-    trials_df = pd.concat(trials, ignore_index=True) if trials else None
-    counts_df = pd.concat(counts, ignore_index=True) if counts else None
-    return trials_df, counts_df, corrected
-
-
-def _merge(points, counts, by, ci, level):
-    """Add ready counts to points from trials (same series and w/d are summed)."""
-    import pandas as pd
-
-    from clogkit.analysis.pclog import pclog_from_counts
-
-    if counts is None:
-        return points
-    if points is None:
-        return pclog_from_counts(counts, by=by, ci=ci, level=level, name="P_clog table")
-    keep = [
-        c
-        for c in points.columns
-        if c not in ("p_clog", "p_lo", "p_hi", "p_err_poisson", "ci_method", "ci_level")
-    ]
-    both = pd.concat([points[keep], counts], ignore_index=True)
-    return pclog_from_counts(both, by=by, ci=ci, level=level, name="P_clog tables")
-
-
 @click.command(name="pclog")
 @click.argument("inputs", nargs=-1, required=True, type=click.Path(dir_okay=False))
 @click.option(
@@ -191,8 +136,8 @@ def command(
     from clogkit.analysis.pclog import (
         FIT_COLUMNS,
         JSON_FIT_COLUMNS,
-        fit_pclog,
-        pclog_table,
+        pclog_fits,
+        read_pclog_inputs,
         series_label,
         skipped_outcomes,
     )
@@ -200,15 +145,14 @@ def command(
     from clogkit.cli.plot import save_figure
     from clogkit.errors import FitError, ParameterError
     from clogkit.io.atomic import to_jsonable
+    from clogkit.progress import stage
 
     by = list(by)
     if at_n and not per_particle:
         raise ParameterError("--at-n predicts from the per-particle rate: add --per-particle")
     needed = [*by, "n_initial", "n_remaining"] if per_particle else by
-    from clogkit.progress import stage
-
     with stage("pclog: read inputs and corrections"):
-        trials, counts, corrected = _read_inputs(inputs, columns=needed)
+        trials, counts, corrected = read_pclog_inputs(inputs, columns=needed)
     skipped = skipped_outcomes(trials) if trials is not None else {}
     note = click.echo if not as_json else (lambda text: click.echo(text, err=True))
     for report in corrected:
@@ -219,50 +163,24 @@ def command(
             + ", ".join(f"{n} {name}" for name, n in skipped.items())
             + " trial(s) (only drained/clogged count)"
         )
-
-    if trials is not None:
-        _warn_unconverged(trials)
-
-    points = None
-    if trials is not None:
-        points = pclog_table(trials, by=by, bins=bins, bin_width=bin_width, ci=ci, level=level)
-    pclog = _merge(points, counts, by, ci, level)
-    rates = None
-    if per_particle:
-        from clogkit.analysis.survival import per_particle_table
-
-        if trials is None:
-            raise ParameterError("--per-particle needs per-trial tables (n_initial, n_remaining)")
-        rates = per_particle_table(trials, by=by, at_n=at_n, level=level)
-
-    methods = ["ls", "mle"] if method == "both" else [method]
-    fit_tables, failures = [], []
-    for name in methods:
-        fit_points = pclog
-        if name == "mle" and trials is not None:
-            # Likelihood of the trials at their own w/d, not at bin centres.
-            exact = pclog_table(trials, by=by, bins="exact", ci=ci, level=level)
-            fit_points = _merge(exact, counts, by, ci, level)
-        with stage(f"pclog: {name} fits"):
-            fits, failed = fit_pclog(
-                fit_points,
-                by=by,
-                method=name,
-                level=level,
-                ci=fit_ci if name == "mle" else None,
-                n_boot=n_boot,
-                seed=seed,
-            )
-        fit_tables.append(fits)
-        failures += [(name, condition, reason) for condition, reason in failed]
-
-    import pandas as pd
-
-    fits = (
-        pd.concat([f for f in fit_tables if not f.empty], ignore_index=True)
-        if any(not f.empty for f in fit_tables)
-        else None
+    if per_particle and trials is None:
+        raise ParameterError("--per-particle needs per-trial tables (n_initial, n_remaining)")
+    found = pclog_fits(
+        trials,
+        counts,
+        by=by,
+        method=method,
+        bins=bins,
+        bin_width=bin_width,
+        ci=ci,
+        level=level,
+        fit_ci=fit_ci,
+        n_boot=n_boot,
+        seed=seed,
+        per_particle=per_particle,
+        at_n=at_n,
     )
+    pclog, fits, rates, failures = found.pclog, found.fits, found.rates, found.failures
     parameters = {
         "inputs": list(inputs),
         "by": by,
@@ -353,28 +271,3 @@ def _print_rates(rates, by, at_n, as_json) -> None:
                 f"[{row[f'p_clog_n{n}_lo']:.3g}, {row[f'p_clog_n{n}_hi']:.3g}]"
             )
         click.echo(text)
-
-
-def _warn_unconverged(trials) -> None:
-    """One warning line when the trials hold unfinished runs or runs whose relaxation did
-    not converge (``relaxed`` False), with how many of each."""
-    import warnings
-
-    from clogkit.errors import ClogkitWarning
-
-    unfinished = int((trials["outcome"] == "unfinished").sum()) if "outcome" in trials else 0
-    unrelaxed = 0
-    if "relaxed" in trials:
-        unrelaxed = int(trials["relaxed"].astype(str).str.strip().str.lower().eq("false").sum())
-    if unfinished or unrelaxed:
-        parts = []
-        if unfinished:
-            parts.append(f"{unfinished} unfinished (stopped by max_time, left out)")
-        if unrelaxed:
-            parts.append(f"{unrelaxed} whose start did not converge (relaxed = False)")
-        warnings.warn(
-            f"warning: the trials hold {' and '.join(parts)} of {len(trials)} run(s); "
-            "P_clog may be biased",
-            ClogkitWarning,
-            stacklevel=2,
-        )
