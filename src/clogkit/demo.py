@@ -95,26 +95,24 @@ def _analyse_videos(sample: Path, out: Path, result: DemoResult, workers: int) -
 
 
 def _pclog(sample: Path, trials: pd.DataFrame, out: Path, result: DemoResult) -> None:
-    from clogkit.analysis.pclog import fit_pclog, pclog_from_counts, pclog_table
+    from clogkit.analysis.pclog import pclog_fits
     from clogkit.analysis.plots import plot_pclog
 
     table1 = read_table(sample / "paper_table1_emulsion_pclog.csv")
-    paper = pclog_from_counts(table1.assign(series="emulsion, paper Table I"), by=["series"])
-    points = [paper]
     finished = trials[trials["outcome"].isin(["clogged", "drained"])]
-    if len(finished):
-        videos = pclog_table(
-            finished.assign(series="sample videos, " + finished["material"]),
-            by=["series"],
-            bins="auto",
-        )
-        points.append(videos)
-    pclog = pd.concat(points, ignore_index=True)
-    fits, failures = fit_pclog(pclog, by=["series"], method="ls")
-    for condition, message in failures:
+    videos = finished.assign(series="sample videos, " + finished["material"])
+    found = pclog_fits(
+        videos if len(videos) else None,
+        table1.assign(series="emulsion, paper Table I"),
+        by=["series"],
+        method="ls",
+        bins="auto",
+    )
+    pclog, fits = found.pclog, found.fits
+    for _, condition, message in found.failures:
         result.summary.append(f"P_clog fit of {condition.get('series')}: not fitted ({message})")
     result.files["P_clog table"] = write_table(pclog, out / "pclog.csv", kind="pclog")
-    if len(fits):
+    if fits is not None:
         result.files["sigmoid fits"] = write_table(fits, out / "fits.csv", kind="fits")
         for _, fit in fits.iterrows():
             if str(fit["series"]).startswith("sample videos"):
@@ -131,7 +129,7 @@ def _pclog(sample: Path, trials: pd.DataFrame, out: Path, result: DemoResult) ->
                 f"[{fit['a_lo']:.3f}, {fit['a_hi']:.3f}], b = {fit['b']:.3f} "
                 f"[{fit['b_lo']:.3f}, {fit['b_hi']:.3f}] (unweighted least squares; {compare})"
             )
-    ax = plot_pclog(pclog, fits if len(fits) else None, by=["series"])
+    ax = plot_pclog(pclog, fits, by=["series"])
     ax.set_title("P_clog: sample videos and the paper's Table I")
     result.files["P_clog figure"] = _savefig(ax, out / "pclog.png")
 
