@@ -178,11 +178,7 @@ def test_hydrogel_trials_to_collapse_plot(tmp_path, capsys):
     assert out.stat().st_size > 0
 
 
-def _json_lines(text):
-    return [json.loads(line) for line in text.splitlines() if line.startswith("{")]
-
-
-def test_pclog_on_paper_table1_both_methods(tmp_path, capsys):
+def test_pclog_on_paper_table1_both_methods(json_lines, tmp_path, capsys):
     assert (
         main(
             [
@@ -200,7 +196,7 @@ def test_pclog_on_paper_table1_both_methods(tmp_path, capsys):
         == 0
     )
     out = capsys.readouterr()
-    records = _json_lines(out.out)
+    records = json_lines(out.out)
     assert [r["method"] for r in records] == ["ls", "mle"]
     for record in records:
         assert round(record["a"], 2) == 1.37
@@ -214,7 +210,7 @@ def test_pclog_on_paper_table1_both_methods(tmp_path, capsys):
     assert len(fits) == 2
 
 
-def test_pclog_on_trials_by_condition(tmp_path, capsys):
+def test_pclog_on_trials_by_condition(json_lines, tmp_path, capsys):
     trials = _trials_csv(
         tmp_path / "trials.csv",
         {
@@ -239,7 +235,7 @@ def test_pclog_on_trials_by_condition(tmp_path, capsys):
         == 0
     )
     out = capsys.readouterr()
-    records = _json_lines(out.out)
+    records = json_lines(out.out)
     assert sorted(r["g_over_f0"] for r in records) == [0.001, 0.01]
     assert all(r["method"] == "mle" and r["ci_method"] == "profile" for r in records)
     assert "skipped 1 unfinished" in out.err
@@ -267,7 +263,7 @@ def test_pclog_rejects_other_tables(tmp_path, capsys):
     assert "neither a per-trial table" in capsys.readouterr().err
 
 
-def test_softness_commands(capsys):
+def test_softness_commands(json_lines, capsys):
     assert (
         main(
             [
@@ -290,7 +286,7 @@ def test_softness_commands(capsys):
         )
         == 0
     )
-    records = _json_lines(capsys.readouterr().out)
+    records = json_lines(capsys.readouterr().out)
     assert [round(r["delta_over_d"], 4) for r in records] == [0.0061, 0.0019]
     assert (
         main(
@@ -313,7 +309,7 @@ def test_softness_commands(capsys):
     )
     assert "δ/d = 1.33e-06" in capsys.readouterr().out
     assert main(["softness", "bubble", "--g-over-f0", "0.01", "--json"]) == 0
-    record = _json_lines(capsys.readouterr().out)[0]
+    record = json_lines(capsys.readouterr().out)[0]
     assert record["delta_over_d"] == pytest.approx(0.02) and record["convention"] == "paper"
     assert main(["softness", "bubble", "--g-over-f0", "0.01", "--convention", "model"]) == 0
     assert "model's self-weight deformation" in capsys.readouterr().out
@@ -461,16 +457,18 @@ def _table1_per_trial(path, *, as_flag=False):
 
 
 @pytest.mark.parametrize("as_flag", [False, True])
-def test_pclog_fits_table1_given_as_a_minimal_per_trial_table(tmp_path, capsys, as_flag):
+def test_pclog_fits_table1_given_as_a_minimal_per_trial_table(
+    json_lines, tmp_path, capsys, as_flag
+):
     minimal = _table1_per_trial(tmp_path / "trials.csv", as_flag=as_flag)
     assert list(pd.read_csv(minimal).columns) == (
         ["w_over_d", "clogged"] if as_flag else ["w_over_d", "outcome"]
     )
     args = ["--method", "both", "--n-boot", "200", "--json"]
     assert main(["pclog", str(minimal), *args]) == 0
-    from_trials = _json_lines(capsys.readouterr().out)
+    from_trials = json_lines(capsys.readouterr().out)
     assert main(["pclog", str(TABLE1), *args]) == 0
-    from_counts = _json_lines(capsys.readouterr().out)
+    from_counts = json_lines(capsys.readouterr().out)
     assert [r["method"] for r in from_trials] == ["ls", "mle"]
     for mine, theirs in zip(from_trials, from_counts):
         # same fit up to the optimiser tolerance (w/d is a mean of 50 equal floats here)

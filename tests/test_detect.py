@@ -66,16 +66,10 @@ def test_isolated_particles_sized_as_disks():
     assert np.median(dist) < 0.05 * 30
 
 
-def _coins():
-    from skimage import data
-
-    return data.coins()
-
-
 @pytest.mark.parametrize("variant", ["grey", "inverted", "colour"])
-def test_coins_photograph_counted(variant):
+def test_coins_photograph_counted(coins, variant):
     # skimage's coins photograph: 24 coins (counted by eye), 4 rows of 6
-    img = _coins()
+    img = coins
     if variant == "inverted":
         img = 255 - img
     elif variant == "colour":
@@ -87,8 +81,8 @@ def test_coins_photograph_counted(variant):
     assert 35 < d < 55  # coins are ~40-50 px across in that photograph
 
 
-def test_polarity_auto_follows_inversion():
-    img = _coins()
+def test_polarity_auto_follows_inversion(coins):
+    img = coins
     assert Detector().calibrate(img).polarity == "bright"
     assert Detector().calibrate(255 - img).polarity == "dark"
 

@@ -15,12 +15,6 @@ from scipy.spatial import cKDTree
 from clogkit.vision.detect import locate
 
 
-def _coins():
-    from skimage import data
-
-    return data.coins()
-
-
 def _pegs2():
     from pathlib import Path
 
@@ -47,10 +41,10 @@ def _pairs(a, b, scale=1.0, dx=0.0, dy=0.0):
 
 
 @pytest.mark.parametrize("image", ["coins", "pegs2"])
-def test_quadrant_crops_find_the_same_particles(image):
+def test_quadrant_crops_find_the_same_particles(coins, image):
     """Each quadrant (60 % of each side, overlapping) finds the full frame's particles
     that lie wholly inside it, at the same radius."""
-    img = _coins() if image == "coins" else _pegs2()
+    img = coins if image == "coins" else _pegs2()
     full = locate(img)
     if image == "pegs2":
         full = full[full["r"] > 40]  # the disks (small wall circles: a known precision gap)
@@ -137,12 +131,12 @@ def test_textures_give_few_particles(texture, limit):
     assert len(found) <= limit
 
 
-def test_video_later_frames_find_the_calibration_frames_particles():
+def test_video_later_frames_find_the_calibration_frames_particles(coins):
     """A Detector calibrated on a frame searches later frames over the radii that frame
     showed (±30 %); on the same picture it finds the same coins at the same radii."""
     from clogkit.vision.detect import Detector
 
-    img = _coins()
+    img = coins
     det = Detector()
     first = det(img, frame=0)
     assert det.settings.r_min > 4.0 and det.settings.r_max < 75.0  # narrowed from 4-75
@@ -152,10 +146,10 @@ def test_video_later_frames_find_the_calibration_frames_particles():
     assert np.all(np.abs(ratio - 1) <= 0.02)
 
 
-def test_evidence_columns():
+def test_evidence_columns(coins):
     """Every auto-look detection carries its evidence: rim seen (score) of at least 0.6,
     snr of at least 6, residual within 6 % of r."""
-    found = locate(_coins())
+    found = locate(coins)
     assert {"score", "snr", "rms", "contrast"} <= set(found.columns)
     assert (found["score"] >= 0.6).all() and (found["score"] <= 1).all()
     assert (found["snr"] >= 6).all()

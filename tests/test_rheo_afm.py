@@ -34,10 +34,6 @@ NANITE_E = 14741.958242422093
 HERTZ = ["--nu", "0.5", "--geometry", "sphere-on-flat", "--radius", "10um"]
 
 
-def _json_lines(text: str) -> list[dict]:
-    return [json.loads(line) for line in text.strip().splitlines()]
-
-
 def test_tip_sample_separation_is_nanites_tip_position():
     curve = read_afm(JPK)[0]
     separation = tip_sample_separation(
@@ -49,9 +45,9 @@ def test_tip_sample_separation_is_nanites_tip_position():
     assert curve["force"].iloc[100] == pytest.approx(-4.853736717639109e-10, rel=1e-9)
 
 
-def test_jpk_curve_agrees_with_nanites_asserted_modulus(capsys):
+def test_jpk_curve_agrees_with_nanites_asserted_modulus(json_lines, capsys):
     assert main(["rheo", "hertz", str(JPK), *HERTZ, "--json"]) == 0
-    record = _json_lines(capsys.readouterr().out)[0]
+    record = json_lines(capsys.readouterr().out)[0]
     # Within 1 % as the issue asks; in fact within 1e-5 (see docs/rheometer.md).
     assert record["E"] == pytest.approx(NANITE_E, rel=1e-2)
     assert record["E"] == pytest.approx(NANITE_E, rel=1e-5)
@@ -61,12 +57,12 @@ def test_jpk_curve_agrees_with_nanites_asserted_modulus(capsys):
     assert record["geometry"] == "sphere-on-flat" and record["diameter"] == pytest.approx(20e-6)
 
 
-def test_jpk_curve_in_a_separation_window_agrees_with_nanite(capsys):
+def test_jpk_curve_in_a_separation_window_agrees_with_nanite(json_lines, capsys):
     # nanite test_fitting, "absolute short": range_x=(17e-6, 19e-6) on the tip position,
     # asserting E = 14838.89245576058 (atol 3 Pa) and contact 1.8028461828272924e-05 m.
     argv = ["rheo", "hertz", str(JPK), *HERTZ, "--separation-range", "17um", "19um", "--json"]
     assert main(argv) == 0
-    record = _json_lines(capsys.readouterr().out)[0]
+    record = json_lines(capsys.readouterr().out)[0]
     assert record["E"] == pytest.approx(14838.89245576058, abs=3.0)
     assert record["contact_separation"] == pytest.approx(1.8028461828272924e-05, abs=1e-10)
     assert record["n_points"] == 476
@@ -81,10 +77,10 @@ def test_jpk_curve_in_a_separation_window_agrees_with_nanite(capsys):
     ],
     ids=["afm-workshop-csv", "ntmdt-txt", "tab"],
 )
-def test_other_formats_give_a_fit(path, options, capsys):
+def test_other_formats_give_a_fit(json_lines, path, options, capsys):
     assert is_afm_file(path)
     assert main(["rheo", "hertz", str(path), *HERTZ, *options, "--json"]) == 0
-    record = _json_lines(capsys.readouterr().out)[0]
+    record = json_lines(capsys.readouterr().out)[0]
     assert np.isfinite(record["E"]) and record["E"] > 0
     assert 0 < record["E_err"] < 0.5 * record["E"]
     assert record["n_contact"] >= 10  # a QI curve is short: 15 points past contact

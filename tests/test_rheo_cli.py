@@ -16,10 +16,6 @@ from clogkit.rheo.repeats import summarize
 DATA = Path(__file__).parent / "data" / "rheo"
 
 
-def _json_lines(text: str) -> list[dict]:
-    return [json.loads(line) for line in text.strip().splitlines()]
-
-
 @pytest.fixture()
 def spheres(tmp_path):
     """Three noisy paper-particle curves, each in another layout, with known E."""
@@ -47,7 +43,7 @@ def spheres(tmp_path):
     return paths, moduli
 
 
-def test_hertz_json_lines_and_summary(spheres, capsys, tmp_path):
+def test_hertz_json_lines_and_summary(json_lines, spheres, capsys, tmp_path):
     paths, moduli = spheres
     out = tmp_path / "out"
     status = main(
@@ -65,7 +61,7 @@ def test_hertz_json_lines_and_summary(spheres, capsys, tmp_path):
         ]
     )
     assert status == 0
-    lines = _json_lines(capsys.readouterr().out)
+    lines = json_lines(capsys.readouterr().out)
     assert len(lines) == 4
     for line, path, E in zip(lines[:3], paths, moduli):
         assert line["file"] == str(path)
@@ -137,7 +133,7 @@ def test_hertz_step_option_and_user_errors(capsys):
     assert status == 2 and "--diameter or --radius" in capsys.readouterr().err
 
 
-def test_poisson_on_tables_tiff_stack_and_image_folder(tmp_path, capsys):
+def test_poisson_on_tables_tiff_stack_and_image_folder(json_lines, tmp_path, capsys):
     frames, _truth = synthetic.cube_frames(nu=0.27, n_frames=12, seed=2)
     stack = tmp_path / "cube.tif"
     tifffile.imwrite(stack, np.stack(frames))
@@ -149,7 +145,7 @@ def test_poisson_on_tables_tiff_stack_and_image_folder(tmp_path, capsys):
         ["rheo", "poisson", str(DATA / "strains.csv"), str(stack), str(folder), "--json"]
     )
     assert status == 0
-    lines = _json_lines(capsys.readouterr().out)
+    lines = json_lines(capsys.readouterr().out)
     assert [line["input"] for line in lines[:3]] == ["table", "images", "images"]
     assert lines[0]["nu"] == pytest.approx(0.27)
     assert lines[1]["nu"] == pytest.approx(0.27, abs=0.01)
@@ -157,7 +153,7 @@ def test_poisson_on_tables_tiff_stack_and_image_folder(tmp_path, capsys):
     assert lines[3]["summary"] == "nu" and lines[3]["n"] == 3
 
 
-def test_friction_cli(tmp_path, capsys):
+def test_friction_cli(json_lines, tmp_path, capsys):
     paths = []
     for k, mu in enumerate([0.004, 0.008]):
         record = synthetic.friction_record(
@@ -179,7 +175,7 @@ def test_friction_cli(tmp_path, capsys):
         ]
     )
     assert status == 0
-    lines = _json_lines(capsys.readouterr().out)
+    lines = json_lines(capsys.readouterr().out)
     assert lines[0]["mu"] == pytest.approx(0.004, rel=0.02)
     assert lines[1]["mu"] == pytest.approx(0.008, rel=0.02)
     assert lines[2]["mean"] == pytest.approx(0.006, rel=0.02)
