@@ -56,3 +56,30 @@ def test_user_error_is_one_line_and_debug_shows_traceback(monkeypatch, capsys):
     assert err.strip() == "clogkit: error: trial.avi: not a video"
     with pytest.raises(InputError):
         cli_main.main(["--debug", "boom"])
+
+
+def test_library_messages_name_parameters_and_the_cli_shows_flags(tmp_path, capsys):
+    from clogkit.analysis.survival import per_particle_table
+    from clogkit.errors import ParameterError
+    from clogkit.report import write_report
+    from clogkit.vision.analyze import parse_scale
+    from clogkit.vision.detect import parse_diameter, parse_roi
+
+    # the library names its own parameters, never a flag
+    for call, name in (
+        (lambda: parse_scale("5"), "scale"),
+        (lambda: parse_roi("1,2"), "roi"),
+        (lambda: parse_diameter("abc"), "diameter"),
+        (lambda: write_report(tmp_path, top=-1), "top"),
+        (lambda: per_particle_table(None, at_n=[0]), "at_n"),
+    ):
+        with pytest.raises(ParameterError, match=f"^{name} ") as caught:
+            call()
+        assert "--" not in str(caught.value)
+    # the CLI shows the leading parameter as the invoked command's flag, and only then
+    detect = cli_main.cli.get_command(None, "detect")
+    assert cli_main.as_flag("roi must be x0,y0,x1,y1", detect) == "--roi must be x0,y0,x1,y1"
+    assert cli_main.as_flag("top must be >= 0", detect) == "top must be >= 0"
+    assert cli_main.as_flag("roughly 3 roi", detect) == "roughly 3 roi"
+    assert cli_main.main(["report", str(tmp_path), "--top", "-1"]) == 2
+    assert capsys.readouterr().err.strip() == "clogkit: error: --top must be >= 0, got -1"

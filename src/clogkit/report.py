@@ -446,7 +446,7 @@ def write_report(
     if not folder.is_dir():
         raise InputError(folder, "not a folder (give an analysis or sweep output folder)")
     if top < 0:
-        raise ParameterError(f"--top must be >= 0, got {top}")
+        raise ParameterError(f"top must be >= 0, got {top}")
     out = Path(out) if out is not None else folder / REPORT_FILE
     kind = _folder_kind(folder)
     with stage("report: read trials and corrections"):

@@ -153,7 +153,7 @@ def per_particle_table(
     """
     at_n = [int(v) for v in at_n]
     if any(v < 1 for v in at_n):
-        raise ParameterError(f"--at-n must be a positive number of particles, got {at_n}")
+        raise ParameterError(f"at_n must be a positive number of particles, got {at_n}")
     done = _finished_trials(trials, name, columns=[*by, *NEEDED])
     if done.empty:
         raise TableError(f"{name}: no finished trials (outcome drained or clogged)")

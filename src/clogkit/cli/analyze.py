@@ -119,9 +119,16 @@ def command(
         frames=frames,
     )
 
+    from clogkit.cli.main import as_flag
+    from clogkit.errors import ParameterError
+
+    this = click.get_current_context().command
+
     def report(source, result, error):
         if error is not None:
             reason = " ".join(str(error).split())
+            if isinstance(error, ParameterError):
+                reason = as_flag(reason, this)
             if str(source) not in reason:
                 reason = f"{source}: {reason}"
             click.echo(f"clogkit analyze: error: {reason}", err=True)

@@ -59,7 +59,8 @@ def command(paths, out_dir, as_json, diameter, roi, mask_path, polarity, look, s
     import numpy as np
     import pandas as pd
 
-    from clogkit.errors import ClogkitError
+    from clogkit.cli.main import as_flag
+    from clogkit.errors import ClogkitError, ParameterError
     from clogkit.io.video import discover_sources, open_video, write_image
     from clogkit.tables import write_table
     from clogkit.vision.analyze import parse_scale, unique_prefixes
@@ -107,7 +108,10 @@ def command(paths, out_dir, as_json, diameter, roi, mask_path, polarity, look, s
                 write_image(out / "overlay.png", draw_overlay(first, found[found.frame == 0]))
         except ClogkitError as exc:
             failed += 1
-            msg = str(exc) if str(src) in str(exc) else f"{src}: {exc}"
+            text = str(exc)
+            if isinstance(exc, ParameterError):
+                text = as_flag(text, click.get_current_context().command)
+            msg = text if str(src) in text else f"{src}: {text}"
             click.echo(f"clogkit detect: error: {' '.join(msg.split())}", err=True)
             continue
         n, d, d_std = size_summary(found)

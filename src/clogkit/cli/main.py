@@ -24,7 +24,7 @@ import warnings
 import click
 
 from clogkit._version import __version__
-from clogkit.errors import ClogkitError, ClogkitWarning
+from clogkit.errors import ClogkitError, ClogkitWarning, ParameterError
 
 #: Subcommand modules under ``clogkit.cli``, each defining ``command``.
 SUBCOMMANDS = [
@@ -184,6 +184,36 @@ def _main(args: list[str]) -> int:
         return _run(args)
 
 
+#: Library parameters whose messages start with their name (``"scale must be positive"``);
+#: the CLI shows that name as the command's flag (``--scale``) where the command has one.
+FLAG_PARAMETERS = ("scale", "at_n", "roi", "diameter", "top")
+
+
+def _invoked(args: list[str]) -> click.Command:
+    """The (sub)command that ``args`` invoke (the group itself if none)."""
+    command: click.Command = cli
+    for word in args:
+        if word.startswith("-"):
+            continue
+        if not isinstance(command, click.Group) or command.get_command(None, word) is None:
+            break
+        command = command.get_command(None, word)
+    return command
+
+
+def as_flag(message: str, command: click.Command) -> str:
+    """A library message naming a parameter (:data:`FLAG_PARAMETERS`) first, with that name
+    as the command's flag: ``"at_n must be ..."`` → ``"--at-n must be ..."``.
+
+    Unchanged where the message starts otherwise or ``command`` has no such flag."""
+    word = message.split(" ", 1)[0]
+    flag = "--" + word.replace("_", "-")
+    flags = {opt for p in command.params for opt in getattr(p, "opts", ())}
+    if word in FLAG_PARAMETERS and flag in flags:
+        return flag + message[len(word) :]
+    return message
+
+
 def _run(args: list[str]) -> int:
     from clogkit.progress import stage
 
@@ -212,7 +242,10 @@ def _run(args: list[str]) -> int:
     except ClogkitError as exc:
         if debug:
             raise
-        click.echo(f"clogkit: error: {_one_line(str(exc))}", err=True)
+        message = _one_line(str(exc))
+        if isinstance(exc, ParameterError):
+            message = as_flag(message, _invoked(args))
+        click.echo(f"clogkit: error: {message}", err=True)
         return EXIT_USER_ERROR
     except KeyboardInterrupt:
         click.echo("clogkit: interrupted", err=True)

@@ -114,11 +114,11 @@ def parse_scale(scale: str | None) -> tuple[float, str]:
     unit = text.lstrip("0123456789.eE+- ").strip() or ""
     if unit not in _UNIT_NAMES or _UNIT_NAMES[unit] not in ("mm", "um"):
         raise ParameterError(
-            f"--scale needs a length per pixel in mm or um, e.g. 10.2um, got {scale!r}"
+            f"scale needs a length per pixel in mm or um, e.g. 10.2um, got {scale!r}"
         )
     metres = parse_quantity(text, "length")
     if not metres > 0:
-        raise ParameterError(f"--scale must be positive, got {scale!r}")
+        raise ParameterError(f"scale must be positive, got {scale!r}")
     name = _UNIT_NAMES[unit]
     return metres / unit_factor(name, "length"), name
 

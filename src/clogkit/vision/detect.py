@@ -655,7 +655,7 @@ def parse_diameter(text: str | None):
         or (len(vals) == 2 and vals[1] < vals[0])
     ):
         raise ParameterError(
-            f"--diameter must be a value or a range MIN-MAX in px, each > 2, got {text!r}"
+            f"diameter must be a value or a range MIN-MAX in px, each > 2, got {text!r}"
         )
     return vals[0] if len(vals) == 1 else (vals[0], vals[1])
 
@@ -676,7 +676,7 @@ def parse_roi(text: str | None):
         or vals[3] <= vals[1] + 8
     ):
         raise ParameterError(
-            f"--roi must be x0,y0,x1,y1 in px with x1 > x0 and y1 > y0, got {text!r}"
+            f"roi must be x0,y0,x1,y1 in px with x1 > x0 and y1 > y0, got {text!r}"
         )
     return tuple(vals)
 
@@ -712,7 +712,7 @@ def detect_in_region(detector, image, frame: int = 0, *, roi=None, mask=None) ->
     if roi is not None:
         x0, y0, x1, y1 = roi
         if x1 > w or y1 > h:
-            raise ParameterError(f"--roi {x0},{y0},{x1},{y1} lies outside the {w}x{h} frame")
+            raise ParameterError(f"roi {x0},{y0},{x1},{y1} lies outside the {w}x{h} frame")
         img = img[y0:y1, x0:x1]
     found = detector(img, frame=frame)
     found = found.assign(x=found["x"] + x0, y=found["y"] + y0)
