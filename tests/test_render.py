@@ -228,3 +228,26 @@ def test_particle_squeezed_into_a_wall_is_not_in_view():
     _, truth = next(render_frames(snap, hopper, options))
     assert truth["wall"].tolist() == [True, False]
     assert truth["in_view"].tolist() == [False, True]
+
+
+def test_render_and_validate_take_material_and_the_old_style_flag(tmp_path, capsys):
+    from clogkit.cli._material import resolve_material
+    from clogkit.cli.main import main
+    from clogkit.errors import ClogkitWarning, ParameterError
+
+    for command in ("render", "validate"):
+        assert main([command, "--help"]) == 0
+        shown = capsys.readouterr().out
+        assert "--material [emulsion|hydrogel]" in shown and "--style" not in shown
+    assert resolve_material("hydrogel", None) == "hydrogel"
+    assert resolve_material(None, None) is None
+    with pytest.warns(ClogkitWarning, match="--style is deprecated"):
+        assert resolve_material(None, "hydrogel") == "hydrogel"
+    with pytest.warns(ClogkitWarning):
+        assert resolve_material((), ("emulsion", "hydrogel")) == ("emulsion", "hydrogel")
+    with pytest.raises(ParameterError, match="--material hydrogel and --style emulsion"):
+        resolve_material("hydrogel", "emulsion")
+    args = ["render", str(tmp_path), "--material", "hydrogel", "--style", "emulsion"]
+    assert main([*args, "--out", str(tmp_path / "v.avi")]) == 2
+    assert "old name of --material" in capsys.readouterr().err
+    assert not (tmp_path / "v.avi").exists()

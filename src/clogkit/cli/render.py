@@ -6,15 +6,14 @@ from pathlib import Path
 
 import click
 
+from clogkit.cli._material import material_option, resolve_material
+
 
 @click.command(name="render")
 @click.argument("run_dir", type=click.Path(path_type=Path))
-@click.option(
-    "--style",
-    type=click.Choice(["emulsion", "hydrogel"]),
-    default="emulsion",
-    show_default=True,
-    help="Look of the video (see docs/validation.md).",
+@material_option(
+    multiple=False,
+    help="Particle material the video shows (see docs/validation.md) [default: emulsion].",
 )
 @click.option(
     "--out",
@@ -82,16 +81,11 @@ import click
     default=None,
     help="Keep at most this many frames, evenly spaced (short sample videos).",
 )
-@click.option(
-    "--max-frames",
-    type=int,
-    default=None,
-    help="Keep at most this many frames, evenly spaced (short sample videos).",
-)
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the noise.")
 def command(
     run_dir,
-    style,
+    material,
+    style_alias,
     out_file,
     px_per_d,
     fps,
@@ -113,8 +107,9 @@ def command(
     """
     from clogkit.sim.render import RenderOptions, parse_size, render_run
 
+    material = resolve_material(material, style_alias)
     options = RenderOptions(
-        style=style,
+        **({"style": material} if material is not None else {}),
         px_per_d=px_per_d,
         fps=fps,
         size=parse_size(size),
@@ -131,7 +126,7 @@ def command(
     trial = truth["trial"]
     width, height = truth["render"]["size"]
     click.echo(
-        f"{out_file}: {trial['n_frames']} frames {width}x{height}, {style}, flow "
+        f"{out_file}: {trial['n_frames']} frames {width}x{height}, {options.style}, flow "
         f"{trial['flow']}; truth: {trial['outcome']}, N = {trial['n_initial']}, "
         f"d = {trial['d']:.2f} px, w/d = {trial['w_over_d']:.3f}, arch {trial['arch_size']}"
     )

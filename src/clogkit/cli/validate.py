@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import click
 
+from clogkit.cli._material import MATERIALS, material_option, resolve_material
+
 
 @click.command(name="validate")
 @click.option(
@@ -12,13 +14,7 @@ import click
     default=None,
     help="Number of trials (default: 4 with --quick, 12 otherwise).",
 )
-@click.option(
-    "--style",
-    "styles",
-    multiple=True,
-    type=click.Choice(["emulsion", "hydrogel"]),
-    help="Look(s) to render (repeatable; default both).",
-)
+@material_option(multiple=True, help="Material(s) to render (repeatable; default both).")
 @click.option("--quick", is_flag=True, help="4 short trials (under a minute).")
 @click.option(
     "--out",
@@ -36,7 +32,7 @@ import click
     help="Test world(s): render (clogkit's renderer), plates (the second, independent "
     "world: wall plates, codecs, tilt). Repeatable; default both, one table each.",
 )
-def command(runs, styles, quick, out_dir, seed, worlds):
+def command(runs, material, style_alias, quick, out_dir, seed, worlds):
     """Simulate trials, render them, analyse the videos and compare with the truth.
 
     Prints one row per trial (truth vs measured) and a PASS/FAIL line against the
@@ -45,7 +41,7 @@ def command(runs, styles, quick, out_dir, seed, worlds):
     from clogkit.progress import Progress
     from clogkit.validate import PLATE_EXTRA, PLATE_QUICK, cases, format_table, validate
 
-    styles = tuple(styles) or ("emulsion", "hydrogel")
+    styles = tuple(resolve_material(material, style_alias)) or MATERIALS
     worlds = tuple(dict.fromkeys(worlds)) or ("render", "plates")
     failed = False
     for world in worlds:
