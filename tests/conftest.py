@@ -3,6 +3,8 @@
 * ``json_lines``: parse a command's ``--json`` output, one JSON object a line.
 * ``coins``: scikit-image's coins photograph (greyscale, 303 x 384; 24 coins counted by
   eye), a real picture with known truth for the detector.
+* ``drained_hydrogel_frames``: the frames of one small synthetic (``clogkit.artificial``)
+  hydrogel video of a drained trial, for the command-line tests of ``clogkit analyze``.
 """
 
 from __future__ import annotations
@@ -29,3 +31,21 @@ def coins():
     from skimage import data
 
     return data.coins()
+
+
+@pytest.fixture(scope="session")
+def drained_hydrogel_frames():
+    """Frames (a tuple of uint8 images, 288 x 288) of a synthetic drained hydrogel trial:
+    40 beads of 24 px, exit 2.4 d, seed 3. Make a list of them before changing one."""
+    from clogkit.artificial import synthetic_video
+
+    video = synthetic_video(
+        (288, 288),
+        look="hydrogel",
+        outcomes=("drained",),
+        diameter=24.0,
+        n=40,
+        seed=3,
+        exit_width=2.4 * 24,
+    )
+    return tuple(video.frames)

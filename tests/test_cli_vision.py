@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pandas as pd
 
-from clogkit.artificial import scatter_frame, synthetic_video
+from clogkit.artificial import scatter_frame
 from clogkit.cli.main import main
 from clogkit.io.video import write_image, write_video
 from clogkit.tables import read_table
@@ -39,18 +39,9 @@ def test_detect_real_photograph_and_bad_file(tmp_path, capsys):
     assert (tmp_path / "out" / "coins" / "overlay.png").exists()
 
 
-def test_analyze_folder_with_bad_files(tmp_path, capsys):
+def test_analyze_folder_with_bad_files(drained_hydrogel_frames, tmp_path, capsys):
     videos = tmp_path / "videos"
-    sv = synthetic_video(
-        (288, 288),
-        look="hydrogel",
-        outcomes=("drained",),
-        diameter=24.0,
-        n=40,
-        seed=3,
-        exit_width=2.4 * 24,
-    )
-    write_video(videos / "good.avi", list(sv.frames), fps=10.0)
+    write_video(videos / "good.avi", list(drained_hydrogel_frames), fps=10.0)
     (videos / "corrupt.avi").write_bytes(b"RIFF" + b"\0" * 200)
     image, _ = scatter_frame((200, 200), n=12, seed=1)
     write_video(videos / "nohopper.avi", [image] * 4, fps=10.0)

@@ -92,24 +92,14 @@ def test_bad_options_one_line(coins_png, tmp_path, args, word, run):
     assert "Traceback" not in res.output
 
 
-def test_analyze_roi_mask_options(tmp_path, capsys):
+def test_analyze_roi_mask_options(drained_hydrogel_frames, tmp_path, capsys):
     """``clogkit analyze --roi/--mask/--diameter``: detections only inside, options in the
     provenance; bad values one line, exit 2."""
     import cv2
 
-    from clogkit.artificial import synthetic_video
     from clogkit.io.video import write_video
 
-    sv = synthetic_video(
-        (288, 288),
-        look="hydrogel",
-        outcomes=("drained",),
-        diameter=24.0,
-        n=40,
-        seed=3,
-        exit_width=2.4 * 24,
-    )
-    write_video(tmp_path / "v" / "good.avi", list(sv.frames), fps=10.0)
+    write_video(tmp_path / "v" / "good.avi", list(drained_hydrogel_frames), fps=10.0)
     mask = np.zeros((288, 288), np.uint8)
     mask[:, :200] = 255
     cv2.imwrite(str(tmp_path / "mask.png"), mask)
