@@ -126,7 +126,8 @@ def _quoted(path, convention):
     type=click.Choice(["ls", "mle"]),
     default="ls",
     show_default=True,
-    help="Sigmoid fit of each series (ls: the paper's, bootstrap CI; mle: profile CI).",
+    help="Sigmoid fit of each series (ls: unweighted least squares, bootstrap CI; mle: "
+    "binomial maximum likelihood, profile CI).",
 )
 @click.option("--E", "young", default=None, help="Experiments: beads' Young's modulus (140kPa).")
 @click.option(
