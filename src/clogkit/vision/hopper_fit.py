@@ -307,6 +307,36 @@ def _hough_walls(edges: np.ndarray, *, num_peaks=12, min_distance=9, min_angle=8
     return lines
 
 
+def _hopper_from_tips(tips, left, right, shape, used_flow, *, what: str):
+    """The Hopper and pixel frame of two exit points (left, right) on two wall lines.
+
+    The exit is the segment between the points; the funnel height is the farthest visible
+    wall point from the exit line. ``what`` names the points in the errors ("corners" or
+    "tips").
+    """
+    (xl, yl), (xr, yr) = tips
+    if xr <= xl:
+        raise FitError(f"no hopper in view: the wall {what} are crossed")
+    width = float(math.hypot(xr - xl, yr - yl))
+    if width > 0.6 * shape[1]:
+        raise FitError("no hopper in view: the 'exit' found is most of the image wide")
+    cx, cy = 0.5 * (xl + xr), 0.5 * (yl + yr)
+    heights = []
+    for ln in (left, right):
+        lo, hi = _clip_extent(ln, shape)
+        for sv in (lo, hi):
+            heights.append(abs(ln.point(sv)[1] - cy))
+    funnel = max(max(heights), 1.0)
+    hopper = Hopper(
+        exit_width=width,
+        wall_angle_deg=left.angle_deg,
+        right_wall_angle_deg=right.angle_deg,
+        funnel_height=funnel,
+    )
+    frame = PixelFrame(origin_px=(float(cx), float(cy)), px_per_unit=1.0, flow=used_flow)
+    return hopper, frame
+
+
 def _clip_extent(line: WallLine, shape) -> tuple[float, float]:
     """Range of s for which the line lies inside the image."""
     h, w = shape
@@ -726,27 +756,8 @@ def _fit_corner_search(
             refined = _underside_corner(smooth, ln, corner, outward, mask, shape)
             corner = corner if refined is None else refined
         corners.append(corner)
+    hopper, frame = _hopper_from_tips(corners, left, right, shape, used_flow, what="corners")
     (xl, yl), (xr, yr) = corners
-    if xr <= xl:
-        raise FitError("no hopper in view: the wall corners are crossed")
-    width = float(math.hypot(xr - xl, yr - yl))
-    if width > 0.6 * shape[1]:
-        raise FitError("no hopper in view: the 'exit' found is most of the image wide")
-    cx, cy = 0.5 * (xl + xr), 0.5 * (yl + yr)
-    # visible funnel height: farthest visible wall point from the exit line
-    heights = []
-    for ln in (left, right):
-        lo, hi = _clip_extent(ln, shape)
-        for sv in (lo, hi):
-            heights.append(abs(ln.point(sv)[1] - cy))
-    funnel = max(max(heights), 1.0)
-    hopper = Hopper(
-        exit_width=width,
-        wall_angle_deg=left.angle_deg,
-        right_wall_angle_deg=right.angle_deg,
-        funnel_height=funnel,
-    )
-    frame = PixelFrame(origin_px=(float(cx), float(cy)), px_per_unit=1.0, flow=used_flow)
     return HopperFit(
         hopper=hopper,
         pixel_frame=frame,
@@ -1353,26 +1364,8 @@ def _plate_fit(
             model_err = math.hypot(model_err, shift)
         tips.append(tip)
         tip_err.append(math.sqrt(fitted[2] ** 2 + model_err**2 + stats["sigma_offset"] ** 2))
+    hopper, frame = _hopper_from_tips(tips, left, right, shape, used_flow, what="tips")
     (xl, yl), (xr, yr) = tips
-    if xr <= xl:
-        raise FitError("no hopper in view: the wall tips are crossed")
-    width = float(math.hypot(xr - xl, yr - yl))
-    if width > 0.6 * shape[1]:
-        raise FitError("no hopper in view: the 'exit' found is most of the image wide")
-    cx, cy = 0.5 * (xl + xr), 0.5 * (yl + yr)
-    heights = []
-    for ln in (left, right):
-        lo, hi = _clip_extent(ln, shape)
-        for sv in (lo, hi):
-            heights.append(abs(ln.point(sv)[1] - cy))
-    funnel = max(max(heights), 1.0)
-    hopper = Hopper(
-        exit_width=width,
-        wall_angle_deg=left.angle_deg,
-        right_wall_angle_deg=right.angle_deg,
-        funnel_height=funnel,
-    )
-    frame = PixelFrame(origin_px=(float(cx), float(cy)), px_per_unit=1.0, flow=used_flow)
     fit = HopperFit(
         hopper=hopper,
         pixel_frame=frame,
