@@ -246,28 +246,33 @@ def compare_trial(truth: dict, result, rows: list[dict], *, score_frames=3) -> d
             "angle_meas": float(main["hopper_angle_deg"]),
         }
     )
-    td = truth_detections(truth)
+    row.update(_frame_scores(result.detections, truth_detections(truth), t, score_frames))
+    return row
+
+
+def _frame_scores(found: pd.DataFrame, truth: pd.DataFrame, t, score_frames: int) -> dict:
+    """Recall, precision and median centre error over ``score_frames`` evenly spaced
+    frames of a trial (each frame's scores weighted by its true and found counts)."""
     n_frames = int(t["n_frames"])
     picks = np.unique(np.linspace(0, n_frames - 1, score_frames).round().astype(int))
-    found = result.detections
     scores = []
     for f in picks:
-        s = detection_scores(found[found["frame"] == f], td[td["frame"] == f], t["d"])
-        if s["n_true"] > 0:
-            scores.append(s)
-    if scores:
-        total = sum(s["n_true"] for s in scores)
-        row["recall"] = float(sum(s["recall"] * s["n_true"] for s in scores) / total)
-        prec = [s for s in scores if np.isfinite(s["precision"])]
-        n_f = sum(s["n_found"] for s in prec)
-        row["precision"] = (
-            float(sum(s["precision"] * s["n_found"] for s in prec) / n_f) if n_f else np.nan
-        )
-        errors = [s["centre_error"] for s in scores if np.isfinite(s["centre_error"])]
-        row["centre_error"] = float(np.median(errors)) if errors else np.nan
-    else:
-        row.update({"recall": np.nan, "precision": np.nan, "centre_error": np.nan})
-    return row
+        sc = detection_scores(found[found["frame"] == f], truth[truth["frame"] == f], t["d"])
+        if sc["n_true"] > 0:
+            scores.append(sc)
+    if not scores:
+        return {"recall": np.nan, "precision": np.nan, "centre_error": np.nan}
+    total = sum(sc["n_true"] for sc in scores)
+    prec = [sc for sc in scores if np.isfinite(sc["precision"])]
+    n_f = sum(sc["n_found"] for sc in prec)
+    errors = [sc["centre_error"] for sc in scores if np.isfinite(sc["centre_error"])]
+    return {
+        "recall": float(sum(sc["recall"] * sc["n_true"] for sc in scores) / total),
+        "precision": (
+            float(sum(sc["precision"] * sc["n_found"] for sc in prec) / n_f) if n_f else np.nan
+        ),
+        "centre_error": float(np.median(errors)) if errors else np.nan,
+    }
 
 
 def _plate_case(case, folder: Path, *, seed: int):
@@ -336,28 +341,7 @@ def compare_plate_trial(name, truth, particles, result, rows, *, score_frames=3)
             "angle_meas": float(main["hopper_angle_deg"]),
         }
     )
-    n_frames = int(t["n_frames"])
-    picks = np.unique(np.linspace(0, n_frames - 1, score_frames).round().astype(int))
-    found = result.detections
-    scores = []
-    for f in picks:
-        sc = detection_scores(
-            found[found["frame"] == f], particles[particles["frame"] == f], t["d"]
-        )
-        if sc["n_true"] > 0:
-            scores.append(sc)
-    if scores:
-        total = sum(sc["n_true"] for sc in scores)
-        row["recall"] = float(sum(sc["recall"] * sc["n_true"] for sc in scores) / total)
-        prec = [sc for sc in scores if np.isfinite(sc["precision"])]
-        n_f = sum(sc["n_found"] for sc in prec)
-        row["precision"] = (
-            float(sum(sc["precision"] * sc["n_found"] for sc in prec) / n_f) if n_f else np.nan
-        )
-        errors = [sc["centre_error"] for sc in scores if np.isfinite(sc["centre_error"])]
-        row["centre_error"] = float(np.median(errors)) if errors else np.nan
-    else:
-        row.update({"recall": np.nan, "precision": np.nan, "centre_error": np.nan})
+    row.update(_frame_scores(result.detections, particles, t, score_frames))
     return row
 
 
