@@ -233,21 +233,25 @@ def compare_trial(truth: dict, result, rows: list[dict], *, score_frames=3) -> d
             "precision": np.nan,
             "centre_error": np.nan,
         }
-    main = max(rows, key=lambda r: r["n_initial"])
-    arch = main["arch_size"]
-    row.update(
-        {
-            "n_trials": len(rows),
-            "outcome_meas": main["outcome"] if len(rows) == 1 else f"{len(rows)} trials",
-            "arch_meas": float(arch) if arch is not None and arch is not pd.NA else np.nan,
-            "n_meas": float(main["n_initial"]),
-            "d_meas": float(main["d"]),
-            "w_over_d_meas": float(main["w_over_d"]),
-            "angle_meas": float(main["hopper_angle_deg"]),
-        }
-    )
+    row.update(_measured(rows))
     row.update(_frame_scores(result.detections, truth_detections(truth), t, score_frames))
     return row
+
+
+def _measured(rows) -> dict:
+    """The measured columns of a validation row from the trial rows the analysis found
+    (the trial with the most particles when a video gave several)."""
+    main = max(rows, key=lambda r: r["n_initial"])
+    arch = main["arch_size"]
+    return {
+        "n_trials": len(rows),
+        "outcome_meas": main["outcome"] if len(rows) == 1 else f"{len(rows)} trials",
+        "arch_meas": float(arch) if arch is not None and arch is not pd.NA else np.nan,
+        "n_meas": float(main["n_initial"]),
+        "d_meas": float(main["d"]),
+        "w_over_d_meas": float(main["w_over_d"]),
+        "angle_meas": float(main["hopper_angle_deg"]),
+    }
 
 
 def _frame_scores(found: pd.DataFrame, truth: pd.DataFrame, t, score_frames: int) -> dict:
@@ -328,19 +332,7 @@ def compare_plate_trial(name, truth, particles, result, rows, *, score_frames=3)
     }
     if result is None or not rows:
         return {**row, **empty}
-    main = max(rows, key=lambda r: r["n_initial"])
-    arch = main["arch_size"]
-    row.update(
-        {
-            "n_trials": len(rows),
-            "outcome_meas": main["outcome"] if len(rows) == 1 else f"{len(rows)} trials",
-            "arch_meas": float(arch) if arch is not None and arch is not pd.NA else np.nan,
-            "n_meas": float(main["n_initial"]),
-            "d_meas": float(main["d"]),
-            "w_over_d_meas": float(main["w_over_d"]),
-            "angle_meas": float(main["hopper_angle_deg"]),
-        }
-    )
+    row.update(_measured(rows))
     row.update(_frame_scores(result.detections, particles, t, score_frames))
     return row
 
