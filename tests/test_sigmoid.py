@@ -164,6 +164,40 @@ def test_mle_bootstrap_intervals_cover_the_truth():
     assert 0.7 < np.median(ratios) < 1.4
 
 
+@pytest.mark.parametrize(
+    ("x", "n", "k"),
+    [
+        # found by a random search: the profile's Newton steps stalled at s = 0 (P = 1/2)
+        # or its warm starts made the root search's bracket change sign between calls
+        ([0.5, 0.7, 1.0, 1.6, 1.8], [2, 2, 3, 2, 3], [2, 2, 2, 1, 1]),
+        ([1.3, 2.4, 2.9, 3.1], [1, 4, 2, 4], [1, 4, 1, 2]),
+        ([0.9, 1.9, 2.2, 2.7, 2.9, 3.2], [2, 5, 1, 4, 1, 3], [1, 2, 0, 0, 0, 0]),
+    ],
+)
+def test_profile_limits_of_small_data_sets_are_the_brute_force_profile(x, n, k):
+    x, n, k = (np.asarray(v, float) for v in (x, n, k))
+    fit = fit_sigmoid(x, n, k, method="mle", level=0.95)
+    ll_max = log_likelihood(x, n, k, fit.a, fit.b)
+    q = chi2.ppf(0.95, 1)
+    # the brute-force profile over a: best slope on a fine grid of widths, for each a
+    s_grid = np.concatenate([[0.0], np.geomspace(1e-4, 1e3, 4000)])
+
+    def deviance_a(a):
+        eta = s_grid[:, None] * (a - x[None, :])
+        ll = -(k * np.logaddexp(0.0, -eta) + (n - k) * np.logaddexp(0.0, eta)).sum(axis=1)
+        return 2.0 * (ll_max - ll.max())
+
+    for a in (fit.a_lo, fit.a_hi):
+        if np.isfinite(a):
+            assert deviance_a(a) == pytest.approx(q, abs=5e-3)
+    # inside the interval the deviance is below the quantile, just outside above it
+    assert deviance_a(fit.a) == pytest.approx(0.0, abs=1e-4)  # the grid's resolution
+    if np.isfinite(fit.a_lo):
+        assert deviance_a(fit.a_lo - 0.05 * fit.b) > q
+    if np.isfinite(fit.a_hi):
+        assert deviance_a(fit.a_hi + 0.05 * fit.b) > q
+
+
 def test_weak_data_give_open_ended_profile_interval():
     fit = fit_sigmoid([1.0, 2.0], [5, 5], [3, 2], method="mle")
     assert fit.b_hi == np.inf
@@ -182,6 +216,8 @@ def test_weak_data_give_open_ended_profile_interval():
         ([1.0, 1.5, 2.0], [10, 10, 10], [0, 5, 10], "rises with w/d"),
         ([1.0, 1.5, 2.0], [10, 10, 10], [2, 5, 8], "rises with w/d"),
         ([], [], [], "no finished trials"),
+        # no trend at all: the same share clogged at both ends (b would run to infinity)
+        ([1.0, 1.2, 1.4, 1.6, 1.8], [10] * 5, [1, 0, 1, 0, 1], "does not fall across"),
     ],
 )
 @pytest.mark.parametrize("method", ["ls", "mle"])

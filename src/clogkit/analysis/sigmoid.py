@@ -26,7 +26,8 @@ row per point, or one row per trial with ``n = 1``):
 
 Degenerate data raise :class:`~clogkit.errors.FitError` with a message saying what is
 missing: no trials, every trial clogged, every trial drained, a single w/d, outcomes
-separated at one w/d (the best-fit width is then 0), or P_clog rising with w/d.
+separated at one w/d (the best-fit width is then 0), P_clog rising with w/d, or P_clog
+flat across the data (the best-fit width over ``FLAT_WIDTH`` times their span).
 
 Examples
 --------
@@ -51,6 +52,9 @@ from scipy.stats import chi2
 from clogkit.errors import FitError, ParameterError
 
 METHODS = ("ls", "mle")
+#: A best-fit width over this many times the span of the measured w/d means the data show
+#: no fall of P_clog (it changes by under 0.25 % across them): refused, not fitted.
+FLAT_WIDTH = 100.0
 CI_METHODS = ("bootstrap", "profile")
 
 
@@ -242,6 +246,22 @@ def _logistic_newton(x, n, k, beta0=0.0, beta1=0.0, max_iter=100):
     return beta0, beta1, bool(abs(improvement) < 1e-8)
 
 
+def _refuse_flat(x, b) -> None:
+    """Raise :class:`FitError` if the best-fit width ``b`` says the data show no fall."""
+    span = float(x.max() - x.min())
+    if b > FLAT_WIDTH * span:
+        # across the measured w/d the fitted P_clog changes by at most span / (4 b): a
+        # (an extrapolation far outside the data) and b are not determined, and a number
+        # here would look like a result and be none
+        raise FitError(
+            f"P_clog does not fall across w/d {x.min():.3g} to {x.max():.3g} in these data "
+            f"(the best-fit width b = {b:.3g} is over {FLAT_WIDTH:g} times that span, so the "
+            f"fitted P_clog changes by under {100 * span / (4 * b):.2g} % between them): "
+            "the centre a and the width b are not determined; add trials at smaller and "
+            "larger w/d"
+        )
+
+
 def _mle_point(x, n, k):
     """MLE (a, b, converged) of the sigmoid; data already checked."""
     centre = float(np.average(x, weights=n))
@@ -255,57 +275,70 @@ def _mle_point(x, n, k):
         )
     b = -scale / beta1
     a = centre + beta0 * b
+    _refuse_flat(x, b)
     return float(a), float(b), ok
 
 
 def _profile_over_slope(x, n, k, a, s0):
-    """max over s >= 0 of ℓ(a, b = 1/s): 1D Newton in s (concave). Returns (ℓ, s)."""
+    """max over s >= 0 of ℓ(a, b = 1/s). Returns (ℓ, s).
+
+    ℓ is concave in s (the logit s (a − x) is linear in s), so its derivative
+    g(s) = Σ (k − n P) (a − x) falls monotonically: the maximum is at s = 0 if g(0) <= 0,
+    else at the root of g, bracketed from ``s0`` and found by Brent's method. (A Newton
+    iteration started far above a small optimum overshoots below 0 and can stall at the
+    boundary, which put the profile at P = 1/2 instead of its maximum.)
+    """
     u = a - x  # logit P = s * u
-    s = max(s0, 0.0)
-    u_limit = 4.0 / max(float(np.abs(u).max()), 1e-300)
-    for _ in range(60):
-        p = expit(s * u)
-        g = ((k - n * p) * u).sum()
-        h = (n * p * (1.0 - p) * u * u).sum()
-        if not h > 0:
+
+    def grad(s):
+        return float(((k - n * expit(s * u)) * u).sum())
+
+    def loglik(s):
+        eta = s * u
+        return float(-(k * np.logaddexp(0.0, -eta) + (n - k) * np.logaddexp(0.0, eta)).sum())
+
+    if not grad(0.0) > 0.0:
+        return loglik(0.0), 0.0
+    hi = max(float(s0), 1e-12 / max(float(np.abs(u).max()), 1e-300))
+    for _ in range(200):
+        if grad(hi) < 0.0:
             break
-        # Clip the step to a change of at most 4 in any logit: plain Newton can overshoot
-        # wildly on a logistic likelihood started far from its maximum.
-        step = float(np.clip(g / h, -u_limit, u_limit))
-        s_new = s + step
-        if s_new < 0.0:
-            s_new = 0.5 * s  # stay feasible; the constrained optimum may be at s = 0
-        if abs(s_new - s) <= 1e-10 * max(1.0, abs(s)):
-            s = s_new
-            break
-        s = s_new
-    if s < 0.0:
-        s = 0.0
-    eta = s * u
-    ll = -(k * np.logaddexp(0.0, -eta) + (n - k) * np.logaddexp(0.0, eta)).sum()
-    # s = 0 is the boundary: compare against it, since Newton may stop short of it.
-    ll0 = -np.log(2.0) * n.sum()
-    if ll0 > ll:
-        return ll0, 0.0
-    return ll, s
+        hi *= 2.0
+    else:  # ℓ still rising: outcomes separated about a (the width runs to 0)
+        return loglik(hi), hi
+    lo = hi / 2.0
+    while lo > 0.0 and grad(lo) < 0.0:
+        lo /= 2.0
+        if lo < 1e-300:
+            lo = 0.0
+    s = brentq(grad, lo, hi, xtol=1e-14 * hi, rtol=1e-12)
+    return loglik(s), float(s)
 
 
 def _profile_over_intercept(x, n, k, s, c0):
-    """max over c of ℓ with logit P = c − s x (1D Newton, concave). Returns (ℓ, c)."""
-    c = c0
-    for _ in range(60):
-        p = expit(c - s * x)
-        g = (k - n * p).sum()
-        h = (n * p * (1.0 - p)).sum()
-        if g == 0:
-            break
-        # Saturated logits (a start far from the optimum) make h underflow: step anyway.
-        step = float(np.clip(g / h, -4.0, 4.0)) if h > 0 else 4.0 * float(np.sign(g))
-        c += step
-        if abs(step) <= 1e-11 * max(1.0, abs(c)):
-            break
+    """max over c of ℓ with logit P = c − s x. Returns (ℓ, c).
+
+    ℓ is concave in c and its derivative Σ (k − n P) falls from the clogged count to
+    minus the drained count, so the maximum is the root of the derivative, bracketed
+    from ``c0`` and found by Brent's method (a deterministic function of ``s``: a root
+    search over s needs one).
+    """
+
+    def grad(c):
+        return float((k - n * expit(c - s * x)).sum())
+
+    step = 1.0
+    lo = hi = float(c0)
+    while grad(lo) <= 0.0:
+        lo -= step
+        step *= 2.0
+    step = 1.0
+    while grad(hi) >= 0.0:
+        hi += step
+        step *= 2.0
+    c = brentq(grad, lo, hi, xtol=1e-12 * max(1.0, abs(lo), abs(hi)), rtol=1e-12)
     eta = c - s * x
-    return -(k * np.logaddexp(0.0, -eta) + (n - k) * np.logaddexp(0.0, eta)).sum(), c
+    return float(-(k * np.logaddexp(0.0, -eta) + (n - k) * np.logaddexp(0.0, eta)).sum()), c
 
 
 def _profile_intervals(x, n, k, a_hat, b_hat, level):
@@ -390,17 +423,19 @@ def _ls_point(x, p):
     else:
         a0 = float(np.mean(x))
 
-    log_b_max = np.log(1e3 * span)
+    log_b_min, log_b_max = np.log(1e-6 * span), np.log(1e3 * span)
 
     def residuals(theta):
-        return sigmoid(x, theta[0], np.exp(min(theta[1], log_b_max))) - p
+        return sigmoid(x, theta[0], np.exp(np.clip(theta[1], log_b_min, log_b_max))) - p
 
     best = None
     for b0 in (0.02 * span, 0.1 * span, 0.4 * span):
         res = least_squares(residuals, [a0, np.log(b0)], method="lm", xtol=1e-12, ftol=1e-12)
         if best is None or res.cost < best.cost:
             best = res
-    return float(best.x[0]), float(np.exp(best.x[1])), bool(best.success)
+    b = float(np.exp(np.clip(best.x[1], log_b_min, log_b_max)))
+    _refuse_flat(x, b)
+    return float(best.x[0]), b, bool(best.success)
 
 
 def _ls_batch(x, p, a0, b0, *, n_iter=80):
