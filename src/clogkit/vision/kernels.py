@@ -421,3 +421,99 @@ def edge_widths(img, xc, yc, edge, step, reach, sign=1.0):
             if left >= 0.0 and right >= 0.0:
                 out[p, k] = (right - left) * step
     return out
+
+
+@numba.njit(cache=True)
+def layer_maxima(layer, threshold, sign):
+    """Rows and columns of the strict-threshold local extrema of one response layer.
+
+    A pixel (not on the border) is kept if ``sign * layer`` there exceeds ``threshold``
+    and is at least each of its 8 neighbours (``sign`` -1: minima of ``layer`` below
+    ``-threshold``); the same set, in the same row-major order, as ``cv2.dilate`` (or
+    ``cv2.erode``) with a 3×3 kernel, a comparison and ``np.nonzero``, with the threshold
+    tested first so that the neighbours are read only where it passes.
+
+    Returns
+    -------
+    ii, jj : int64 (K,)
+    """
+    h, w = layer.shape
+    cap = 1024
+    ii = np.empty(cap, np.int64)
+    jj = np.empty(cap, np.int64)
+    n = 0
+    for i in range(1, h - 1):
+        for j in range(1, w - 1):
+            v = layer[i, j]
+            if sign > 0:
+                if not v > threshold:
+                    continue
+                if (
+                    v >= layer[i - 1, j - 1]
+                    and v >= layer[i - 1, j]
+                    and v >= layer[i - 1, j + 1]
+                    and v >= layer[i, j - 1]
+                    and v >= layer[i, j + 1]
+                    and v >= layer[i + 1, j - 1]
+                    and v >= layer[i + 1, j]
+                    and v >= layer[i + 1, j + 1]
+                ):
+                    pass
+                else:
+                    continue
+            else:
+                if not v < -threshold:
+                    continue
+                if (
+                    v <= layer[i - 1, j - 1]
+                    and v <= layer[i - 1, j]
+                    and v <= layer[i - 1, j + 1]
+                    and v <= layer[i, j - 1]
+                    and v <= layer[i, j + 1]
+                    and v <= layer[i + 1, j - 1]
+                    and v <= layer[i + 1, j]
+                    and v <= layer[i + 1, j + 1]
+                ):
+                    pass
+                else:
+                    continue
+            if n == cap:
+                cap *= 2
+                ii2 = np.empty(cap, np.int64)
+                jj2 = np.empty(cap, np.int64)
+                ii2[:n] = ii[:n]
+                jj2[:n] = jj[:n]
+                ii = ii2
+                jj = jj2
+            ii[n] = i
+            jj[n] = j
+            n += 1
+    return ii[:n].copy(), jj[:n].copy()
+
+
+@numba.njit(cache=True)
+def row_nanmedian(a):
+    """Median of the non-nan values of each row of ``a`` (nan for an all-nan row).
+
+    The value of ``np.nanmedian(a, axis=1)`` for float64 rows shorter than 600 (numpy's
+    masked-sort path: the two central values of the sorted finite entries, summed and
+    halved), without its masked-array overhead.
+    """
+    n, m = a.shape
+    out = np.empty(n)
+    buf = np.empty(m)
+    for p in range(n):
+        c = 0
+        for k in range(m):
+            v = a[p, k]
+            if not math.isnan(v):
+                buf[c] = v
+                c += 1
+        if c == 0:
+            out[p] = np.nan
+            continue
+        s = np.sort(buf[:c])
+        h = c // 2
+        lo = s[h] if c % 2 == 1 else s[h - 1]
+        out[p] = (lo + s[h]) / 2.0
+    return out

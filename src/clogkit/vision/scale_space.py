@@ -77,29 +77,23 @@ def _octave_layers(img: np.ndarray, sigmas: np.ndarray) -> np.ndarray:
     import cv2
 
     layers = np.empty((len(sigmas), *img.shape), np.float32)
+    blurred = np.empty(img.shape, np.float32)  # one buffer for every scale's blur
     for k, s in enumerate(sigmas):
-        blurred = cv2.GaussianBlur(img, (0, 0), float(s), borderType=cv2.BORDER_REPLICATE)
-        lap = cv2.Laplacian(blurred, cv2.CV_32F, ksize=1, borderType=cv2.BORDER_REPLICATE)
-        np.multiply(lap, np.float32(-(float(s) ** 2)), out=layers[k])
+        cv2.GaussianBlur(img, (0, 0), float(s), dst=blurred, borderType=cv2.BORDER_REPLICATE)
+        cv2.Laplacian(blurred, cv2.CV_32F, dst=layers[k], ksize=1, borderType=cv2.BORDER_REPLICATE)
+        np.multiply(layers[k], np.float32(-(float(s) ** 2)), out=layers[k])
     return layers
 
 
 def _maxima_3d(layers: np.ndarray, threshold: np.ndarray, sign: float = 1.0):
     """(k, i, j) of local maxima of ``sign * layers`` over their 3×3 neighbours in each
-    inner layer, above ``threshold[k]`` (``sign`` -1: minima of ``layers``)."""
-    import cv2
+    inner layer, above ``threshold[k]`` (``sign`` -1: minima of ``layers``); border pixels
+    are never maxima (:func:`clogkit.vision.kernels.layer_maxima`)."""
+    from clogkit.vision.kernels import layer_maxima
 
-    kernel = np.ones((3, 3), np.uint8)
     out = []
     for k in range(1, len(layers) - 1):
-        cur = layers[k]
-        if sign > 0:
-            m = (cur >= cv2.dilate(cur, kernel)) & (cur > threshold[k])
-        else:
-            m = (cur <= cv2.erode(cur, kernel)) & (cur < -threshold[k])
-        m[0, :] = m[-1, :] = False
-        m[:, 0] = m[:, -1] = False
-        ii, jj = np.nonzero(m)
+        ii, jj = layer_maxima(layers[k], float(threshold[k]), float(sign))
         out.append((np.full(len(ii), k), ii, jj))
     if not out:
         return np.zeros(0, int), np.zeros(0, int), np.zeros(0, int)
@@ -198,6 +192,7 @@ def scale_space_candidates(
         factor *= 2
     # block averaging by f divides white noise by f
     level_noise = noise / factor
+    img_noise = half = half_noise = None
     s_start = s_lo
     while s_start <= s_hi * ratio:
         # scales (full-resolution px) of this octave, one below and one above
@@ -210,13 +205,18 @@ def scale_space_candidates(
         # blurred or compressed noise is correlated: measured on this octave's own image
         # it is larger than white noise scaled down from full resolution would be
         # (and once more on its halving, scaled back as white noise would be: noise blurred
-        # over more than a pixel hides from the 3x3 estimate)
-        half = cv2.resize(
-            img, (img.shape[1] // 2, img.shape[0] // 2), interpolation=cv2.INTER_AREA
-        )
+        # over more than a pixel hides from the 3x3 estimate); the halving and its noise
+        # are the next octave's image and noise when that octave is halved
+        if img_noise is None:
+            img_noise = noise_level(img)
+        if half is None:
+            half = cv2.resize(
+                img, (img.shape[1] // 2, img.shape[0] // 2), interpolation=cv2.INTER_AREA
+            )
+            half_noise = noise_level(half)
         thr = (
             n_sigmas
-            * max(level_noise, noise_level(img), 2.0 * noise_level(half))
+            * max(level_noise, img_noise, 2.0 * half_noise)
             / (local * math.sqrt(2.0 * math.pi))
         )
         for sg in signs:
@@ -227,11 +227,10 @@ def scale_space_candidates(
                 rows.append(df)
         s_start *= 2.0
         if s_start / factor >= 2 * OCTAVE_SIGMA0 and min(img.shape) > 32:
-            img = cv2.resize(
-                img, (img.shape[1] // 2, img.shape[0] // 2), interpolation=cv2.INTER_AREA
-            )
+            img, img_noise = half, half_noise
             factor *= 2
             level_noise /= 2.0
+            half = None
     if not rows:
         return pd.DataFrame({c: np.zeros(0) for c in ("x", "y", "r", "peak", "snr", "sign")})
     return pd.concat(rows, ignore_index=True)
