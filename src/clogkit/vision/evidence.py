@@ -151,7 +151,7 @@ def refine_at_scale(
     drop of those rays / derivative noise), ``contrast`` (their median drop, channel units
     per full-res px), ``rms`` (fit residual / r), ``moved`` (centre shift / initial r).
     """
-    from clogkit.vision.kernels import edge_widths, fit_circles, ray_edges
+    from clogkit.vision.kernels import edge_widths, fit_circles, ray_edges, row_nanmedian
 
     x = np.asarray(x, float)
     y = np.asarray(y, float)
@@ -208,7 +208,7 @@ def refine_at_scale(
             width = edge_widths(img, cx, cy, edge, step, np.ascontiguousarray(0.4 * r0), pyr.sign)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)
-                w_med = np.nanmedian(width, axis=1)
+                w_med = row_nanmedian(width)
             tol = np.maximum(tol, RIM_TOLERANCE_WIDTH * np.nan_to_num(w_med))
         tol = tol[:, None]
         sigma_n = _noise_at(pyr.noise[level], fx, fy)
@@ -221,8 +221,8 @@ def refine_at_scale(
         seen = on.sum(axis=1) / n_rays
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
-            snr = np.nanmedian(np.where(on, snr_ray, np.nan), axis=1)
-            con = np.nanmedian(np.where(on, strength, np.nan), axis=1)
+            snr = row_nanmedian(np.where(on, snr_ray, np.nan))
+            con = row_nanmedian(np.where(on, strength, np.nan))
             rms = np.sqrt(np.nanmean(resid**2, axis=1))
         good &= seen > 0
         out["x"][sel] = np.where(good, (fx + 0.5) * f - 0.5, np.nan)
@@ -249,7 +249,7 @@ def region_contrast(pyr: Pyramid, x, y, r, *, n_rays: int = N_RAYS) -> np.ndarra
     out = np.full(len(x), np.nan)
     if len(x) == 0:
         return out
-    from clogkit.vision.kernels import sample_points
+    from clogkit.vision.kernels import row_nanmedian, sample_points
 
     lv = pyr.level_of(r)
     theta = 2.0 * np.pi * np.arange(n_rays) / n_rays
@@ -274,8 +274,8 @@ def region_contrast(pyr: Pyramid, x, y, r, *, n_rays: int = N_RAYS) -> np.ndarra
         vi, vo = ring(rin), ring(rout)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
-            mi, mo = np.nanmedian(vi, axis=1), np.nanmedian(vo, axis=1)
-            si = 1.4826 * np.nanmedian(np.abs(vi - mi[:, None]), axis=1)
-            so = 1.4826 * np.nanmedian(np.abs(vo - mo[:, None]), axis=1)
+            mi, mo = row_nanmedian(vi), row_nanmedian(vo)
+            si = 1.4826 * row_nanmedian(np.abs(vi - mi[:, None]))
+            so = 1.4826 * row_nanmedian(np.abs(vo - mo[:, None]))
         out[sel] = (mi - mo) / np.sqrt(si**2 + so**2 + 1e-12)
     return out
