@@ -45,6 +45,77 @@ def _vertex_offset(a, b, c):
 
 
 @numba.njit(cache=True)
+def _ray_directions(n_rays):
+    """cos and sin of the ray angles 2πk / n_rays, as every kernel here computes them."""
+    c = np.empty(n_rays)
+    s = np.empty(n_rays)
+    for k in range(n_rays):
+        theta = 2.0 * math.pi * k / n_rays
+        c[k] = math.cos(theta)
+        s[k] = math.sin(theta)
+    return c, s
+
+
+@numba.njit(cache=True, inline="always")
+def _sample_ray(img, x0, y0, r0, t0, step, c, s, sign, prof, m):
+    """``prof[t] = sign * img`` (bilinear) at distance ``r0 + (t + t0) step`` along the ray
+    from ``(x0, y0)`` in direction ``(c, s)``, for t < m; False if the ray leaves the image.
+
+    The sample positions are monotonic in t, so a ray whose first and last samples lie in
+    the image lies in it throughout: it is sampled without per-sample bounds tests (the
+    same values as :func:`_bilinear`)."""
+    h, w = img.shape
+    ra = r0 + t0 * step
+    rb = r0 + (m - 1 + t0) * step
+    xa, ya = x0 + ra * c, y0 + ra * s
+    xb, yb = x0 + rb * c, y0 + rb * s
+    inside = (
+        min(xa, xb) >= 0.0
+        and min(ya, yb) >= 0.0
+        and max(xa, xb) <= w - 1.0
+        and max(ya, yb) <= h - 1.0
+    )
+    if not inside:  # partly outside, or nan: sample by sample
+        for t in range(m):
+            rad = r0 + (t + t0) * step
+            v = _bilinear(img, x0 + rad * c, y0 + rad * s)
+            if math.isnan(v):
+                return False
+            prof[t] = sign * v
+        return True
+    for t in range(m):
+        rad = r0 + (t + t0) * step
+        x = x0 + rad * c
+        y = y0 + rad * s
+        j = int(x)
+        i = int(y)
+        if j >= w - 1:
+            j = w - 2
+        if i >= h - 1:
+            i = h - 2
+        fx = x - j
+        fy = y - i
+        prof[t] = sign * (
+            img[i, j] * (1 - fx) * (1 - fy)
+            + img[i, j + 1] * fx * (1 - fy)
+            + img[i + 1, j] * (1 - fx) * fy
+            + img[i + 1, j + 1] * fx * fy
+        )
+    return True
+
+
+@numba.njit(cache=True, inline="always")
+def _median_sorting(buf, c):
+    """Median of ``buf[:c]`` (c >= 1, no nan), sorting it in place: the value numba's
+    ``np.median`` gives (the mean of the two central values, halved sum)."""
+    _insertion_sort(buf, c)
+    h = c >> 1
+    if c & 1 == 0:
+        return (buf[h - 1] + buf[h]) / 2
+    return buf[h]
+
+
+@numba.njit(cache=True)
 def ray_edges(img, xc, yc, r_lo, r_hi, n_rays, step, ring, sign=1.0):
     """Edge radius of each particle along ``n_rays`` rays, with sub-pixel precision.
 
@@ -77,21 +148,13 @@ def ray_edges(img, xc, yc, r_lo, r_hi, n_rays, step, ring, sign=1.0):
             max_samples = m
     prof = np.empty(max_samples)
     der = np.empty(max_samples)
+    cos_t, sin_t = _ray_directions(n_rays)
     for p in range(n):
         m = int((r_hi[p] - r_lo[p]) / step) + 3
         for k in range(n_rays):
-            theta = 2.0 * math.pi * k / n_rays
-            c = math.cos(theta)
-            s = math.sin(theta)
-            ok = True
-            for t in range(m):
-                rad = r_lo[p] + (t - 1) * step
-                v = _bilinear(img, xc[p] + rad * c, yc[p] + rad * s)
-                if math.isnan(v):
-                    ok = False
-                    break
-                prof[t] = sign * v
-            if not ok:
+            if not _sample_ray(
+                img, xc[p], yc[p], r_lo[p], -1, step, cos_t[k], sin_t[k], sign, prof, m
+            ):
                 continue
             # central differences; der[t] is the slope at sample t
             best = 0.0
@@ -212,18 +275,19 @@ def fit_circles(xc, yc, edge, n_iter, clip):
     py = np.empty(n_rays)
     use = np.empty(n_rays, dtype=np.bool_)
     res = np.empty(n_rays)
+    dev = np.empty(n_rays)
+    cos_t, sin_t = _ray_directions(n_rays)
     for p in range(n):
         for k in range(n_rays):
             e = edge[p, k]
-            theta = 2.0 * math.pi * k / n_rays
             if math.isnan(e):
                 use[k] = False
                 px[k] = 0.0
                 py[k] = 0.0
             else:
                 use[k] = True
-                px[k] = e * math.cos(theta)
-                py[k] = e * math.sin(theta)
+                px[k] = e * cos_t[k]
+                py[k] = e * sin_t[k]
         cx, cy, r = _kasa(px, py, use, n_rays)
         if math.isnan(r):
             continue
@@ -233,8 +297,10 @@ def fit_circles(xc, yc, edge, n_iter, clip):
                 if not math.isnan(edge[p, k]):
                     res[cnt] = abs(math.sqrt((px[k] - cx) ** 2 + (py[k] - cy) ** 2) - r)
                     cnt += 1
-            med = np.median(res[:cnt])
-            mad = np.median(np.abs(res[:cnt] - med))
+            med = _median_sorting(res, cnt)
+            for q in range(cnt):
+                dev[q] = abs(res[q] - med)
+            mad = _median_sorting(dev, cnt)
             tol = max(clip, med + 3.0 * 1.4826 * mad)
             for k in range(n_rays):
                 if math.isnan(edge[p, k]):
@@ -377,6 +443,7 @@ def edge_widths(img, xc, yc, edge, step, reach, sign=1.0):
     """
     n, n_rays = edge.shape
     out = np.full((n, n_rays), np.nan)
+    cos_t, sin_t = _ray_directions(n_rays)
     for p in range(n):
         m = int(reach[p] / step)
         if m < 2:
@@ -386,18 +453,8 @@ def edge_widths(img, xc, yc, edge, step, reach, sign=1.0):
             e = edge[p, k]
             if math.isnan(e):
                 continue
-            theta = 2.0 * math.pi * k / n_rays
-            c = math.cos(theta)
-            s = math.sin(theta)
-            ok = True
-            for t in range(2 * m + 3):
-                rad = e + (t - m - 1) * step
-                v = _bilinear(img, xc[p] + rad * c, yc[p] + rad * s)
-                if math.isnan(v):
-                    ok = False
-                    break
-                prof[t] = sign * v
-            if not ok:
+            c, s = cos_t[k], sin_t[k]
+            if not _sample_ray(img, xc[p], yc[p], e, -m - 1, step, c, s, sign, prof, 2 * m + 3):
                 continue
             # derivative at the edge (sample m + 1) and its half-maximum crossings
             d0 = (prof[m + 2] - prof[m]) / (2.0 * step)
@@ -512,8 +569,21 @@ def row_nanmedian(a):
         if c == 0:
             out[p] = np.nan
             continue
-        s = np.sort(buf[:c])
+        _insertion_sort(buf, c)
         h = c // 2
-        lo = s[h] if c % 2 == 1 else s[h - 1]
-        out[p] = (lo + s[h]) / 2.0
+        lo = buf[h] if c % 2 == 1 else buf[h - 1]
+        out[p] = (lo + buf[h]) / 2.0
     return out
+
+
+@numba.njit(cache=True, inline="always")
+def _insertion_sort(buf, c):
+    """Sort ``buf[:c]`` (no nan) in place: for the short rows (rays) of these kernels it
+    is faster than a general sort, and allocates nothing."""
+    for a in range(1, c):
+        v = buf[a]
+        b = a - 1
+        while b >= 0 and buf[b] > v:
+            buf[b + 1] = buf[b]
+            b -= 1
+        buf[b + 1] = v
