@@ -587,3 +587,30 @@ def _insertion_sort(buf, c):
             buf[b + 1] = buf[b]
             b -= 1
         buf[b + 1] = v
+
+
+@numba.njit(cache=True)
+def greedy_no_clash(order, owner, other, n):
+    """Greedy selection: in ``order``, each item is kept unless one it clashes with was
+    kept before it. The clashes are the pairs ``(owner[q], other[q])``, grouped by owner
+    (ascending, as :func:`numpy.repeat` of per-item neighbour lists gives them).
+
+    Returns
+    -------
+    keep : bool (n,)
+    """
+    start = np.full(n + 1, 0, np.int64)
+    for q in range(owner.shape[0]):
+        start[owner[q] + 1] += 1
+    for i in range(n):
+        start[i + 1] += start[i]
+    keep = np.zeros(n, np.bool_)
+    for t in range(order.shape[0]):
+        i = order[t]
+        clash = False
+        for q in range(start[i], start[i + 1]):
+            if keep[other[q]]:
+                clash = True
+                break
+        keep[i] = not clash
+    return keep

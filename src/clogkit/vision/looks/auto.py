@@ -111,20 +111,35 @@ def _merge_same(df):
     xy = df[["x", "y"]].to_numpy()
     r = df["r"].to_numpy()
     keep = np.ones(len(df), bool)
-    for i, j in cKDTree(xy).query_pairs(0.1 * r.max()):
-        a, b = min(i, j), max(i, j)
-        if (
-            keep[a]
-            and keep[b]
-            and np.hypot(*(xy[a] - xy[b])) < 0.1 * min(r[a], r[b])
-            and abs(r[a] - r[b]) < 0.1 * min(r[a], r[b])
-        ):
-            keep[b] = False
+    # the pairs in the order the tree gives them (the greedy pass below depends on it);
+    # the geometric test at once for all of them, the greedy pass only over those passing
+    pairs = np.array(list(cKDTree(xy).query_pairs(0.1 * r.max())), dtype=np.intp)
+    if len(pairs):
+        a, b = pairs.min(axis=1), pairs.max(axis=1)
+        rmin = 0.1 * np.minimum(r[a], r[b])
+        same = (np.hypot(xy[a, 0] - xy[b, 0], xy[a, 1] - xy[b, 1]) < rmin) & (
+            np.abs(r[a] - r[b]) < rmin
+        )
+        for ai, bi in zip(a[same].tolist(), b[same].tolist()):
+            if keep[ai] and keep[bi]:
+                keep[bi] = False
     return df[keep].reset_index(drop=True)
+
+
+def _neighbours(tree, xy, radius):
+    """Each point's neighbours within its ``radius`` (flattened: owner index, neighbour
+    index), in the tree's order for each point."""
+    lists = tree.query_ball_point(xy, radius, return_sorted=False)
+    counts = np.fromiter((len(v) for v in lists), np.intp, len(lists))
+    owner = np.repeat(np.arange(len(lists)), counts)
+    nbr = np.fromiter((j for v in lists for j in v), np.intp, int(counts.sum()))
+    return owner, nbr
 
 
 def compete(df: pd.DataFrame) -> pd.DataFrame:
     from scipy.spatial import cKDTree
+
+    from clogkit.vision.kernels import greedy_no_clash
 
     if len(df) < 2:
         return df.reset_index(drop=True)
@@ -134,12 +149,11 @@ def compete(df: pd.DataFrame) -> pd.DataFrame:
     tree = cKDTree(xy)
     n = len(df)
     inside = [[] for _ in range(n)]  # circles enclosed by i
-    for i in range(n):
-        for j in tree.query_ball_point(xy[i], r[i]):
-            if j != i and r[i] >= NEST_RATIO * r[j]:
-                d = np.hypot(*(xy[i] - xy[j]))
-                if d + r[j] <= r[i] * 1.05:
-                    inside[i].append(j)
+    oi, oj = _neighbours(tree, xy, r)
+    d = np.hypot(xy[oi, 0] - xy[oj, 0], xy[oi, 1] - xy[oj, 1])
+    enc = (oj != oi) & (r[oi] >= NEST_RATIO * r[oj]) & (d + r[oj] <= r[oi] * 1.05)
+    for i, j in zip(oi[enc].tolist(), oj[enc].tolist()):
+        inside[i].append(j)
     alive = np.ones(n, bool)
     # clusters: enclosing several non-overlapping circles that fill much of it
     for i in np.argsort(-r):
@@ -158,18 +172,13 @@ def compete(df: pd.DataFrame) -> pd.DataFrame:
         if alive[i]:
             for j in inside[i]:
                 alive[j] = False
-    order = [i for i in np.argsort(-ev, kind="stable") if alive[i]]
-    keep = np.zeros(n, bool)
-    rmax = r.max()
-    for i in order:
-        clash = False
-        for j in tree.query_ball_point(xy[i], r[i] + rmax):
-            if keep[j]:
-                overlap = r[i] + r[j] - np.hypot(*(xy[i] - xy[j]))
-                if overlap > MAX_OVERLAP * min(r[i], r[j]):
-                    clash = True
-                    break
-        keep[i] = not clash
+    order = np.array([i for i in np.argsort(-ev, kind="stable") if alive[i]], dtype=np.intp)
+    # of two that overlap by more than MAX_OVERLAP of the smaller radius, the first in
+    # order (more evidence) stays
+    oi, oj = _neighbours(tree, xy, r + r.max())
+    overlap = r[oi] + r[oj] - np.hypot(xy[oi, 0] - xy[oj, 0], xy[oi, 1] - xy[oj, 1])
+    clash = overlap > MAX_OVERLAP * np.minimum(r[oi], r[oj])
+    keep = greedy_no_clash(order, oi[clash], oj[clash], n)
     return df[keep].reset_index(drop=True)
 
 
