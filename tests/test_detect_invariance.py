@@ -114,9 +114,9 @@ def test_empty_chamber_gives_no_particles():
 
 @pytest.mark.parametrize(
     ("texture", "limit"),
-    # brick meets the target (<= 1 per MP: 1 in 0.26 MP); reached, not the target:
-    # grass 24, gravel 121 detections (gravel's stones are round blobs)
-    [("brick", 1), ("grass", 26), ("gravel", 126)],
+    # brick (0) and grass (1 in 0.26 MP) meet the target (<= 1 per MP, i.e. <= 1 here);
+    # reached, not the target: gravel 6 detections (gravel's stones are round blobs)
+    [("brick", 1), ("grass", 1), ("gravel", 6)],
 )
 def test_textures_give_few_particles(texture, limit):
     from skimage import data
@@ -147,10 +147,28 @@ def test_video_later_frames_find_the_calibration_frames_particles(coins):
 
 
 def test_evidence_columns(coins):
-    """Every auto-look detection carries its evidence: rim seen (score) of at least 0.6,
-    snr of at least 6, residual within 6 % of r."""
+    """Every auto-look detection carries its evidence: rim seen (score) of at least 0.65
+    (21 of 32 rays: the least a significant rim can show, see ``rim_significant``), snr of
+    at least 6, residual within 6 % of r."""
     found = locate(coins)
     assert {"score", "snr", "rms", "contrast"} <= set(found.columns)
-    assert (found["score"] >= 0.6).all() and (found["score"] <= 1).all()
+    assert (found["score"] >= 0.65).all() and (found["score"] <= 1).all()
     assert (found["snr"] >= 6).all()
     assert (found["rms"] <= 0.06 * found["r"] + 1e-9).all()
+
+
+@pytest.mark.parametrize("chance", [0.36, 0.5, 0.7])
+def test_rim_significance_holds_its_false_rate(chance):
+    """Rays that fall on the circle by chance (binomial, the test's null) pass the rim
+    test at most 10^-3 of the time; a rim seen well above chance passes."""
+    from clogkit.vision.looks.auto import rim_significant
+
+    rng = np.random.default_rng(3)
+    seen = rng.binomial(32, chance, 200_000) / 32
+    ok = rim_significant({"seen": seen, "chance": np.full(seen.size, chance)})
+    assert ok.mean() <= 1e-3
+    assert rim_significant({"seen": np.array([1.0]), "chance": np.array([chance])})[0]
+    # more chance needs more rim: a rim that passes at 0.36 fails at 0.7
+    mid = {"seen": np.array([0.75]), "chance": np.array([0.36])}
+    assert rim_significant(mid)[0]
+    assert not rim_significant({"seen": mid["seen"], "chance": np.array([0.7])})[0]

@@ -37,6 +37,10 @@ LEVEL_RADIUS = 32.0
 #: proportion to the particle holds it, at a bias of about σ²/2r), at least 0.7 px.
 RAY_SMOOTHING = 0.1
 
+#: Each ray's edge is the centroid of its drop (over the run steeper than half the steepest
+#: slope) rather than the steepest point (:func:`clogkit.vision.kernels.ray_edges`).
+EDGE_CENTROID = True
+
 _IMMERKAER = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
 
 
@@ -65,12 +69,22 @@ class Pyramid:
         f = 1
         while True:
             self.raw.append(img)
-            self.noise.append(np.maximum(_noise_map(img), quantum / math.sqrt(12.0) / f))
-            if max_radius / f < LEVEL_RADIUS or min(img.shape) < 64:
-                break
-            img = cv2.resize(
+            half = cv2.resize(
                 img, (img.shape[1] // 2, img.shape[0] // 2), interpolation=cv2.INTER_AREA
             )
+            noise = np.maximum(_noise_map(img), quantum / math.sqrt(12.0) / f)
+            # blurred or compressed noise is correlated and hides from the 3x3 estimate:
+            # the noise is at least that of the halving scaled back as white noise would
+            # be (the rule of the scale-space threshold, scale_space_candidates)
+            if min(half.shape) >= 2:
+                nh = cv2.resize(
+                    _noise_map(half), noise.shape[::-1], interpolation=cv2.INTER_LINEAR
+                )
+                noise = np.maximum(noise, 2.0 * nh)
+            self.noise.append(noise)
+            if max_radius / f < LEVEL_RADIUS or min(img.shape) < 64:
+                break
+            img = half
             f *= 2
 
     #: +1, or -1 for a pyramid that reads its levels negated (:meth:`negated`).
@@ -157,7 +171,9 @@ def refine_at_scale(
     y = np.asarray(y, float)
     r = np.asarray(r, float)
     n = len(x)
-    out = {k: np.full(n, np.nan) for k in ("x", "y", "r", "seen", "snr", "contrast", "rms")}
+    out = {
+        k: np.full(n, np.nan) for k in ("x", "y", "r", "seen", "snr", "contrast", "rms", "chance")
+    }
     out["seen"][:] = 0.0
     lv = pyr.level_of(r)
     sm = pyr.smoothing_of(r / 2.0**lv)
@@ -186,6 +202,7 @@ def refine_at_scale(
                 step,
                 False,
                 pyr.sign,
+                EDGE_CENTROID,
             )
             fx, fy, fr, _, _ = fit_circles(cx, cy, edge, 3, max(0.6, 0.5 * step))
             good = np.isfinite(fr) & (fr > lo_px) & (fr < hi_px)
@@ -232,6 +249,8 @@ def refine_at_scale(
         out["snr"][sel] = snr
         out["contrast"][sel] = con / f
         out["rms"][sel] = rms / fr
+        # chance that a ray's edge falls on the circle when it lies anywhere in the span
+        out["chance"][sel] = np.minimum(2.0 * tol[:, 0] / np.maximum(hi_px - lo_px, 1e-9), 1.0)
     out["moved"] = np.hypot(out["x"] - x, out["y"] - y) / r
     return out
 

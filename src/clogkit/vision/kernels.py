@@ -116,7 +116,7 @@ def _median_sorting(buf, c):
 
 
 @numba.njit(cache=True)
-def ray_edges(img, xc, yc, r_lo, r_hi, n_rays, step, ring, sign=1.0):
+def ray_edges(img, xc, yc, r_lo, r_hi, n_rays, step, ring, sign=1.0, centroid=False):
     """Edge radius of each particle along ``n_rays`` rays, with sub-pixel precision.
 
     Along each ray from the centre the image (particles bright) is sampled every ``step``
@@ -124,6 +124,10 @@ def ray_edges(img, xc, yc, r_lo, r_hi, n_rays, step, ring, sign=1.0):
     (parabola-refined). With ``ring`` true the kernel also reports where the intensity
     rises again after the dark rim that follows the drop (the outer edge of a rim).
     ``sign`` -1 reads the image negated (particles dark), without a negated copy.
+    With ``centroid`` true the edge is the centroid of the drop (the slope's excess over
+    half its steepest, over the run of samples where it is steeper than that half) instead
+    of the steepest point: the first moment of a blurred step's derivative is the step's
+    position whatever the blur, while the steepest point of a ramp wanders with the noise.
 
     Returns
     -------
@@ -167,7 +171,23 @@ def ray_edges(img, xc, yc, r_lo, r_hi, n_rays, step, ring, sign=1.0):
             if ib < 2 or ib > m - 3:
                 continue
             off = _vertex_offset(der[ib - 1], der[ib], der[ib + 1])
-            edge[p, k] = r_lo[p] + (ib - 1 + off) * step
+            pos = ib + off
+            if centroid:
+                half = 0.5 * best
+                a = ib
+                while a > 1 and der[a - 1] < half:
+                    a -= 1
+                b = ib
+                while b < m - 2 and der[b + 1] < half:
+                    b += 1
+                if b - a >= 2:
+                    sw = 0.0
+                    st = 0.0
+                    for t in range(a, b + 1):
+                        sw += half - der[t]
+                        st += (half - der[t]) * t
+                    pos = st / sw
+            edge[p, k] = r_lo[p] + (pos - 1) * step
             strength[p, k] = -best
             if ring:
                 # the rim minimum after the drop, then the steepest rise after it

@@ -3,12 +3,13 @@
 1. Candidates: maxima of the scale-normalised LoG at every scale of a scale space over the
    radius range (:func:`clogkit.vision.scale_space.scale_space_candidates`), bright and
    dark blobs alike; each carries its own first radius.
-2. Each candidate is refined in both orientations of the channel (edge = steepest drop
-   outward, or steepest rise) on its own pyramid level by the shared ray edges and robust
-   circle fit, and given its evidence (:func:`clogkit.vision.evidence.refine_at_scale`).
+2. Each candidate is refined in both orientations of the channel (edge = the centroid of
+   the drop outward, or of the rise) on its own pyramid level by the shared ray edges and
+   robust circle fit, and given its evidence (:func:`clogkit.vision.evidence.refine_at_scale`).
 3. A circle is a particle candidate if its evidence passes three tests, each with a
-   reason: ``seen`` ≥ ``MIN_SEEN`` (most of the rim is an edge on the circle, above the
-   local noise), ``rms`` ≤ ``MAX_RMS`` (circular), ``snr`` ≥ ``MIN_SNR``.
+   reason: the rays seen on the circle are significant (:func:`rim_significant`: more of
+   the rim is an edge on the circle, above the local noise, than chance would put there),
+   ``rms`` ≤ ``MAX_RMS`` (circular), ``snr`` ≥ ``MIN_SNR``.
 4. Circles compete as particles of a monolayer do: a circle enclosing two or more
    passing circles that fill much of it is a cluster outline (dropped); a circle inside a
    larger passing one is that particle's core, fringe or highlight (dropped: a
@@ -21,10 +22,13 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from clogkit.vision.detect import N_RAYS
 from clogkit.vision.evidence import Pyramid, refine_at_scale, region_contrast
 from clogkit.vision.scale_space import noise_level, scale_space_candidates
 
-MIN_SEEN = 0.6
+#: Rim significance (:func:`rim_significant`): the rays seen on a circle must be less
+#: probable than 10^-3 if each ray's edge fell anywhere in its search span.
+MIN_RIM_LOG10P = 3.0
 MAX_RMS = 0.06
 MIN_SNR = 6.0
 #: Floor of the circularity test, px (0: none; a floor of 0.4 px let small texture
@@ -85,18 +89,48 @@ def circles(
             # circular: residual within MAX_RMS of the radius, or within the sub-pixel
             # precision of an edge (MIN_RMS_PX) for small particles
             round_ = ev["rms"] * ev["r"] <= np.maximum(MAX_RMS * ev["r"], MIN_RMS_PX)
-            ok = (ev["seen"] >= MIN_SEEN) & round_ & (ev["snr"] >= MIN_SNR)
+            ok = rim_significant(ev) & round_ & (ev["snr"] >= MIN_SNR)
             ok &= ev["moved"] < 0.5
             ok &= (ev["r"] >= r_range[0]) & (ev["r"] <= r_range[1])
             ok &= (ev["x"] >= -0.5) & (ev["x"] <= w - 0.5)
             ok &= (ev["y"] >= -0.5) & (ev["y"] <= h - 0.5)
         df = pd.DataFrame(
-            {k: ev[k][ok] for k in ("x", "y", "r", "seen", "snr", "contrast", "rms")}
+            {k: ev[k][ok] for k in ("x", "y", "r", "seen", "snr", "contrast", "rms", "chance")}
         )
         df["sign"] = sign
         parts.append(df)
     df = pd.concat(parts, ignore_index=True)
     return _merge_same(df)
+
+
+def rim_significant(ev, n_rays: int = N_RAYS) -> np.ndarray:
+    """Whether the rays seen on each circle are more than chance would put there.
+
+    A ray whose edge fell anywhere in the search span would be "on" the circle with
+    probability ``chance`` (the tolerance band over the span); ``seen`` × ``n_rays`` rays
+    on it is significant if the binomial tail probability of that many or more is below
+    10^-``MIN_RIM_LOG10P``. The tolerance is at least 0.08 r and the span 0.45 r
+    (``chance`` ≥ 0.36), so a sharp rim needs 21 rays of 32 (0.66) and a small or blurred
+    one, whose tolerance band fills more of its span, more (26 at ``chance`` 0.5): a fixed
+    least ``seen`` let small texture circles through at chance level and held back
+    blurred rims that are far above it.
+
+    Parameters
+    ----------
+    ev : dict of arrays
+        ``seen`` and ``chance`` of each circle (:func:`~clogkit.vision.evidence.refine_at_scale`).
+
+    Returns
+    -------
+    ndarray of bool
+    """
+    from scipy.stats import binom
+
+    k = np.round(np.nan_to_num(ev["seen"]) * n_rays)
+    p0 = np.clip(np.nan_to_num(ev["chance"], nan=1.0), 1e-6, 1.0)
+    with np.errstate(divide="ignore"):
+        lp = -binom.logsf(k - 1, n_rays, p0) / np.log(10.0)
+    return lp >= MIN_RIM_LOG10P
 
 
 def _merge_same(df):
@@ -199,9 +233,9 @@ def polish(pyr: Pyramid, df: pd.DataFrame) -> pd.DataFrame:
         pyr, df["x"].to_numpy(), df["y"].to_numpy(), df["r"].to_numpy(), span=(0.85, 1.15)
     )
     with np.errstate(invalid="ignore"):
-        ok = np.isfinite(ev["r"]) & (ev["seen"] >= MIN_SEEN) & (ev["moved"] < 0.1)
+        ok = np.isfinite(ev["r"]) & rim_significant(ev) & (ev["moved"] < 0.1)
     out = df.copy()
-    for k in ("x", "y", "r", "seen", "snr", "contrast", "rms"):
+    for k in ("x", "y", "r", "seen", "snr", "contrast", "rms", "chance"):
         out[k] = np.where(ok, ev[k], out[k].to_numpy())
     return out
 
