@@ -27,6 +27,9 @@ OCTAVE_SIGMA0 = 1.6
 #: edge test, his value): larger ratios are maxima along edges, not blobs.
 EDGE_RATIO = 10.0
 
+#: Columns of the candidates table.
+_COLUMNS = ("x", "y", "r", "peak", "snr", "sign")
+
 #: A candidate's LoG response must exceed this many standard deviations of the response
 #: of white noise of the image's noise level at its scale.
 CANDIDATE_SIGMAS = 5.0
@@ -73,39 +76,60 @@ def local_noise(channel: np.ndarray, x, y, r) -> np.ndarray:
     return out
 
 
-def _octave_layers(img: np.ndarray, sigmas: np.ndarray) -> np.ndarray:
+class _Buffers:
+    """Reusable float32 images (the first octave's size; later octaves use their start):
+    the scale space is built layer by layer, three layers at a time, into the same memory."""
+
+    def __init__(self, shape, count: int):
+        self._flat = [np.empty(shape[0] * shape[1], np.float32) for _ in range(count)]
+
+    def get(self, k: int, shape) -> np.ndarray:
+        return self._flat[k][: shape[0] * shape[1]].reshape(shape)
+
+
+def _layer(img: np.ndarray, sigma: float, blurred: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """``-σ² ∇² (G_σ * img)`` into ``out`` (``blurred``: scratch of the same shape)."""
     import cv2
 
-    layers = np.empty((len(sigmas), *img.shape), np.float32)
-    blurred = np.empty(img.shape, np.float32)  # one buffer for every scale's blur
-    for k, s in enumerate(sigmas):
-        cv2.GaussianBlur(img, (0, 0), float(s), dst=blurred, borderType=cv2.BORDER_REPLICATE)
-        cv2.Laplacian(blurred, cv2.CV_32F, dst=layers[k], ksize=1, borderType=cv2.BORDER_REPLICATE)
-        np.multiply(layers[k], np.float32(-(float(s) ** 2)), out=layers[k])
-    return layers
+    cv2.GaussianBlur(img, (0, 0), float(sigma), dst=blurred, borderType=cv2.BORDER_REPLICATE)
+    cv2.Laplacian(blurred, cv2.CV_32F, dst=out, ksize=1, borderType=cv2.BORDER_REPLICATE)
+    np.multiply(out, np.float32(-(float(sigma) ** 2)), out=out)
+    return out
 
 
-def _maxima_3d(layers: np.ndarray, threshold: np.ndarray, sign: float = 1.0):
-    """(k, i, j) of local maxima of ``sign * layers`` over their 3×3 neighbours in each
-    inner layer, above ``threshold[k]`` (``sign`` -1: minima of ``layers``); border pixels
-    are never maxima (:func:`clogkit.vision.kernels.layer_maxima`)."""
-    from clogkit.vision.kernels import layer_maxima
+def _octave_extrema(img, local, thr, signs, buffers):
+    """Local extrema of each inner layer of one octave's scale space (layers at the blurs
+    ``local``, level px), above ``thr[k]`` in the orientations ``signs``.
 
-    out = []
-    for k in range(1, len(layers) - 1):
-        ii, jj = layer_maxima(layers[k], float(threshold[k]), float(sign))
-        out.append((np.full(len(ii), k), ii, jj))
-    if not out:
-        return np.zeros(0, int), np.zeros(0, int), np.zeros(0, int)
-    return tuple(np.concatenate(a) for a in zip(*out))
+    Yields ``(k, sign, ii, jj, (prev, cur, next))`` layer by layer; only three layers are
+    held at a time. The extrema of a layer are those over its 3×3 neighbours
+    (:func:`clogkit.vision.kernels.layer_extrema`; border pixels never)."""
+    from clogkit.vision.kernels import layer_extrema
+
+    shape = img.shape
+    blurred = buffers.get(3, shape)
+    ring = [buffers.get(q, shape) for q in range(3)]
+    _layer(img, local[0], blurred, ring[0])
+    _layer(img, local[1], blurred, ring[1])
+    for k in range(1, len(local) - 1):
+        prev, cur, nxt = ring[(k - 1) % 3], ring[k % 3], ring[(k + 1) % 3]
+        _layer(img, local[k + 1], blurred, nxt)
+        ii_max, jj_max, ii_min, jj_min = layer_extrema(
+            cur, float(thr[k]), 1.0 in signs, -1.0 in signs
+        )
+        for sg in signs:
+            ii, jj = (ii_max, jj_max) if sg > 0 else (ii_min, jj_min)
+            yield k, sg, ii, jj, (prev, cur, nxt)
 
 
-def _peaks(layers, sign, thr, kk, ii, jj, full, ratio, s_lo, s_hi, factor, n_sigmas):
-    """Candidates (DataFrame) at the extrema (k, i, j) of ``sign * layers``, refined in
-    scale and position, Lowe's edge test applied."""
+def _peaks(layers, sign, thr_k, ii, jj, full_k, ratio, s_lo, s_hi, factor, n_sigmas):
+    """Candidates (dict of columns) at the extrema (i, j) of ``sign * cur`` in the layers
+    ``(prev, cur, next)`` of blur ``full_k`` (full-res px) and threshold ``thr_k``, refined
+    in scale and position, Lowe's edge test applied."""
+    lay = {-1: layers[0], 0: layers[1], 1: layers[2]}
 
     def at(dk, di, dj):
-        return sign * layers[kk + dk, ii + di, jj + dj]
+        return sign * lay[dk][ii + di, jj + dj]
 
     val = at(0, 0, 0)
     a, c = at(-1, 0, 0), at(1, 0, 0)
@@ -113,7 +137,7 @@ def _peaks(layers, sign, thr, kk, ii, jj, full, ratio, s_lo, s_hi, factor, n_sig
     with np.errstate(divide="ignore", invalid="ignore"):
         off = np.where(den < 0, 0.5 * (a - c) / den, 0.0)
     off = np.clip(np.nan_to_num(off), -0.5, 0.5)
-    sig = full[kk] * ratio**off
+    sig = full_k * ratio**off
     # position: parabola in the layer
     dx = 0.5 * (at(0, 0, 1) - at(0, 0, -1))
     dy = 0.5 * (at(0, 1, 0) - at(0, -1, 0))
@@ -131,15 +155,13 @@ def _peaks(layers, sign, thr, kk, ii, jj, full, ratio, s_lo, s_hi, factor, n_sig
     tr = dxx + dyy
     det = dxx * dyy - dxy**2
     keep &= (det > 0) & (tr**2 * EDGE_RATIO < (EDGE_RATIO + 1.0) ** 2 * det)
-    return pd.DataFrame(
-        {
-            "x": ((jj + ox + 0.5) * factor - 0.5)[keep],
-            "y": ((ii + oy + 0.5) * factor - 0.5)[keep],
-            "r": (math.sqrt(2.0) * sig)[keep],
-            "peak": val[keep],
-            "snr": (val / thr[kk] * n_sigmas)[keep],
-        }
-    )
+    return {
+        "x": ((jj + ox + 0.5) * factor - 0.5)[keep],
+        "y": ((ii + oy + 0.5) * factor - 0.5)[keep],
+        "r": (math.sqrt(2.0) * sig)[keep],
+        "peak": val[keep],
+        "snr": (val / thr_k * n_sigmas)[keep],
+    }
 
 
 def scale_space_candidates(
@@ -192,7 +214,7 @@ def scale_space_candidates(
         factor *= 2
     # block averaging by f divides white noise by f
     level_noise = noise / factor
-    img_noise = half = half_noise = None
+    img_noise = half = half_noise = buffers = None
     s_start = s_lo
     while s_start <= s_hi * ratio:
         # scales (full-resolution px) of this octave, one below and one above
@@ -201,7 +223,6 @@ def scale_space_candidates(
         local = full / factor
         if min(img.shape) < 4 * local[-1] and rows:
             break
-        layers = _octave_layers(img, local)
         # blurred or compressed noise is correlated: measured on this octave's own image
         # it is larger than white noise scaled down from full resolution would be
         # (and once more on its halving, scaled back as white noise would be: noise blurred
@@ -219,10 +240,21 @@ def scale_space_candidates(
             * max(level_noise, img_noise, 2.0 * half_noise)
             / (local * math.sqrt(2.0 * math.pi))
         )
+        if buffers is None:
+            buffers = _Buffers(img.shape, 4)
+        # one table per orientation and octave, its rows by layer, then row-major
+        cols = {sg: [] for sg in signs}
+        found = dict.fromkeys(signs, 0)
+        for k, sg, ii, jj, lay in _octave_extrema(img, local, thr, signs, buffers):
+            found[sg] += len(ii)
+            if len(ii):
+                args = (ratio, s_lo, s_hi, factor, n_sigmas)
+                cols[sg].append(_peaks(lay, sg, thr[k], ii, jj, full[k], *args))
         for sg in signs:
-            kk, ii, jj = _maxima_3d(layers, thr, sg)
-            if len(kk):
-                df = _peaks(layers, sg, thr, kk, ii, jj, full, ratio, s_lo, s_hi, factor, n_sigmas)
+            if found[sg]:
+                df = pd.DataFrame(
+                    {c: np.concatenate([p[c] for p in cols[sg]]) for c in _COLUMNS[:-1]}
+                )
                 df["sign"] = sg
                 rows.append(df)
         s_start *= 2.0
@@ -232,5 +264,5 @@ def scale_space_candidates(
             level_noise /= 2.0
             half = None
     if not rows:
-        return pd.DataFrame({c: np.zeros(0) for c in ("x", "y", "r", "peak", "snr", "sign")})
+        return pd.DataFrame({c: np.zeros(0) for c in _COLUMNS})
     return pd.concat(rows, ignore_index=True)
