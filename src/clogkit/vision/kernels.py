@@ -500,100 +500,72 @@ def edge_widths(img, xc, yc, edge, step, reach, sign=1.0):
     return out
 
 
-@numba.njit(cache=True, inline="always")
-def _extremum(layer, i, j, threshold, maxima, minima):
-    """+1 if pixel (i, j) is a local maximum above ``threshold`` (at least each of its 8
-    neighbours), -1 a local minimum below ``-threshold``, else 0."""
-    v = layer[i, j]
-    if maxima and v > threshold:
-        if (
-            v >= layer[i - 1, j - 1]
-            and v >= layer[i - 1, j]
-            and v >= layer[i - 1, j + 1]
-            and v >= layer[i, j - 1]
-            and v >= layer[i, j + 1]
-            and v >= layer[i + 1, j - 1]
-            and v >= layer[i + 1, j]
-            and v >= layer[i + 1, j + 1]
-        ):
-            return 1
-    if minima and v < -threshold:
-        if (
-            v <= layer[i - 1, j - 1]
-            and v <= layer[i - 1, j]
-            and v <= layer[i - 1, j + 1]
-            and v <= layer[i, j - 1]
-            and v <= layer[i, j + 1]
-            and v <= layer[i + 1, j - 1]
-            and v <= layer[i + 1, j]
-            and v <= layer[i + 1, j + 1]
-        ):
-            return -1
-    return 0
-
-
-_EXTREMA_BLOCK = 32
-
-
 @numba.njit(cache=True)
-def _extrema_pass(layer, threshold, maxima, minima, ia, ja, ib, jb, fill):
-    """Count (``fill`` false) or record the extrema of :func:`layer_extrema`. Each row is
-    scanned in blocks: a block none of whose pixels passes the threshold (a branch-free
-    test over the block, which the compiler vectorises) is skipped whole."""
-    h, w = layer.shape
-    hi = threshold if maxima else np.inf
-    lo = -threshold if minima else -np.inf
-    na = 0
-    nb = 0
-    for i in range(1, h - 1):
-        for j0 in range(1, w - 1, _EXTREMA_BLOCK):
-            j1 = min(j0 + _EXTREMA_BLOCK, w - 1)
-            hit = False
-            for j in range(j0, j1):
-                v = layer[i, j]
-                hit |= (v > hi) | (v < lo)
-            if not hit:
-                continue
-            for j in range(j0, j1):
-                e = _extremum(layer, i, j, threshold, maxima, minima)
-                if e > 0:
-                    if fill:
-                        ia[na] = i
-                        ja[na] = j
-                    na += 1
-                elif e < 0:
-                    if fill:
-                        ib[nb] = i
-                        jb[nb] = j
-                    nb += 1
-    return na, nb
+def layer_maxima(layer, threshold, sign):
+    """Rows and columns of the strict-threshold local extrema of one response layer.
 
-
-@numba.njit(cache=True)
-def layer_extrema(layer, threshold, maxima, minima):
-    """Rows and columns of the local maxima above ``threshold`` and of the local minima
-    below ``-threshold`` of one response layer.
-
-    A pixel (not on the border) is a maximum if it exceeds ``threshold`` and is at least
-    each of its 8 neighbours, a minimum likewise below ``-threshold``: the same sets, in
-    the same row-major order, as ``cv2.dilate`` (``cv2.erode``) with a 3×3 kernel, a
-    comparison and ``np.nonzero``, with the threshold tested first so that the neighbours
-    are read only where it passes (one pass counts, a second fills). ``maxima`` /
-    ``minima`` false: that set is left empty.
+    A pixel (not on the border) is kept if ``sign * layer`` there exceeds ``threshold``
+    and is at least each of its 8 neighbours (``sign`` -1: minima of ``layer`` below
+    ``-threshold``); the same set, in the same row-major order, as ``cv2.dilate`` (or
+    ``cv2.erode``) with a 3×3 kernel, a comparison and ``np.nonzero``, with the threshold
+    tested first so that the neighbours are read only where it passes.
 
     Returns
     -------
-    ii_max, jj_max, ii_min, jj_min : int64 arrays
+    ii, jj : int64 (K,)
     """
-    e = np.empty(0, np.int64)
-    na, nb = _extrema_pass(layer, threshold, maxima, minima, e, e, e, e, False)
-    ia = np.empty(na, np.int64)
-    ja = np.empty(na, np.int64)
-    ib = np.empty(nb, np.int64)
-    jb = np.empty(nb, np.int64)
-    if na + nb > 0:
-        _extrema_pass(layer, threshold, maxima, minima, ia, ja, ib, jb, True)
-    return ia, ja, ib, jb
+    h, w = layer.shape
+    cap = 1024
+    ii = np.empty(cap, np.int64)
+    jj = np.empty(cap, np.int64)
+    n = 0
+    for i in range(1, h - 1):
+        for j in range(1, w - 1):
+            v = layer[i, j]
+            if sign > 0:
+                if not v > threshold:
+                    continue
+                if (
+                    v >= layer[i - 1, j - 1]
+                    and v >= layer[i - 1, j]
+                    and v >= layer[i - 1, j + 1]
+                    and v >= layer[i, j - 1]
+                    and v >= layer[i, j + 1]
+                    and v >= layer[i + 1, j - 1]
+                    and v >= layer[i + 1, j]
+                    and v >= layer[i + 1, j + 1]
+                ):
+                    pass
+                else:
+                    continue
+            else:
+                if not v < -threshold:
+                    continue
+                if (
+                    v <= layer[i - 1, j - 1]
+                    and v <= layer[i - 1, j]
+                    and v <= layer[i - 1, j + 1]
+                    and v <= layer[i, j - 1]
+                    and v <= layer[i, j + 1]
+                    and v <= layer[i + 1, j - 1]
+                    and v <= layer[i + 1, j]
+                    and v <= layer[i + 1, j + 1]
+                ):
+                    pass
+                else:
+                    continue
+            if n == cap:
+                cap *= 2
+                ii2 = np.empty(cap, np.int64)
+                jj2 = np.empty(cap, np.int64)
+                ii2[:n] = ii[:n]
+                jj2[:n] = jj[:n]
+                ii = ii2
+                jj = jj2
+            ii[n] = i
+            jj[n] = j
+            n += 1
+    return ii[:n].copy(), jj[:n].copy()
 
 
 @numba.njit(cache=True)

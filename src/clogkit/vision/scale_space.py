@@ -103,8 +103,8 @@ def _octave_extrema(img, local, thr, signs, buffers):
 
     Yields ``(k, sign, ii, jj, (prev, cur, next))`` layer by layer; only three layers are
     held at a time. The extrema of a layer are those over its 3×3 neighbours
-    (:func:`clogkit.vision.kernels.layer_extrema`; border pixels never)."""
-    from clogkit.vision.kernels import layer_extrema
+    (:func:`clogkit.vision.kernels.layer_maxima`; border pixels never)."""
+    from clogkit.vision.kernels import layer_maxima
 
     shape = img.shape
     blurred = buffers.get(3, shape)
@@ -114,11 +114,8 @@ def _octave_extrema(img, local, thr, signs, buffers):
     for k in range(1, len(local) - 1):
         prev, cur, nxt = ring[(k - 1) % 3], ring[k % 3], ring[(k + 1) % 3]
         _layer(img, local[k + 1], blurred, nxt)
-        ii_max, jj_max, ii_min, jj_min = layer_extrema(
-            cur, float(thr[k]), 1.0 in signs, -1.0 in signs
-        )
         for sg in signs:
-            ii, jj = (ii_max, jj_max) if sg > 0 else (ii_min, jj_min)
+            ii, jj = layer_maxima(cur, float(thr[k]), float(sg))
             yield k, sg, ii, jj, (prev, cur, nxt)
 
 
