@@ -4,7 +4,9 @@
 known displacement per frame. Prints frames per second (one core) of both pipelines on
 the same frames and their accuracies: recall, precision, median centre error (in
 diameters), mean-diameter error (clogkit only: trackpy gives no radius) and the fraction
-of correct frame-to-frame links.
+of correct frame-to-frame links. Then the same for the default ``auto`` look (detection
+only, calibrated on the first frame outside the timed loop, issue #13's video target:
+>= 10 frames/s per core at 1 MP).
 
 A second part (issue #13) times single-image detection on a synthetic (clearly labelled)
 21-megapixel photograph, 5616x3744 px, of ~300 polydisperse disks (d 150-250 px, bright on
@@ -127,6 +129,19 @@ def run_clogkit(frames):
     found = pd.concat([det(f, frame=i) for i, f in enumerate(frames)], ignore_index=True)
     tracks = link(found, 0.6 * det.settings.diameter)
     return tracks, time.perf_counter() - t0, det.settings.diameter
+
+
+def run_auto(frames):
+    """The default ``auto`` look on the same frames: calibrated once on the first frame
+    (its whole radius range; outside the timed loop), then each frame searched over the
+    per-video radius range the calibration found."""
+    from clogkit.vision.detect import Detector
+
+    det = Detector(look="auto")
+    det.calibrate(frames[0])
+    t0 = time.perf_counter()
+    found = pd.concat([det(f, frame=i) for i, f in enumerate(frames)], ignore_index=True)
+    return found, time.perf_counter() - t0
 
 
 def run_trackpy(frames, diameter):
@@ -261,11 +276,19 @@ def run_video(n_frames):
     acc_ck["d_error"] = float(2 * sized["r"].mean() / true_d - 1)
     tp_tracks, t_tp = run_trackpy(frames, d_est)
     acc_tp = accuracy(tp_tracks, truth, d)
-    fps_ck, fps_tp = len(frames) / t_ck, len(frames) / t_tp
-    for name, fps, acc in (("clogkit", fps_ck, acc_ck), ("trackpy", fps_tp, acc_tp)):
+    auto, t_auto = run_auto(frames)
+    acc_auto = accuracy(auto, truth, d)
+    acc_auto["d_error"] = float(2 * auto[~auto["edge"]]["r"].mean() / true_d - 1)
+    fps_ck, fps_tp, fps_auto = (len(frames) / t for t in (t_ck, t_tp, t_auto))
+    for name, fps, acc in (
+        ("clogkit", fps_ck, acc_ck),
+        ("trackpy", fps_tp, acc_tp),
+        ("auto", fps_auto, acc_auto),
+    ):
         scores = "  ".join(f"{k}={v:.4f}" for k, v in acc.items())
         print(f"{name:8s}: {fps:6.1f} frames/s  {scores}")
     print(f"speed ratio clogkit/trackpy: {fps_ck / fps_tp:.2f}")
+    print(f"speed ratio auto look/trackpy: {fps_auto / fps_tp:.2f}")
 
 
 if __name__ == "__main__":
