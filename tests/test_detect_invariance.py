@@ -112,6 +112,27 @@ def test_empty_chamber_gives_no_particles():
     assert len(found) == 0
 
 
+def test_empty_hopper_stills_give_few_particles():
+    """Stills of the empty synthetic hopper (``clogkit.artificial.hopper_world``, synthetic:
+    walls, lighting gradient, grain, noise, MJPG): <= 1 detection per megapixel over the
+    set. Measured on 8 stills (droplet and bead looks, d 16-36 px, 3.9 MP): 1 detection,
+    r 110 px, the circle inscribed in the V of the walls of the bead still at d 28 px."""
+    from clogkit.artificial.hopper_world import WorldSpec, empty_hopper_image
+    from clogkit.errors import ParameterError
+
+    n, mp = 0, 0.0
+    for look, px_per_d, seed in (("droplet", 16, 11), ("droplet", 24, 12), ("bead", 16, 15)):
+        img, _ = empty_hopper_image(
+            WorldSpec(look=look, px_per_d=px_per_d, seed=seed, codec="MJPG")
+        )
+        mp += img.shape[0] * img.shape[1] / 1e6
+        try:
+            n += len(locate(img))
+        except ParameterError:
+            pass  # "no particles found"
+    assert n <= mp  # measured 0 in 0.74 MP
+
+
 @pytest.mark.parametrize(
     ("texture", "limit"),
     # brick (0) and grass (1 in 0.26 MP) meet the target (<= 1 per MP, i.e. <= 1 here);
