@@ -139,9 +139,9 @@ def run_auto(frames):
 
     det = Detector(look="auto")
     det.calibrate(frames[0])
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     found = pd.concat([det(f, frame=i) for i, f in enumerate(frames)], ignore_index=True)
-    return found, time.perf_counter() - t0
+    return found, time.perf_counter() - t0, time.process_time() - c0
 
 
 def run_trackpy(frames, diameter):
@@ -215,11 +215,11 @@ def run_large():
         ("clogkit auto", {}),
         ("clogkit auto, d 150-250", {"diameter": (d_lo, d_hi)}),
     ):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         found = locate(img, **kwargs)
-        dt = time.perf_counter() - t0
-        rows.append((name, dt, match_detections(found, truth, img.shape)))
-    t0 = time.perf_counter()
+        dt, cpu = time.perf_counter() - t0, time.process_time() - c0
+        rows.append((name, dt, cpu, match_detections(found, truth, img.shape)))
+    t0, c0 = time.perf_counter(), time.process_time()
     circles = cv2.HoughCircles(
         img,
         cv2.HOUGH_GRADIENT,
@@ -230,7 +230,7 @@ def run_large():
         minRadius=int(d_lo / 2),
         maxRadius=int(d_hi / 2),
     )
-    dt = time.perf_counter() - t0
+    dt, cpu = time.perf_counter() - t0, time.process_time() - c0
     c = np.zeros((0, 3)) if circles is None else circles[0]
     h, w = img.shape
     hough = pd.DataFrame({"x": c[:, 0], "y": c[:, 1], "r": c[:, 2]})
@@ -240,10 +240,18 @@ def run_large():
         | (hough.x + hough.r > w - 1)
         | (hough.y + hough.r > h - 1)
     )
-    rows.append(("cv2.HoughCircles, r 75-125", dt, match_detections(hough, truth, img.shape)))
-    for name, dt, sc in rows:
-        print(f"{name:28s}: {mp / dt:6.2f} MP/s ({dt:.1f} s)  " + summary_line("", sc)[2:])
-    print(f"speed ratio clogkit auto / HoughCircles: {rows[2][1] / rows[0][1]:.2f}")
+    rows.append(("cv2.HoughCircles, r 75-125", dt, cpu, match_detections(hough, truth, img.shape)))
+    # wall-clock and CPU time of this one process (one thread): on a shared machine the
+    # CPU time is the per-core cost
+    for name, dt, cpu, sc in rows:
+        print(
+            f"{name:28s}: {mp / dt:6.2f} MP/s ({dt:.1f} s; CPU {cpu:.1f} s, {mp / cpu:.2f} MP/s)  "
+            + summary_line("", sc)[2:]
+        )
+    print(
+        f"speed ratio clogkit auto / HoughCircles: {rows[2][1] / rows[0][1]:.2f} "
+        f"(CPU time: {rows[2][2] / rows[0][2]:.2f})"
+    )
 
 
 def main():
@@ -276,7 +284,7 @@ def run_video(n_frames):
     acc_ck["d_error"] = float(2 * sized["r"].mean() / true_d - 1)
     tp_tracks, t_tp = run_trackpy(frames, d_est)
     acc_tp = accuracy(tp_tracks, truth, d)
-    auto, t_auto = run_auto(frames)
+    auto, t_auto, cpu_auto = run_auto(frames)
     acc_auto = accuracy(auto, truth, d)
     acc_auto["d_error"] = float(2 * auto[~auto["edge"]]["r"].mean() / true_d - 1)
     fps_ck, fps_tp, fps_auto = (len(frames) / t for t in (t_ck, t_tp, t_auto))
@@ -288,7 +296,10 @@ def run_video(n_frames):
         scores = "  ".join(f"{k}={v:.4f}" for k, v in acc.items())
         print(f"{name:8s}: {fps:6.1f} frames/s  {scores}")
     print(f"speed ratio clogkit/trackpy: {fps_ck / fps_tp:.2f}")
-    print(f"speed ratio auto look/trackpy: {fps_auto / fps_tp:.2f}")
+    print(
+        f"speed ratio auto look/trackpy: {fps_auto / fps_tp:.2f} "
+        f"(auto look CPU time: {len(frames) / cpu_auto:.1f} frames per CPU-s)"
+    )
 
 
 if __name__ == "__main__":
