@@ -116,3 +116,34 @@ def test_greedy_no_clash_keeps_the_first_of_each_clash():
     np.testing.assert_array_equal(
         greedy_no_clash(np.array([1, 0, 2]), owner, other, 3), [False, True, False]
     )
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_median_nonnegative_is_numpy_median(seed):
+    from clogkit.vision.kernels import median_nonnegative
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 5000))
+    a = np.abs(rng.normal(size=n) * 10.0 ** rng.uniform(-6, 3)).astype(np.float32)
+    if seed % 2:
+        a = np.round(a, 1).astype(np.float32)  # ties
+        a[: n // 3] = 0.0
+    ref = np.median(a)
+    assert np.float32(median_nonnegative(a)) == ref
+    a[n // 2] = np.nan
+    assert np.isnan(median_nonnegative(a))
+
+
+def test_noise_level_is_immerkaer_median():
+    """noise_level (radix-select median) equals the Immerkær estimate with np.median,
+    on a frame small enough for every response and one subsampled (> 4 M responses)."""
+    from clogkit.vision.scale_space import noise_level
+
+    k = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
+    rng = np.random.default_rng(1)
+    for shape in ((300, 411), (2100, 2050)):
+        img = rng.normal(0.5, 0.05, shape).astype(np.float32)
+        core = np.abs(cv2.filter2D(img, cv2.CV_32F, k)[1:-1, 1:-1])
+        if core.size > 4_000_000:
+            core = core[::2, ::2]
+        assert noise_level(img) == float(np.median(core) / (0.6745 * 6.0))

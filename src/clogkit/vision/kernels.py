@@ -634,3 +634,55 @@ def greedy_no_clash(order, owner, other, n):
                 break
         keep[i] = not clash
     return keep
+
+
+@numba.njit(cache=True)
+def _select_bits(bits, k):
+    """The k-th smallest (0-based) of ``bits`` (uint32), by a radix select: a histogram of
+    the high 16 bits finds the bucket that holds it, one of the low 16 bits within that
+    bucket the value."""
+    hist = np.zeros(65536, np.int64)
+    for q in range(bits.shape[0]):
+        hist[bits[q] >> 16] += 1
+    acc = 0
+    hi = 0
+    for b in range(65536):
+        if acc + hist[b] > k:
+            hi = b
+            break
+        acc += hist[b]
+    rest = k - acc
+    hist[:] = 0
+    for q in range(bits.shape[0]):
+        v = bits[q]
+        if (v >> 16) == hi:
+            hist[v & 0xFFFF] += 1
+    acc = 0
+    for b in range(65536):
+        if acc + hist[b] > rest:
+            return np.uint32((hi << 16) | b)
+        acc += hist[b]
+    return np.uint32(0)  # not reached for 0 <= k < len(bits)
+
+
+@numba.njit(cache=True)
+def median_nonnegative(values):
+    """``np.median`` of a 1-D float32 array of values >= 0 (nan if any is nan): for such
+    floats the order of their bit patterns is their numeric order, so the two central
+    values are found by a radix select in a few passes instead of a partition. The
+    float32 mean of the two central values for an even count, as NumPy computes it."""
+    n = values.shape[0]
+    if n == 0:
+        return np.float32(np.nan)
+    for q in range(n):
+        if math.isnan(values[q]):
+            return np.float32(np.nan)
+    bits = values.view(np.uint32)
+    h = n // 2
+    b = _select_bits(bits, h)
+    vb = np.array([b]).view(np.float32)[0]
+    if n % 2 == 1:
+        return vb
+    a = _select_bits(bits, h - 1)
+    va = np.array([a]).view(np.float32)[0]
+    return (va + vb) / np.float32(2.0)

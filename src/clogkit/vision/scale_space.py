@@ -45,6 +45,8 @@ def noise_level(channel: np.ndarray) -> float:
     """
     import cv2
 
+    from clogkit.vision.kernels import median_nonnegative
+
     k = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
     resp = cv2.filter2D(np.ascontiguousarray(channel, np.float32), cv2.CV_32F, k)
     core = np.abs(resp[1:-1, 1:-1])
@@ -52,7 +54,11 @@ def noise_level(channel: np.ndarray) -> float:
     # responses, still millions) estimates the same quantile to well under 0.1 %
     if core.size > 4_000_000:
         core = core[::2, ::2]
-    return float(np.median(core) / (0.6745 * 6.0)) if core.size else 0.0
+    if not core.size:
+        return 0.0
+    # np.median's float32 value, by a radix select (kernels.median_nonnegative)
+    med = np.float32(median_nonnegative(np.ascontiguousarray(core).ravel()))
+    return float(med / (0.6745 * 6.0))
 
 
 def local_noise(channel: np.ndarray, x, y, r) -> np.ndarray:
