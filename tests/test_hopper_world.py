@@ -343,3 +343,81 @@ def test_real_disc_video_is_tracked_and_has_no_hopper(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "no hopper in view" in err and "discs.mp4" in err
     assert not (tmp_path / "o" / "trials.csv").exists()
+
+
+# ---------------------------------------------------------------------------------------
+# particles are looked for in the chamber only (the chamber mask of the fitted geometry)
+# ---------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def bead_plate_video(tmp_path_factory):
+    """validate's bead_bevelled8_H264_up_w1.6_s16, shortened (FFV1, 10 frames): beads on
+    textured 8 px plates whose box walls (side walls, lid) are in view."""
+    run = simulate_trial(1.6, n=70, g=0.1, angle_deg=34.0, seed=16)
+    spec = WorldSpec(
+        look="bead",
+        flow="up",
+        wall=WallStyle(thickness=8.0, end="bevelled", level=0.6, shadow=0.2),
+        frames_moving=6,
+        frames_still=4,
+        seed=16,
+    )
+    return render_trial(run, spec, tmp_path_factory.mktemp("beads") / "beads.avi")
+
+
+def test_chamber_mask_keeps_every_particle_and_no_plate(bead_plate_video):
+    from clogkit.vision.hopper_fit import chamber_mask, fit_box_walls, static_image
+
+    frames = [np.asarray(f) for f in bead_plate_video.frames]
+    static = np.clip(static_image(frames), 0, 255).astype(np.uint8)
+    fit = fit_hopper(static)
+    box = fit_box_walls(static, fit)
+    assert len(box) == 3  # both side walls and the lid
+    mask = chamber_mask(static.shape, fit, box=box)
+    p = bead_plate_video.particles
+    ij = np.rint(p[["y", "x"]].to_numpy()).astype(int)
+    assert mask[ij[:, 0], ij[:, 1]].all()
+    # of the plates (pixels darker than 80 % of the open view, 8 px thick), only the
+    # pixel or two along the inner faces (the margin and the face's blur)
+    grey = np.asarray(bead_plate_video.empty_frame, dtype=float).mean(axis=2)
+    plate = grey < 0.8 * np.median(grey)
+    assert (mask & plate).sum() < 0.2 * plate.sum()
+    # without the box walls the side walls and lid stay in
+    assert (chamber_mask(static.shape, fit) & plate).sum() > 0.5 * plate.sum()
+
+
+def test_bead_look_on_textured_plates_needs_the_chamber_mask(bead_plate_video):
+    """Calibrated and run in the chamber region, the bead look sizes the first frame's
+    beads (d within 5 %: -4 % on this one frame of an overlapping pile, the look's own
+    limit, as is its recall ~0.9 here) and finds nothing but beads (every detection
+    within d/2 of a true centre);
+    calibrated on the whole frame it sizes the 8 px box walls (d ~ 9 px for 16) and
+    counts them."""
+    from scipy.spatial import cKDTree
+
+    from clogkit.vision.analyze import AnalyzeOptions, _chamber_region, _detect_one, _in_region
+    from clogkit.vision.detect import Detector
+    from clogkit.vision.hopper_fit import static_image
+
+    frames = [np.asarray(f) for f in bead_plate_video.frames]
+    static = np.clip(static_image(frames), 0, 255).astype(np.uint8)
+    region = _chamber_region(static, fit_hopper(static), None)
+    assert region.walls == 3
+    truth = bead_plate_video.particles
+    truth = truth[truth["frame"] == 0]
+    d_true = bead_plate_video.truth["trial"]["d"]
+    options = AnalyzeOptions()
+    results = {}
+    for name, reg in (("chamber", region), ("whole frame", None)):
+        det = Detector(look="bead")
+        det.calibrate(_in_region(frames[0], reg))
+        found = _detect_one(det, frames[0], 0, options, reg)
+        dist, _ = cKDTree(truth[["x", "y"]].to_numpy()).query(found[["x", "y"]].to_numpy())
+        d = 2.0 * float(found.loc[~found["edge"], "r"].mean())
+        results[name] = (len(found), d, float((dist < 0.5 * d_true).mean()))
+    n, d, precision = results["chamber"]
+    assert abs(d / d_true - 1) <= 0.05
+    assert precision == 1.0
+    assert n >= 0.85 * len(truth)
+    n, d, precision = results["whole frame"]
+    assert abs(d / d_true - 1) > 0.2
+    assert precision < 0.8

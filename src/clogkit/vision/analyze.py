@@ -102,6 +102,7 @@ class VideoAnalysis:
     n_frames: int
     d_px: float
     d_std_px: float
+    chamber: dict = field(default_factory=dict)
 
 
 def parse_scale(scale: str | None) -> tuple[float, str]:
@@ -184,7 +185,9 @@ def _colour_detector(frame, diameter):
     return bead
 
 
-def _calibrated_detector(frames, options: AnalyzeOptions, path, *, look: str = "ring"):
+def _calibrated_detector(
+    frames, options: AnalyzeOptions, path, *, look: str = "ring", region=None
+):
     from clogkit.vision.detect import Detector
 
     n = len(frames)
@@ -192,7 +195,7 @@ def _calibrated_detector(frames, options: AnalyzeOptions, path, *, look: str = "
     last_error = None
     for i in tries:
         try:
-            frame = np.asarray(frames[i])
+            frame = _in_region(frames[i], region)
             if options.roi is not None:  # calibrate on what will be analysed
                 x0, y0, x1, y1 = options.roi
                 frame = frame[y0:y1, x0:x1]
@@ -206,7 +209,114 @@ def _calibrated_detector(frames, options: AnalyzeOptions, path, *, look: str = "
     raise InputError(path, f"no particles found ({last_error})")
 
 
-def _refit_on_clear_frames(frames, detections, fit, detector, options, dtype):
+@dataclass(frozen=True)
+class ChamberRegion:
+    """Where particles are looked for: the chamber of a hopper geometry.
+
+    Attributes
+    ----------
+    mask : ndarray of bool
+        ``(H, W)``: :func:`~clogkit.vision.hopper_fit.chamber_mask` of the geometry (box
+        walls included), and the user's ``--mask`` where given.
+    fill : ndarray
+        The frames' shape: what every pixel outside ``mask`` is set to before
+        calibration and detection (the wall material's level, see
+        :func:`_chamber_region`), so wall texture holds no edge.
+    walls : int
+        Walls beyond the two funnel walls that bound it (box side walls, lid).
+    fit : HopperFit, optional
+        The geometry it was made from.
+    """
+
+    mask: np.ndarray
+    fill: np.ndarray
+    walls: int = 0
+    fit: object = None
+
+
+def _in_region(frame, region: ChamberRegion | None) -> np.ndarray:
+    """``frame`` with every pixel outside the region set to the region's fill."""
+    img = np.asarray(frame)
+    if region is None:
+        return img
+    out = img.copy()
+    out[~region.mask] = region.fill[~region.mask]
+    return out
+
+
+def _chamber_region(static, fit, user_mask) -> ChamberRegion:
+    """The chamber region of ``fit`` in the static image ``static`` (see ChamberRegion).
+
+    Outside it, every pixel is set to the wall material's level: the median of
+    ``static`` in a band 1–4 px into the material behind the walls' inner faces. The
+    walls then look like plain blocks whose one edge is their inner face, where the
+    video has it too; their texture, their outer faces and the view beyond them (a plate
+    thinner than a particle passes for a row of particles) are gone.
+    """
+    from clogkit.vision.hopper_fit import chamber_mask, fit_box_walls
+
+    img = np.asarray(static)
+    shape = img.shape
+    box = fit_box_walls(img, fit)
+    kept = chamber_mask(shape, fit, box=box)
+    band = chamber_mask(shape, fit, box=box, margin=4.0) & ~chamber_mask(
+        shape, fit, box=box, margin=-1.0
+    )
+    mask = kept if user_mask is None else kept & user_mask
+    if not mask.any():
+        mask = np.ones(shape[:2], dtype=bool) if user_mask is None else user_mask
+    level = np.median(img[band if band.sum() >= 16 else mask], axis=0)
+    if np.issubdtype(img.dtype, np.integer):
+        level = np.clip(np.rint(level), 0, np.iinfo(img.dtype).max)
+    fill = np.broadcast_to(np.asarray(level, dtype=img.dtype), shape)
+    return ChamberRegion(mask=mask, fill=fill, walls=len(box), fit=fit)
+
+
+def _detect_one(detector, frame, index, options, region, mask=None):
+    """Detections of one frame in the region (and ``options.roi``; ``mask`` without one)."""
+    from clogkit.vision.detect import detect_in_region
+
+    region_mask = mask if region is None else region.mask
+    return detect_in_region(
+        detector, _in_region(frame, region), index, roi=options.roi, mask=region_mask
+    )
+
+
+def _static_detections(detector, static, options, region):
+    """Particles resting in a static image, to be masked out of the hopper fit.
+
+    Only circles centred on the chamber side of both wall lines (extended past the
+    tips) are particles: one centred in a plate's end beside a tip is the plate, and
+    masking it would hide the very pixels the tip is fitted to.
+    """
+    from clogkit.vision.hopper_fit import wall_side_distances
+
+    try:
+        found = _detect_one(detector, static, -1, options, region)
+    except ClogkitError:
+        return None
+    if region is None or region.fit is None or len(found) == 0:
+        return found
+    d_left, d_right, _ = wall_side_distances(found[["x", "y"]].to_numpy(), region.fit)
+    return found[(d_left > 0) & (d_right > 0)].reset_index(drop=True)
+
+
+def _detect_all(frames, detector, options, mask, region, *, progress=False, path="<frames>"):
+    from tqdm import tqdm
+
+    name = Path(str(path)).name
+    parts = [
+        _detect_one(detector, frames[i], i, options, region, mask)
+        for i in tqdm(range(len(frames)), disable=not progress, desc=name, leave=False)
+    ]
+    return pd.concat(parts, ignore_index=True)
+
+
+def _static_u8(static, dtype):
+    return np.clip(static, 0, 255).astype(np.uint8) if dtype == np.uint8 else static
+
+
+def _refit_on_clear_frames(frames, detections, fit, detector, options, dtype, region=None):
     """The hopper refitted on the frames whose exit corners no particle is near.
 
     A pile resting on the exit covers its corners in most frames, and particles the
@@ -223,11 +333,8 @@ def _refit_on_clear_frames(frames, detections, fit, detector, options, dtype):
     if len(clear) == 0 or len(clear) == len(frames):
         return fit
     static = masked_static_image(frames, detections, indices=clear)
-    static_u8 = np.clip(static, 0, 255).astype(np.uint8) if dtype == np.uint8 else static
-    try:
-        static_dets = detector(static_u8, frame=-1)
-    except ClogkitError:
-        static_dets = None
+    static_u8 = _static_u8(static, dtype)
+    static_dets = _static_detections(detector, static_u8, options, region)
     try:
         refit = fit_hopper(static_u8, detections=static_dets, flow=options.flow)
     except FitError:
@@ -245,6 +352,26 @@ def _refit_on_clear_frames(frames, detections, fit, detector, options, dtype):
         and abs(refit.exit_width - fit.exit_width) < d
     )
     return refit if same else fit
+
+
+def _fitted_hopper(frames, detections, detector, options, dtype, region, path):
+    """The hopper fitted to the background with every frame's particles masked out."""
+    from clogkit.vision.hopper_fit import fit_hopper, masked_static_image
+
+    n = len(frames)
+    if n > 1:
+        static_u8 = _static_u8(masked_static_image(frames, detections), dtype)
+        static_dets = _static_detections(detector, static_u8, options, region)
+    else:
+        static_u8, static_dets = np.asarray(frames[0]), detections
+    try:
+        fit = fit_hopper(static_u8, detections=static_dets, flow=options.flow)
+    except FitError as exc:
+        reason = str(exc) if "no hopper" in str(exc) else f"no hopper in view ({exc})"
+        raise InputError(path, reason) from None
+    if n > 1:
+        fit = _refit_on_clear_frames(frames, detections, fit, detector, options, dtype, region)
+    return fit, static_u8
 
 
 def analyze_frames(
@@ -272,10 +399,8 @@ def analyze_frames(
     InputError
         No particles found, or no hopper in view.
     """
-    from tqdm import tqdm
-
-    from clogkit.vision.detect import size_summary
-    from clogkit.vision.hopper_fit import chamber_flags, fit_hopper, masked_static_image
+    from clogkit.vision.detect import read_mask, size_summary
+    from clogkit.vision.hopper_fit import CHAMBER_MARGIN, chamber_flags, fit_hopper, static_image
     from clogkit.vision.track import link, velocities
     from clogkit.vision.trial import analyse_trials, hopper_counts
 
@@ -289,39 +414,67 @@ def analyze_frames(
     # renderer's videos: recall 0.95 and d within 1 % where the ring look found nothing);
     # colour videos: bead or ring look, chosen from the data (_colour_detector)
     look = "core" if material == "emulsion" else "colour"
-    detector = _calibrated_detector(frames, options, path, look=look)
-    from clogkit.vision.detect import detect_in_region, read_mask
-
-    mask = read_mask(options.mask) if options.mask is not None else None
-    parts = []
-    for i in tqdm(range(n), disable=not progress, desc=Path(str(path)).name, leave=False):
-        frame_i = np.asarray(frames[i])
-        parts.append(detect_in_region(detector, frame_i, i, roi=options.roi, mask=mask))
-    detections = pd.concat(parts, ignore_index=True)
-    if len(detections) == 0:
-        raise InputError(path, "no particles found in any frame")
-    # the hopper from the static parts of the video
-    if n > 1:
-        static = masked_static_image(frames, detections)
-        static_u8 = np.clip(static, 0, 255).astype(np.uint8) if first.dtype == np.uint8 else static
-        try:
-            static_dets = detector(static_u8, frame=-1)
-        except ClogkitError:
-            static_dets = None
-    else:
-        static_u8, static_dets = first, detections
+    user_mask = read_mask(options.mask) if options.mask is not None else None
+    # particles are only in the chamber: a first geometry (the hopper file's, or a fit to
+    # the plain median of the frames, before any detection) gives the chamber region,
+    # and the detector is calibrated and run there only (wall material and the view
+    # outside the hopper are set to the chamber's background)
+    plain = static_image(frames) if n > 1 else np.asarray(first, dtype=np.float32)
+    plain_u8 = _static_u8(plain, first.dtype)
+    file_fit = None
     if options.hopper_file is not None:
         from clogkit.config import read_hopper_file
 
-        fit = read_hopper_file(options.hopper_file, frame_size=(first.shape[1], first.shape[0]))
-    else:
+        file_fit = read_hopper_file(
+            options.hopper_file, frame_size=(first.shape[1], first.shape[0])
+        )
+    first_fit = file_fit
+    if first_fit is None:
         try:
-            fit = fit_hopper(static_u8, detections=static_dets, flow=options.flow)
-        except FitError as exc:
-            reason = str(exc) if "no hopper" in str(exc) else f"no hopper in view ({exc})"
-            raise InputError(path, reason) from None
-        if n > 1:
-            fit = _refit_on_clear_frames(frames, detections, fit, detector, options, first.dtype)
+            first_fit = fit_hopper(plain_u8, flow=options.flow)
+        except FitError:
+            first_fit = None
+    region = None if first_fit is None else _chamber_region(plain_u8, first_fit, user_mask)
+    detector = _calibrated_detector(frames, options, path, look=look, region=region)
+    detections = _detect_all(
+        frames, detector, options, user_mask, region, progress=progress, path=path
+    )
+    if len(detections) == 0:
+        raise InputError(path, "no particles found in any frame")
+    passes = 1
+    if file_fit is not None:
+        fit = file_fit
+    else:
+        fit, static = _fitted_hopper(
+            frames, detections, detector, options, first.dtype, region, path
+        )
+        # the region of the final geometry (box walls found on the particle-free
+        # background); where it takes in chamber the first region left out (its fit
+        # failed, or was off), calibrate and detect once more in it
+        final = _chamber_region(static, fit, user_mask)
+        missed = final.mask & ~(region.mask if region is not None else False)
+        if region is None or missed.sum() > 0.01 * final.mask.sum():
+            detector = _calibrated_detector(frames, options, path, look=look, region=final)
+            detections = _detect_all(
+                frames, detector, options, user_mask, final, progress=progress, path=path
+            )
+            passes = 2
+        region = final
+        if len(detections) == 0:
+            raise InputError(path, "no particles found in any frame")
+    chamber = {
+        "mask": "hopper chamber" + (" and --mask" if user_mask is not None else ""),
+        "box_walls": int(region.walls),
+        "margin_px": float(CHAMBER_MARGIN),
+        "detection_passes": passes,
+    }
+    # detections whose centre is outside the chamber region (wall material, box walls)
+    ij = np.clip(
+        np.rint(detections[["y", "x"]].to_numpy()).astype(int),
+        0,
+        [region.mask.shape[0] - 1, region.mask.shape[1] - 1],
+    )
+    detections = detections[region.mask[ij[:, 0], ij[:, 1]]].reset_index(drop=True)
     in_material, wall, in_hopper = chamber_flags(detections, fit)
     detections = detections[~in_material].reset_index(drop=True)
     detections["wall"] = wall[~in_material]
@@ -373,6 +526,7 @@ def analyze_frames(
         n_frames=n,
         d_px=d_px,
         d_std_px=d_std_px,
+        chamber=chamber,
     )
 
 
@@ -620,6 +774,7 @@ def analyze_source(item: tuple) -> list[dict]:
             "options": options.to_dict(),
             "detector": result.settings.to_dict(),
             "hopper": result.fit.to_dict(),
+            "chamber": result.chamber,
         }
         write_trial_outputs(result, frame_list, Path(out_dir) / prefix, rows, parameters=params)
     return rows

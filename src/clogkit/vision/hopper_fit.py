@@ -1451,3 +1451,227 @@ def chamber_flags(detections: pd.DataFrame, fit: HopperFit, *, tolerance: float 
     signed = hop.signed_distances(pts)[:, :2]
     wall = upstream & inside & (signed.min(axis=1) < r - tolerance - 0.02 * r)
     return in_material, wall, upstream & inside
+
+
+#: Width of wall material kept in :func:`chamber_mask` beyond each wall's fitted inner
+#: edge, px: particles never cross the inner face, so this covers only the face's blur
+#: and the fitted line's error (well under a pixel along a refined wall; a first fit on
+#: a plain median can be off by a little more, which cuts a particle's rim by as much).
+CHAMBER_MARGIN = 1.0
+#: Largest tilt of a box wall (vertical side wall, lid) from the image axes, degrees.
+BOX_MAX_TILT = 6.0
+#: Fraction of a candidate box edge's length, or of a wall's stretch before a corner,
+#: that must be edge pixels (and at most this much the other way for "no edge").
+BOX_SUPPORT = 0.6
+
+
+def _edge_support(edges: np.ndarray, p0, p1) -> float:
+    """Fraction of the points (1 px apart) from ``p0`` to ``p1`` on an edge pixel (those
+    outside the image not counted); ``edges`` dilated by a pixel."""
+    p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
+    length = float(np.hypot(*(p1 - p0)))
+    if not np.isfinite(length) or length < 4.0:
+        return 0.0
+    t = np.linspace(0.0, 1.0, int(length) + 1)
+    pts = p0[None, :] + t[:, None] * (p1 - p0)[None, :]
+    ij = np.rint(pts).astype(int)
+    h, w = edges.shape
+    inside = (ij[:, 0] >= 0) & (ij[:, 0] < w) & (ij[:, 1] >= 0) & (ij[:, 1] < h)
+    if inside.sum() < 4:
+        return 0.0
+    return float(edges[ij[inside, 1], ij[inside, 0]].mean())
+
+
+def _image_span(line: WallLine, shape):
+    lo, hi = _clip_extent(line, shape)
+    return line.point(lo), line.point(hi)
+
+
+def fit_box_walls(
+    image: np.ndarray, fit: HopperFit, *, detections: pd.DataFrame | None = None
+) -> tuple:
+    """The chamber's other walls in view: vertical side walls above the funnel, a lid.
+
+    A quasi-2D hopper's funnel walls often end in a box (vertical side walls, a lid at
+    the far end) whose walls are of the same material; particles cannot be there
+    either. Candidates are straight edges within :data:`BOX_MAX_TILT` of the image's
+    vertical and horizontal (a Hough transform of the Canny edges of ``image``, the
+    detected particles masked). A vertical line is a side wall when it meets its
+    funnel wall's line upstream of the exit at a *corner*: the funnel wall's edge is
+    present over the stretch below the meeting point and absent beyond it, and the
+    vertical edge is present from there on upstream (each by
+    :data:`BOX_SUPPORT`); of several (the faces of one plate) the one nearest the axis
+    is the inner face. A horizontal line upstream of the funnel is the lid when its edge
+    spans the chamber between the side limits at its height; the one nearest the exit is
+    its inner face.
+
+    Returns
+    -------
+    tuple of (WallLine, (float, float))
+        Each found wall's inner edge and its unit normal pointing into the chamber
+        (image coordinates); empty when the chamber has no other wall in view.
+    """
+    import cv2
+    from skimage.transform import hough_line, hough_line_peaks
+
+    img = _grey(image)
+    shape = img.shape
+    u8 = np.clip(cv2.GaussianBlur(img, (0, 0), 1.0) * 255, 0, 255).astype(np.uint8)
+    edges = cv2.Canny(u8, 20, 50, L2gradient=True) > 0
+    if detections is not None and len(detections):
+        edges &= ~particle_mask(shape, detections, pad=2.0)
+    support_img = cv2.dilate(edges.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    tilt = BOX_MAX_TILT
+    thetas = np.deg2rad(
+        np.concatenate(
+            [
+                np.arange(-tilt, tilt + 0.01, 0.25),  # vertical lines (normal along x)
+                np.arange(90.0 - tilt, 90.0, 0.25),  # horizontal lines
+                np.arange(-90.0, -90.0 + tilt + 0.01, 0.25),
+            ]
+        )
+    )
+    hspace, angles, dists = hough_line(edges, theta=thetas)
+    _, ang, dist = hough_line_peaks(
+        hspace, angles, dists, num_peaks=30, min_distance=2, min_angle=1, threshold=20
+    )
+    vertical, horizontal = [], []
+    for theta, rho in zip(ang, dist):
+        ln = WallLine(
+            rho * math.cos(theta), rho * math.sin(theta), -math.sin(theta), math.cos(theta)
+        )
+        (vertical if abs(theta) <= math.radians(tilt + 0.01) else horizontal).append(ln)
+    frame = fit.pixel_frame
+    exit_c = np.asarray(frame.origin_px, float)
+    walls = []
+    corners = []
+    for wall, tip, side in (
+        (fit.left_wall, fit.left_corner, -1.0),
+        (fit.right_wall, fit.right_corner, 1.0),
+    ):
+        tip = np.asarray(tip, float)
+        best = None
+        for ln in vertical:
+            try:
+                c = wall.intersect(ln)
+            except np.linalg.LinAlgError:
+                continue
+            hc = frame.from_pixels(c[None, :])[0]
+            if not (hc[1] > 0 and side * hc[0] > 0):
+                continue
+            if not (0 <= c[0] < shape[1] and 0 <= c[1] < shape[0]):
+                continue
+            # directions away from the corner: down the funnel wall, up the box wall
+            u_wall = tip - c
+            u_wall /= max(np.hypot(*u_wall), 1e-9)
+            u_box = np.array([ln.ux, ln.uy])
+            if np.dot(frame.from_pixels((c + u_box)[None, :])[0] - hc, [0, 1]) < 0:
+                u_box = -u_box
+            span = min(40.0, 0.5 * float(np.hypot(*(tip - c))))
+            if span < 8.0:
+                continue
+            far = _image_span(ln, shape)
+            far = max(far, key=lambda p: np.dot(p - c, u_box))
+            up = float(np.dot(far - c, u_box))
+            if up < 16.0:
+                continue
+            ok = (
+                _edge_support(support_img, c + 3 * u_wall, c + span * u_wall) >= BOX_SUPPORT
+                and _edge_support(support_img, c - 3 * u_wall, c - span * u_wall)
+                < 1.0 - BOX_SUPPORT
+                and _edge_support(support_img, c + 3 * u_box, c + up * u_box) >= BOX_SUPPORT
+            )
+            if ok and (best is None or side * hc[0] < side * best[1][0]):
+                best = (ln, hc, c)
+        if best is not None:
+            ln, hc, c = best
+            n = np.array([-ln.uy, ln.ux])
+            if np.dot(exit_c - c, n) < 0:
+                n = -n
+            walls.append((ln, (float(n[0]), float(n[1]))))
+            corners.append(hc)
+    # the lid: upstream of the funnel (and box corners), spanning the chamber
+    lid = None
+    for ln in horizontal:
+        try:
+            pl, pr = fit.left_wall.intersect(ln), fit.right_wall.intersect(ln)
+        except np.linalg.LinAlgError:
+            continue
+        hl, hr = frame.from_pixels(np.array([pl, pr]))
+        if not (hl[1] > 0 and hr[1] > 0):
+            continue
+        for (side_ln, _), hc in zip(walls, corners):
+            if hc[1] < min(hl[1], hr[1]):
+                p = side_ln.intersect(ln)
+                if frame.from_pixels(p[None, :])[0][0] < 0:
+                    pl = p
+                else:
+                    pr = p
+        hl, hr = frame.from_pixels(np.array([pl, pr]))
+        if min(hl[1], hr[1]) < max(float(np.max([c[1] for c in corners])) if corners else 0, 0):
+            continue
+        if _edge_support(support_img, pl, pr) >= BOX_SUPPORT and (lid is None or hl[1] < lid[1]):
+            lid = (ln, hl[1], 0.5 * (pl + pr))
+    if lid is not None:
+        ln, _, mid = lid
+        n = np.array([-ln.uy, ln.ux])
+        if np.dot(exit_c - mid, n) < 0:
+            n = -n
+        walls.append((ln, (float(n[0]), float(n[1]))))
+    return tuple(walls)
+
+
+def wall_side_distances(points_px, fit: HopperFit) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Distances of image points to the two wall lines (extended past the tips) and the
+    exit line, px; positive on the chamber side of each wall, and upstream of the exit.
+
+    Returns
+    -------
+    d_left, d_right, upstream : ndarray
+    """
+    pts = fit.pixel_frame.from_pixels(np.asarray(points_px, dtype=float))
+    hop = fit.hopper
+    (xl, y0), (xr, _) = hop.exit_corners
+    a_l, a_r = math.radians(hop.left_angle_deg), math.radians(hop.right_angle_deg)
+    x, y = pts[:, 0], pts[:, 1] - y0
+    scale = fit.pixel_frame.px_per_unit
+    d_left = ((x - xl) * math.sin(a_l) + y * math.cos(a_l)) * scale
+    d_right = ((xr - x) * math.sin(a_r) + y * math.cos(a_r)) * scale
+    return d_left, d_right, y * scale
+
+
+def chamber_mask(
+    shape, fit: HopperFit, *, box: tuple = (), margin: float = CHAMBER_MARGIN
+) -> np.ndarray:
+    """Pixels where particles can be: between the walls' inner edges, and past the exit.
+
+    Upstream of the exit line a pixel is kept when it lies on the chamber side of both
+    wall lines and of the box walls in ``box`` (:func:`fit_box_walls`), or within
+    ``margin`` px of them on the material side; downstream of it every pixel is kept:
+    particles leave there. What is masked is wall material and the view outside the
+    hopper.
+
+    Parameters
+    ----------
+    shape : tuple
+        ``(H, W)`` (or ``(H, W, C)``) of the frames.
+    fit : HopperFit
+    box : tuple of (WallLine, (float, float))
+        Further walls (inner edge, chamber normal), image coordinates.
+    margin : float
+        px.
+
+    Returns
+    -------
+    ndarray of bool, ``(H, W)``
+    """
+    h, w = shape[:2]
+    yy, xx = np.mgrid[0:h, 0:w]
+    pix = np.column_stack([xx.ravel(), yy.ravel()]).astype(float)
+    d_left, d_right, y = wall_side_distances(pix, fit)
+    m = float(margin)
+    inside = (d_left > -m) & (d_right > -m)
+    for ln, n in box:
+        inside &= (pix[:, 0] - ln.x0) * n[0] + (pix[:, 1] - ln.y0) * n[1] > -m
+    keep = (y <= 0.0) | inside
+    return keep.reshape(h, w)
