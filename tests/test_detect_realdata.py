@@ -55,17 +55,18 @@ def _scores(folder, image, truth="truth.csv"):
 
 @pytest.mark.parametrize("frame", [0, 1, 2])
 def test_brightfield_colloids_five_and_nothing_else(frame):
-    """Issue target met: the 5 colloids and nothing else in each frame. Centres 0.035-0.051
+    """Issue target met: the 5 colloids and nothing else in each frame. Centres 0.038-0.054
     d (target 0.05 met on two frames of three: the truth is trackpy's ring fit, our centre
-    the bright core's). Size: the edge is the bright core's, 17 % inside the stated 2.12 um
-    (truth r from the stated diameter): reached, not the target."""
+    the bright core's; 0.035-0.051 with two refinement passes instead of three). Size:
+    the edge is the bright core's, 17 % inside the stated 2.12 um (truth r from the
+    stated diameter): reached, not the target."""
     s, found, _, _ = _scores(
         "trackpy_brightfield", f"bf_000{frame}.png", f"bf_000{frame}_truth.csv"
     )
     assert s["recall"] == 1.0
     assert s["precision"] == 1.0
     assert len(found) == 5
-    assert s["centre_error"] <= 0.052  # reached (target 0.05 on two frames of three)
+    assert s["centre_error"] <= 0.055  # reached (target 0.05 on two frames of three)
     # reached, not the target (2 %): the core edge, not the physical diameter
     assert -0.20 <= s["d_error"] <= -0.10
 
@@ -83,22 +84,24 @@ def test_pegs2_bidisperse_photoelastic():
 
 
 def test_hydrogel_beads_monolayer():
-    """Reached, not the target: recall 0.877, precision 0.996, centre 0.032 d (0.60, 0.988
-    and 0.047 with the steepest-point edge). The beads are blurred translucent lenses whose
-    intensity ramps from core to boundary over ~10 px; each ray's edge is the centroid of
-    its drop, which a ramp does not make wander (the steepest point does)."""
+    """Reached, not the target: recall 0.958, precision 0.996, centre 0.037 d (0.877, 0.996
+    and 0.032 with two refinement passes; 0.60, 0.988 and 0.047 with the steepest-point
+    edge). The beads are blurred translucent lenses whose intensity ramps from core to
+    boundary over ~10 px; each ray's edge is the centroid of its drop, which a ramp does
+    not make wander (the steepest point does), and a third pass lets the circles the
+    first narrow span cut short reach the drop."""
     s, *_ = _scores("hydrogel_beads_monolayer", "hydrogel_frame000_crop.png")
-    assert s["recall"] >= 0.87
+    assert s["recall"] >= 0.95
     assert s["precision"] >= 0.99
-    assert s["centre_error"] <= 0.035
+    assert s["centre_error"] <= 0.04
 
 
 def test_granular_discs_box():
-    """Reached, not the target: recall 0.58, precision 0.39, centre 0.082 d. The discs
+    """Reached, not the target: recall 0.64, precision 0.39, centre 0.082 d. The discs
     are transparent with a thin bright rim and glare streaks; the edge found is often
-    the rim's inner edge (d -42 %) and highlights pass as small particles. (Only 15 of
+    the rim's inner edge (d -41 %) and highlights pass as small particles. (Only 17 of
     the 72 discs are found within 20 % of their own size; the other matches are
     highlights within the 0.25 d gate of a disc's centre.)"""
     s, *_ = _scores("granular_discs_box", "discs_frame020.png")
-    assert s["recall"] >= 0.57
+    assert s["recall"] >= 0.63
     assert s["precision"] >= 0.38

@@ -29,6 +29,15 @@ RAY_SIGMAS = 4.0
 #: Least half-width of the last pass's search along each ray, level px.
 SPAN_PX = 2.0
 
+#: Refinement passes: one over the candidate's wide span, then narrow ones (0.8-1.25 r)
+#: from the previous pass's circle. A blurred or lens-like particle's drop runs past the
+#: end of the first narrow span when the wide pass sized it small, so its rays there
+#: miss the edge or find it cut off; after two passes 16 % of the hydrogel photograph's
+#: circles still moved by more than half a level pixel, and a third pass from the
+#: second's circle took its recall from 0.877 to 0.958 (a fourth let a large faint
+#: circle settle on a bright-field frame's background).
+PASSES = 3
+
 #: Radius (level px) above which a circle is refined on the next pyramid level.
 LEVEL_RADIUS = 32.0
 
@@ -67,24 +76,26 @@ class Pyramid:
         self._smooth = {}
         img = np.ascontiguousarray(channel, np.float32)
         f = 1
+        img_map = None  # the halving's noise map is the next level's: computed once
         while True:
             self.raw.append(img)
             half = cv2.resize(
                 img, (img.shape[1] // 2, img.shape[0] // 2), interpolation=cv2.INTER_AREA
             )
-            noise = np.maximum(_noise_map(img), quantum / math.sqrt(12.0) / f)
+            if img_map is None:
+                img_map = _noise_map(img)
+            noise = np.maximum(img_map, quantum / math.sqrt(12.0) / f)
             # blurred or compressed noise is correlated and hides from the 3x3 estimate:
             # the noise is at least that of the halving scaled back as white noise would
             # be (the rule of the scale-space threshold, scale_space_candidates)
-            if min(half.shape) >= 2:
-                nh = cv2.resize(
-                    _noise_map(half), noise.shape[::-1], interpolation=cv2.INTER_LINEAR
-                )
+            half_map = _noise_map(half) if min(half.shape) >= 2 else None
+            if half_map is not None:
+                nh = cv2.resize(half_map, noise.shape[::-1], interpolation=cv2.INTER_LINEAR)
                 noise = np.maximum(noise, 2.0 * nh)
             self.noise.append(noise)
             if max_radius / f < LEVEL_RADIUS or min(img.shape) < 64:
                 break
-            img = half
+            img, img_map = half, half_map
             f *= 2
 
     #: +1, or -1 for a pyramid that reads its levels negated (:meth:`negated`).
@@ -154,7 +165,7 @@ def refine_at_scale(
     *,
     span: tuple[float, float] = (0.6, 1.5),
     n_rays: int = N_RAYS,
-    passes: int = 2,
+    passes: int = PASSES,
 ) -> dict[str, np.ndarray]:
     """Refine circles (full-res px) each on its own pyramid level; measure their evidence.
 

@@ -220,7 +220,8 @@ def compete(df: pd.DataFrame) -> pd.DataFrame:
 # the look's two entry points (see clogkit.vision.looks)
 # ---------------------------------------------------------------------------------------
 def polish(pyr: Pyramid, df: pd.DataFrame) -> pd.DataFrame:
-    """Each particle refined once more from its own circle (span 0.85-1.15 r, two passes).
+    """Each particle refined once more from its own circle (span 0.85-1.15 r, then the
+    narrow passes of :func:`~clogkit.vision.evidence.refine_at_scale`).
 
     Near-duplicate candidates of one particle converge to circles a few per cent apart;
     which of them wins depends on which candidates a frame happens to produce (a crop,
