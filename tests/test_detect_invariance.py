@@ -115,13 +115,15 @@ def test_empty_chamber_gives_no_particles():
 def test_empty_hopper_stills_give_few_particles():
     """Stills of the empty synthetic hopper (``clogkit.artificial.hopper_world``, synthetic:
     walls, lighting gradient, grain, noise, MJPG): <= 1 detection per megapixel over the
-    set. Measured on 8 stills (droplet and bead looks, d 16-36 px, 3.9 MP): 1 detection,
-    r 110 px, the circle inscribed in the V of the walls of the bead still at d 28 px."""
+    set. Measured on 8 stills (droplet and bead looks, d 16-36 px, 3.9 MP): 2 detections,
+    r 97 and 112 px, each the circle inscribed in the V of the walls of a bead still
+    (d 24 and 28 px; the first is in this test), on the lighting gradient."""
     from clogkit.artificial.hopper_world import WorldSpec, empty_hopper_image
     from clogkit.errors import ParameterError
 
     n, mp = 0, 0.0
-    for look, px_per_d, seed in (("droplet", 16, 11), ("droplet", 24, 12), ("bead", 16, 15)):
+    stills = (("droplet", 16, 11), ("droplet", 24, 12), ("bead", 16, 15), ("bead", 24, 12))
+    for look, px_per_d, seed in stills:
         img, _ = empty_hopper_image(
             WorldSpec(look=look, px_per_d=px_per_d, seed=seed, codec="MJPG")
         )
@@ -130,7 +132,7 @@ def test_empty_hopper_stills_give_few_particles():
             n += len(locate(img))
         except ParameterError:
             pass  # "no particles found"
-    assert n <= mp  # measured 0 in 0.74 MP
+    assert n <= mp  # measured 1 in 1.13 MP (the bead still at d 24 px)
 
 
 @pytest.mark.parametrize(
