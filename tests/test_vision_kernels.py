@@ -147,3 +147,46 @@ def test_noise_level_is_immerkaer_median():
         if core.size > 4_000_000:
             core = core[::2, ::2]
         assert noise_level(img) == float(np.median(core) / (0.6745 * 6.0))
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_block_medians_are_numpy_block_medians(seed):
+    """The noise maps' block medians equal np.median over the blocks, bit for bit: odd
+    and even block sizes, frames smaller than a tile, ties, tiny values and nan blocks."""
+    from clogkit.vision.kernels import block_medians_nonnegative
+
+    rng = np.random.default_rng(seed)
+    h, w = (int(v) for v in rng.integers(1, 140, 2))
+    tile = int(rng.choice([3, 8, 32, 33]))
+    a = np.abs(rng.normal(size=(h, w)) * 10.0 ** rng.uniform(-30, 3)).astype(np.float32)
+    if seed % 2:
+        a = (rng.integers(0, 4, (h, w)) / 7.0).astype(np.float32)  # ties and zeros
+    if seed % 4 == 3:
+        a[rng.integers(0, h), rng.integers(0, w)] = np.nan
+    th, tw = max(1, h // tile), max(1, w // tile)
+    blocks = a[: th * tile, : tw * tile].reshape(th, min(tile, h), tw, min(tile, w))
+    ref = np.median(blocks, axis=(1, 3)).astype(np.float32)
+    got = block_medians_nonnegative(a, tile)
+    assert got.dtype == np.float32 and got.shape == ref.shape
+    np.testing.assert_array_equal(got, ref)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_channel_percentiles_are_numpy_percentiles(seed):
+    """The channel levels' percentiles (radix-select order statistics and NumPy's linear
+    interpolation) equal np.percentile's float64 values: signed values, 8-bit levels
+    (ties), subnormals, the extreme quantiles, nan (handed to NumPy)."""
+    from clogkit.vision.detect import _percentiles
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 20000))
+    a = rng.normal(size=n).astype(np.float32) * np.float32(10.0 ** rng.uniform(-40, 3))
+    if seed % 2:
+        a = (rng.integers(0, 256, n) / 255.0).astype(np.float32) - np.float32(0.5)
+    qs = (1.0, 99.0) if seed < 4 else (0.0, float(rng.uniform(0, 100)), 100.0)
+    ref = np.percentile(a, list(qs))
+    got = _percentiles(a, qs)
+    assert got.dtype == ref.dtype
+    np.testing.assert_array_equal(got, ref)
+    a[n // 2] = np.nan
+    assert np.isnan(_percentiles(a, qs)).all()

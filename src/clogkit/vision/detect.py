@@ -177,7 +177,8 @@ def _raw_channel(image: np.ndarray, projection) -> np.ndarray:
     if img.ndim == 3:
         w = projection or (0.299, 0.587, 0.114)
         img = img[..., 0] * w[0] + img[..., 1] * w[1] + img[..., 2] * w[2]
-    return img.astype(np.float32)
+    # _as_float's array is a new one: no second copy when it is float32 already
+    return img.astype(np.float32, copy=False)
 
 
 def _calibration_input(image) -> tuple[tuple | None, np.ndarray]:
@@ -195,8 +196,40 @@ def _calibration_input(image) -> tuple[tuple | None, np.ndarray]:
 
 def _channel_levels(raw: np.ndarray) -> tuple[float, float]:
     """Offset and gain that map the raw channel's 1st..99th percentile onto 0..1."""
-    lo, hi = np.percentile(raw, [1.0, 99.0])
+    lo, hi = _percentiles(raw, (1.0, 99.0))
     return float(lo), float(1.0 / max(hi - lo, 1e-6))
+
+
+def _percentiles(raw: np.ndarray, qs) -> np.ndarray:
+    """``np.percentile(raw, qs)`` (its default linear method, the same float64 values)
+    of a float32 channel: the order statistics by a radix select
+    (:func:`clogkit.vision.kernels.order_statistics`) instead of a partition of a copy,
+    then NumPy's interpolation step by step. Other dtypes, and a channel holding a nan,
+    go to ``np.percentile`` itself."""
+    from clogkit.vision.kernels import order_statistics
+
+    a = np.asarray(raw)
+    n = a.size
+    if a.dtype != np.float32 or n == 0:
+        return np.percentile(a, list(qs))
+    # numpy's _quantile / _get_indexes / _lerp (method="linear")
+    q = np.true_divide(np.asarray(qs, float), 100)
+    virtual = (n - 1) * q
+    prev = np.floor(virtual)
+    nxt = prev + 1
+    top = virtual >= n - 1
+    prev[top] = n - 1
+    nxt[top] = n - 1
+    prev, nxt = prev.astype(np.intp), nxt.astype(np.intp)
+    stats, has_nan = order_statistics(np.ascontiguousarray(a).ravel(), np.concatenate([prev, nxt]))
+    if has_nan:
+        return np.percentile(a, list(qs))
+    below, above = stats[: len(q)], stats[len(q) :]
+    gamma = np.asanyarray(virtual - prev, dtype=virtual.dtype)
+    diff = above - below
+    out = np.add(below, diff * gamma)
+    np.subtract(above, diff * (1 - gamma), out=out, where=gamma >= 0.5, casting="unsafe")
+    return out
 
 
 # ---------------------------------------------------------------------------------------
@@ -452,9 +485,11 @@ def _validate(ref, x0, y0, r_nominal, settings_min_contrast, n_rays, shape, rms_
 
 def to_channel_from_raw(raw: np.ndarray, settings: DetectorSettings) -> np.ndarray:
     """Normalise and orient a raw single channel (see :func:`to_channel`)."""
-    img = (raw - settings.offset) * settings.gain
+    # the same float32 operations as (raw - offset) * gain, in place on one new array
+    img = raw - settings.offset
+    img *= settings.gain
     if settings.polarity == "dark":
-        img = -img
+        np.negative(img, out=img)
     return np.ascontiguousarray(img, dtype=np.float32)
 
 

@@ -138,11 +138,11 @@ def _noise_map(img: np.ndarray, tile: int = 32) -> np.ndarray:
     """Pixel-noise σ per ``tile``×``tile`` block (Immerkær, median form), smoothed."""
     import cv2
 
+    from clogkit.vision.kernels import block_medians_nonnegative
+
     resp = np.abs(cv2.filter2D(img, cv2.CV_32F, _IMMERKAER, borderType=cv2.BORDER_REPLICATE))
-    h, w = resp.shape
-    th, tw = max(1, h // tile), max(1, w // tile)
-    blocks = resp[: th * tile, : tw * tile].reshape(th, min(tile, h), tw, min(tile, w))
-    med = np.median(blocks, axis=(1, 3)).astype(np.float32) / (0.6745 * 6.0)
+    # np.median of each tile x tile block (its float32 value, by a radix select)
+    med = block_medians_nonnegative(resp, tile) / (0.6745 * 6.0)
     if med.size > 1:
         med = cv2.GaussianBlur(med, (0, 0), 1.0, borderType=cv2.BORDER_REPLICATE)
     return med

@@ -686,3 +686,150 @@ def median_nonnegative(values):
     a = _select_bits(bits, h - 1)
     va = np.array([a]).view(np.float32)[0]
     return (va + vb) / np.float32(2.0)
+
+
+@numba.njit(cache=True)
+def _select_small(buf, c, k, hist):
+    """The k-th smallest (0-based) of ``buf[:c]`` (uint32), by a radix select of 8 bits a
+    pass; ``buf`` is overwritten (each pass keeps the bucket that holds the value)."""
+    shift = 24
+    while True:
+        hist[:] = 0
+        for q in range(c):
+            hist[(buf[q] >> shift) & 255] += 1
+        acc = 0
+        b = 0
+        for b in range(256):
+            if acc + hist[b] > k:
+                break
+            acc += hist[b]
+        k -= acc
+        m = 0
+        for q in range(c):  # branch-free compaction
+            x = buf[q]
+            buf[m] = x
+            m += ((x >> shift) & 255) == b
+        c = m
+        if shift == 0 or c == 1:
+            return buf[k]
+        shift -= 8
+
+
+@numba.njit(cache=True)
+def block_medians_nonnegative(img, tile):
+    """``np.median`` of each ``tile``×``tile`` block of a 2-D float32 array of values >= 0,
+    as ``np.median(img[:th*tile, :tw*tile].reshape(th, tile, tw, tile), axis=(1, 3))``
+    gives it (``th, tw = h // tile, w // tile``, at least 1; a block is the whole height
+    or width when it is below ``tile``; nan where a block holds a nan). The two central
+    values of each block by a radix select on the bit patterns (their order is the
+    numeric order for such floats), their float32 mean for an even count as NumPy's."""
+    h, w = img.shape
+    th = max(1, h // tile)
+    tw = max(1, w // tile)
+    bh = min(tile, h)
+    bw = min(tile, w)
+    n = bh * bw
+    half = n // 2
+    bits = np.empty(n, np.uint32)
+    hist = np.zeros(256, np.int64)
+    out = np.empty((th, tw), np.float32)
+    u = img.view(np.uint32)
+    one = np.empty(1, np.uint32)
+    one_f = one.view(np.float32)
+    for bi in range(th):
+        for bj in range(tw):
+            c = 0
+            has_nan = False
+            for i in range(bi * bh, bi * bh + bh):
+                for j in range(bj * bw, bj * bw + bw):
+                    v = img[i, j]
+                    if math.isnan(v):
+                        has_nan = True
+                    bits[c] = u[i, j]
+                    c += 1
+            if has_nan:
+                out[bi, bj] = np.nan
+                continue
+            one[0] = _select_small(bits, n, half, hist)
+            vb = one_f[0]
+            if n % 2 == 1:
+                out[bi, bj] = vb
+                continue
+            # the value just below the central one: vb itself unless `half` values are
+            # strictly smaller, then the largest of those
+            below = 0
+            va = np.float32(-1.0)
+            for i in range(bi * bh, bi * bh + bh):
+                for j in range(bj * bw, bj * bw + bw):
+                    v = img[i, j]
+                    lt = v < vb
+                    below += lt
+                    va = max(va, v if lt else np.float32(-1.0))
+            if below < half:
+                va = vb
+            out[bi, bj] = (va + vb) / np.float32(2.0)
+    return out
+
+
+@numba.njit(cache=True)
+def order_statistics(values, ks):
+    """The ``ks``-th smallest (0-based, each ``0 <= k < n``) of a 1-D float32 array, as a
+    sort would give them, and whether it holds a nan (then the values are meaningless).
+
+    A radix select over keys whose unsigned order is the numeric order (the bit pattern
+    with its sign bit set for a value >= 0, all bits flipped for one < 0): one histogram
+    of the keys' high 16 bits for all ``ks``, then one of the low 16 bits within each
+    bucket found. Two passes over the data instead of a partition of a copy.
+    """
+    u = values.view(np.uint32)
+    n = u.shape[0]
+    m = ks.shape[0]
+    hist = np.zeros(65536, np.int64)
+    has_nan = False
+    for q in range(n):
+        b = u[q]
+        if (b & 0x7FFFFFFF) > 0x7F800000:
+            has_nan = True
+        key = ~b if b >> 31 else b | np.uint32(0x80000000)
+        hist[key >> 16] += 1
+    out = np.zeros(m, np.float32)
+    if has_nan:
+        return out, True
+    hi = np.zeros(m, np.int64)
+    rest = np.zeros(m, np.int64)
+    for t in range(m):
+        acc = 0
+        for b in range(65536):
+            if acc + hist[b] > ks[t]:
+                hi[t] = b
+                rest[t] = ks[t] - acc
+                break
+            acc += hist[b]
+    # each bucket found gets one histogram of the low bits (ks in one bucket share it)
+    slot = np.full(65536, -1, np.int64)
+    row = np.zeros(m, np.int64)
+    n_rows = 0
+    for t in range(m):
+        if slot[hi[t]] < 0:
+            slot[hi[t]] = n_rows
+            n_rows += 1
+        row[t] = slot[hi[t]]
+    low = np.zeros((n_rows, 65536), np.int64)
+    for q in range(n):
+        b = u[q]
+        key = ~b if b >> 31 else b | np.uint32(0x80000000)
+        r = slot[key >> 16]
+        if r >= 0:
+            low[r, key & 0xFFFF] += 1
+    one = np.empty(1, np.uint32)
+    one_f = one.view(np.float32)
+    for t in range(m):
+        acc = 0
+        for b in range(65536):
+            if acc + low[row[t], b] > rest[t]:
+                key = np.uint32((hi[t] << 16) | b)
+                one[0] = key & np.uint32(0x7FFFFFFF) if key >> 31 else ~key
+                out[t] = one_f[0]
+                break
+            acc += low[row[t], b]
+    return out, False
