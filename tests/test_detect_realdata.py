@@ -99,9 +99,10 @@ def test_hydrogel_beads_monolayer():
 def test_granular_discs_box():
     """Reached, not the target: recall 0.64, precision 0.39, centre 0.082 d. The discs
     are transparent with a thin bright rim and glare streaks; the edge found is often
-    the rim's inner edge (d -41 %) and highlights pass as small particles. (Only 17 of
-    the 72 discs are found within 20 % of their own size; the other matches are
-    highlights within the 0.25 d gate of a disc's centre.)"""
+    the rim's inner edge (d -41 %) and small dark spots (interstitial voids, a disc's
+    interior between glare bands) pass as particles (the photograph reads
+    particles-dark). (Only 17 of the 72 discs are found within 20 % of their own size;
+    the other matches are dark spots within the 0.25 d gate of a disc's centre.)"""
     s, *_ = _scores("granular_discs_box", "discs_frame020.png")
     assert s["recall"] >= 0.63
     assert s["precision"] >= 0.38
