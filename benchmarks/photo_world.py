@@ -16,7 +16,7 @@ import time
 
 from clogkit.artificial import photos
 from clogkit.vision.detect import locate
-from clogkit.vision.scoring import match_detections
+from clogkit.vision.scoring import fully_in_view, match_detections
 
 #: name -> (generator, keyword arguments). All synthetic.
 CASES = {
@@ -58,6 +58,10 @@ def score(name: str) -> dict:
     p = gen(**kw)
     found = locate(p.image)
     s = match_detections(found, p.truth, p.image.shape[:2])
+    inview = p.truth[fully_in_view(p.truth, p.image.shape[:2])]
+    n_kind = inview["kind"].value_counts()
+    missed = s["missed"]["kind"].value_counts()
+    s["by_kind"] = {k: 1.0 - missed.get(k, 0) / n for k, n in sorted(n_kind.items())}
     s["name"] = name
     s["mp"] = p.image.shape[0] * p.image.shape[1] / 1e6
     return s
@@ -65,15 +69,23 @@ def score(name: str) -> dict:
 
 def main(argv: list[str]) -> None:
     names = [n for n in CASES if not argv or any(n.startswith(a) for a in argv)]
-    print("| case (synthetic) | MP | n truth | recall | precision | centre / d | d error |")
-    print("|---|---|---|---|---|---|---|")
+    print(
+        "| case (synthetic) | MP | n truth | recall | precision | centre / d | d error "
+        "| recall by kind |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
     for name in names:
         t0 = time.perf_counter()
         s = score(name)
         print(
             f"| {name} | {s['mp']:.2f} | {s['n_truth']} | {s['recall']:.3f} | "
-            f"{s['precision']:.3f} | {s['centre_error']:.3f} | {100 * s['d_error']:+.1f} % |"
-            f" <!-- {time.perf_counter() - t0:.1f} s -->",
+            f"{s['precision']:.3f} | {s['centre_error']:.3f} | {100 * s['d_error']:+.1f} % | "
+            + (
+                ", ".join(f"{k} {v:.3f}" for k, v in s["by_kind"].items())
+                if len(s["by_kind"]) > 1
+                else ""
+            )
+            + f" | <!-- {time.perf_counter() - t0:.1f} s -->",
             flush=True,
         )
 
