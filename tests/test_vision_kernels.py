@@ -190,3 +190,25 @@ def test_channel_percentiles_are_numpy_percentiles(seed):
     np.testing.assert_array_equal(got, ref)
     a[n // 2] = np.nan
     assert np.isnan(_percentiles(a, qs)).all()
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_scaled_laplacian_is_the_five_point_laplacian(seed):
+    """scaled_laplacian = (up + left - 4 centre + right + down) * scale in float32 with a
+    replicated border (the scale space's -σ² ∇²), bit for bit; and cv2.Laplacian's
+    (ksize=1) values times the scale, to float32 rounding."""
+    from clogkit.vision.kernels import scaled_laplacian
+
+    rng = np.random.default_rng(seed)
+    h, w = (int(v) for v in rng.integers(1, 80, 2))
+    img = (rng.random((h, w)) * 10.0 ** rng.uniform(-3, 3)).astype(np.float32)
+    scale = -(float(rng.uniform(0.5, 30.0)) ** 2)
+    p = np.pad(img, 1, mode="edge")
+    up, down = p[:-2, 1:-1], p[2:, 1:-1]
+    left, right = p[1:-1, :-2], p[1:-1, 2:]
+    ref = (up + left + np.float32(-4.0) * img + right + down) * np.float32(scale)
+    got = scaled_laplacian(img, scale, np.empty_like(img))
+    np.testing.assert_array_equal(got, ref)
+    lap = cv2.Laplacian(img, cv2.CV_32F, ksize=1, borderType=cv2.BORDER_REPLICATE)
+    atol = 1e-5 * abs(scale) * float(np.abs(img).max())
+    np.testing.assert_allclose(got, lap * np.float32(scale), rtol=1e-5, atol=atol)

@@ -833,3 +833,30 @@ def order_statistics(values, ks):
                 break
             acc += low[row[t], b]
     return out, False
+
+
+@numba.njit(cache=True)
+def scaled_laplacian(img, scale, out):
+    """``out = scale * ∇²img``: the 5-point Laplacian (``cv2.Laplacian`` with ``ksize=1``,
+    replicated border) times ``scale``, in one pass instead of a filter and a product.
+
+    float32 throughout, the sum taken in ``cv2.filter2D``'s order of the kernel's nonzero
+    taps (up + left - 4 centre + right + down), then multiplied by ``scale``: the values
+    of ``cv2.Laplacian(img, cv2.CV_32F, ksize=1, borderType=cv2.BORDER_REPLICATE) *
+    np.float32(scale)``."""
+    h, w = img.shape
+    k = np.float32(scale)
+    m4 = np.float32(-4.0)
+    for i in range(h):
+        iu = i - 1 if i > 0 else 0
+        idn = i + 1 if i < h - 1 else h - 1
+        # border columns with the replicated neighbour, the inner ones without tests
+        for j in (0, w - 1):
+            jl = j - 1 if j > 0 else 0
+            jr = j + 1 if j < w - 1 else w - 1
+            out[i, j] = (img[iu, j] + img[i, jl] + m4 * img[i, j] + img[i, jr] + img[idn, j]) * k
+        for j in range(1, w - 1):
+            out[i, j] = (
+                img[iu, j] + img[i, j - 1] + m4 * img[i, j] + img[i, j + 1] + img[idn, j]
+            ) * k
+    return out

@@ -97,10 +97,11 @@ def _layer(img: np.ndarray, sigma: float, blurred: np.ndarray, out: np.ndarray) 
     """``-σ² ∇² (G_σ * img)`` into ``out`` (``blurred``: scratch of the same shape)."""
     import cv2
 
+    from clogkit.vision.kernels import scaled_laplacian
+
     cv2.GaussianBlur(img, (0, 0), float(sigma), dst=blurred, borderType=cv2.BORDER_REPLICATE)
-    cv2.Laplacian(blurred, cv2.CV_32F, dst=out, ksize=1, borderType=cv2.BORDER_REPLICATE)
-    np.multiply(out, np.float32(-(float(sigma) ** 2)), out=out)
-    return out
+    # cv2.Laplacian (ksize=1, replicated border) times -σ², in one pass
+    return scaled_laplacian(blurred, -(float(sigma) ** 2), out)
 
 
 def _octave_extrema(img, local, thr, signs, buffers):
