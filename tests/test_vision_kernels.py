@@ -212,3 +212,22 @@ def test_scaled_laplacian_is_the_five_point_laplacian(seed):
     lap = cv2.Laplacian(img, cv2.CV_32F, ksize=1, borderType=cv2.BORDER_REPLICATE)
     atol = 1e-5 * abs(scale) * float(np.abs(img).max())
     np.testing.assert_allclose(got, lap * np.float32(scale), rtol=1e-5, atol=atol)
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.uint16, np.float32])
+def test_colour_projection_converts_only_its_sample(dtype):
+    """colour_projection converts only the 50 000 pixels it samples: the weights equal
+    those from converting the whole frame first (RGB and RGBA, 8/16-bit and float)."""
+    from clogkit.vision.detect import _as_float, colour_projection
+
+    rng = np.random.default_rng(1)
+    top = 255 if dtype == np.uint8 else 65535 if dtype == np.uint16 else 1.0
+    base = rng.random((300, 260, 1))
+    img = (np.concatenate([base, 0.8 * base, 0.3 + 0.5 * base, base], axis=2) * top).astype(dtype)
+    for im in (img[..., :3], img):
+        pixels = _as_float(im).reshape(-1, 3)
+        pixels = pixels[np.random.default_rng(0).choice(len(pixels), 50_000, replace=False)]
+        centred = pixels - pixels.mean(axis=0)
+        v = np.linalg.eigh(centred.T @ centred / (len(centred) - 1))[1][:, -1]
+        v = (-v if v.sum() < 0 else v) / np.linalg.norm(v)
+        assert colour_projection(im) == tuple(float(c) for c in v)

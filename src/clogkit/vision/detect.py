@@ -143,11 +143,15 @@ def colour_projection(image: np.ndarray, *, seed: int = 0) -> tuple[float, float
     -------
     tuple of 3 floats, with a non-negative sum (sign convention; polarity fixes the rest).
     """
-    img = _as_float(image)
-    pixels = img.reshape(-1, 3)
+    raw = np.asarray(image)
     rng = np.random.default_rng(seed)
-    if len(pixels) > 50_000:
-        pixels = pixels[rng.choice(len(pixels), 50_000, replace=False)]
+    if raw.ndim == 3 and raw.shape[2] in (3, 4) and raw.shape[0] * raw.shape[1] > 50_000:
+        # only the sampled pixels converted (the conversion is per value: the same floats)
+        flat = raw.reshape(-1, raw.shape[2])
+        sample = flat[rng.choice(len(flat), 50_000, replace=False), :3]
+        pixels = _as_float(sample[:, None, :]).reshape(-1, 3)
+    else:
+        pixels = _as_float(image).reshape(-1, 3)
     centred = pixels - pixels.mean(axis=0)
     cov = centred.T @ centred / max(len(centred) - 1, 1)
     values, vectors = np.linalg.eigh(cov)
