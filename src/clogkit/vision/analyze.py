@@ -2,14 +2,21 @@
 
 Pipeline of :func:`analyze_frames`:
 
-1. calibrate a :class:`~clogkit.vision.detect.Detector` on the first frame (the second
-   try is the middle frame), detect every frame;
+1. particles are only in the chamber: a first geometry (the ``--hopper`` file's, or
+   :func:`~clogkit.vision.hopper_fit.fit_hopper` on the plain median of the frames)
+   gives the chamber region (:func:`~clogkit.vision.hopper_fit.chamber_mask`, with the
+   box walls of :func:`~clogkit.vision.hopper_fit.fit_box_walls`, and any ``--mask``);
+   outside it the frames are set to the walls' level. A
+   :class:`~clogkit.vision.detect.Detector` is calibrated there on the first frame
+   (the second try is the middle frame) and detects every frame; detections centred
+   outside the region are dropped;
 2. a background with every frame's detected particles masked out
    (:func:`~clogkit.vision.hopper_fit.masked_static_image`) gives the hopper
    (:func:`~clogkit.vision.hopper_fit.fit_hopper`), refitted on the frames whose exit
    corners are free of particles (:func:`~clogkit.vision.hopper_fit.exit_clear_frames`);
-   detections inside the wall material are dropped, those cut by a wall or the frame
-   are flagged;
+   its chamber region replaces the first (where it takes in more than 1 % more chamber,
+   the detector is calibrated and run once more in it); detections inside the wall
+   material are dropped, those cut by a wall or the frame are flagged;
 3. detections are linked (:func:`~clogkit.vision.track.link`) with velocities;
 4. the count of particles in the hopper per frame is split into trials at refills and
    each is classified from its final state (:mod:`clogkit.vision.trial`).
@@ -247,25 +254,45 @@ def _in_region(frame, region: ChamberRegion | None) -> np.ndarray:
 def _chamber_region(static, fit, user_mask) -> ChamberRegion:
     """The chamber region of ``fit`` in the static image ``static`` (see ChamberRegion).
 
-    Outside it, every pixel is set to the wall material's level: the median of
-    ``static`` in a band 1–4 px into the material behind the walls' inner faces. The
-    walls then look like plain blocks whose one edge is their inner face, where the
-    video has it too; their texture, their outer faces and the view beyond them (a plate
-    thinner than a particle passes for a row of particles) are gone.
+    Outside it, every pixel is set to the wall material's level: of the bands 1, 2, 3
+    and 4 px behind the walls' inner faces, the median of ``static`` over the one that
+    departs most from the chamber's median (the material proper, beyond the face's
+    blur; the line itself behind a line thinner than that; as the plate fit takes a
+    plate's level). The walls then look like plain blocks whose one edge is their inner
+    face, where the video has it too; their texture, their outer faces and the view
+    beyond them are gone (a plate thinner than a particle, seen against the open view,
+    passes for a row of particles). A level from a band nearer the face (its blur: a
+    step a pixel behind a wall that hid a particle touching it) or from the chamber's
+    (the kept pixel of wall then a thin line whose corners passed for beads) was tried
+    and not kept.
     """
     from clogkit.vision.hopper_fit import chamber_mask, fit_box_walls
 
     img = np.asarray(static)
     shape = img.shape
+    if user_mask is not None and user_mask.shape != shape[:2]:
+        h, w = shape[:2]
+        raise ParameterError(
+            f"the mask is {user_mask.shape[1]}x{user_mask.shape[0]} px, the frames {w}x{h}"
+        )
     box = fit_box_walls(img, fit)
     kept = chamber_mask(shape, fit, box=box)
-    band = chamber_mask(shape, fit, box=box, margin=4.0) & ~chamber_mask(
-        shape, fit, box=box, margin=-1.0
-    )
     mask = kept if user_mask is None else kept & user_mask
     if not mask.any():
         mask = np.ones(shape[:2], dtype=bool) if user_mask is None else user_mask
-    level = np.median(img[band if band.sum() >= 16 else mask], axis=0)
+    inner = chamber_mask(shape, fit, box=box, margin=0.0)
+    chamber_level = np.median(img[inner if inner.any() else mask], axis=0).astype(float)
+    level, departure = chamber_level, -1.0
+    for depth in (1.0, 2.0, 3.0, 4.0):
+        band = chamber_mask(shape, fit, box=box, margin=depth + 0.5) & ~chamber_mask(
+            shape, fit, box=box, margin=depth - 0.5
+        )
+        if band.sum() < 16:
+            continue
+        band_level = np.median(img[band], axis=0).astype(float)
+        off = float(np.linalg.norm(np.atleast_1d(band_level - chamber_level)))
+        if off > departure:
+            level, departure = band_level, off
     if np.issubdtype(img.dtype, np.integer):
         level = np.clip(np.rint(level), 0, np.iinfo(img.dtype).max)
     fill = np.broadcast_to(np.asarray(level, dtype=img.dtype), shape)
