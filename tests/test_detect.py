@@ -1,6 +1,7 @@
 """Detection on synthetic frames with known truth, and on a real photograph (coins)."""
 
 import numpy as np
+import pandas as pd
 import pytest
 from scipy.spatial import cKDTree
 
@@ -175,3 +176,25 @@ def test_bead_look_size_isolated_touching_overlapping(spacing, limit):
     found = found[~found["edge"]]
     assert len(found) == x.size
     assert abs(found["r"].mean() / radius - 1) <= limit
+
+
+def test_compete_gives_back_the_circles_of_an_outline_that_loses():
+    """A large faint circle around three separate beads (too sparse to be a cluster
+    outline) would make them its cores; when it then loses the overlap test to a stronger
+    neighbour, the beads are particles again (before, all four vanished)."""
+    from clogkit.vision.looks.auto import compete
+
+    df = pd.DataFrame(
+        {
+            "x": [100.0, 80.0, 120.0, 100.0, 168.0],
+            "y": [100.0, 100.0, 100.0, 80.0, 100.0],
+            "r": [50.0, 10.0, 10.0, 10.0, 40.0],
+            "seen": [0.7, 0.9, 0.9, 0.9, 1.0],
+            "snr": [2.0, 8.0, 8.0, 8.0, 100.0],
+        }
+    )
+    kept = compete(df)
+    assert sorted(kept["r"].tolist()) == [10.0, 10.0, 10.0, 40.0]
+    # without the stronger neighbour the outline is a particle and the beads its cores
+    alone = compete(df.iloc[:4])
+    assert alone["r"].tolist() == [50.0]

@@ -189,6 +189,7 @@ def compete(df: pd.DataFrame) -> pd.DataFrame:
     for i, j in zip(oi[enc].tolist(), oj[enc].tolist()):
         inside[i].append(j)
     alive = np.ones(n, bool)
+    multi = np.zeros(n, bool)  # encloses two or more circles that do not overlap
     # clusters: enclosing several non-overlapping circles that fill much of it
     for i in np.argsort(-r):
         js = [j for j in inside[i] if alive[j]]
@@ -199,20 +200,31 @@ def compete(df: pd.DataFrame) -> pd.DataFrame:
         for j in js:
             if all(np.hypot(*(xy[j] - xy[k])) >= 0.8 * (r[j] + r[k]) for k in chosen):
                 chosen.append(j)
-        if len(chosen) >= 2 and np.sum(r[chosen] ** 2) >= CLUSTER_FILL * r[i] ** 2:
+        multi[i] = len(chosen) >= 2
+        if multi[i] and np.sum(r[chosen] ** 2) >= CLUSTER_FILL * r[i] ** 2:
             alive[i] = False
-    # cores: inside a larger surviving circle
-    for i in range(n):
-        if alive[i]:
-            for j in inside[i]:
-                alive[j] = False
-    order = np.array([i for i in np.argsort(-ev, kind="stable") if alive[i]], dtype=np.intp)
     # of two that overlap by more than MAX_OVERLAP of the smaller radius, the first in
     # order (more evidence) stays
     oi, oj = _neighbours(tree, xy, r + r.max())
     overlap = r[oi] + r[oj] - np.hypot(xy[oi, 0] - xy[oj, 0], xy[oi, 1] - xy[oj, 1])
     clash = overlap > MAX_OVERLAP * np.minimum(r[oi], r[oj])
-    keep = greedy_no_clash(order, oi[clash], oj[clash], n)
+    # cores: inside a larger surviving circle. The enclosed circles are a core only if
+    # the encloser is a particle: one that holds two or more separate circles (more than
+    # one particle's core) and then loses the overlap pass was a cluster outline too
+    # sparse for the cluster test, and gives its enclosed circles back
+    lost = np.zeros(n, bool)
+    while True:
+        live = alive & ~lost
+        for i in range(n):
+            if live[i]:
+                for j in inside[i]:
+                    live[j] = False
+        order = np.array([i for i in np.argsort(-ev, kind="stable") if live[i]], dtype=np.intp)
+        keep = greedy_no_clash(order, oi[clash], oj[clash], n)
+        new = live & multi & ~keep
+        if not new.any():
+            break
+        lost |= new
     return df[keep].reset_index(drop=True)
 
 
