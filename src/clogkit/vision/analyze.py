@@ -266,7 +266,7 @@ def _chamber_region(static, fit, user_mask) -> ChamberRegion:
     (the kept pixel of wall then a thin line whose corners passed for beads) was tried
     and not kept.
     """
-    from clogkit.vision.hopper_fit import chamber_mask, fit_box_walls
+    from clogkit.vision.hopper_fit import CHAMBER_MARGIN, chamber_depth, fit_box_walls
 
     img = np.asarray(static)
     shape = img.shape
@@ -276,17 +276,16 @@ def _chamber_region(static, fit, user_mask) -> ChamberRegion:
             f"the mask is {user_mask.shape[1]}x{user_mask.shape[0]} px, the frames {w}x{h}"
         )
     box = fit_box_walls(img, fit)
-    kept = chamber_mask(shape, fit, box=box)
+    depth = chamber_depth(shape, fit, box=box)
+    kept = depth > -CHAMBER_MARGIN
     mask = kept if user_mask is None else kept & user_mask
     if not mask.any():
         mask = np.ones(shape[:2], dtype=bool) if user_mask is None else user_mask
-    inner = chamber_mask(shape, fit, box=box, margin=0.0)
+    inner = depth > 0.0
     chamber_level = np.median(img[inner if inner.any() else mask], axis=0).astype(float)
     level, departure = chamber_level, -1.0
-    for depth in (1.0, 2.0, 3.0, 4.0):
-        band = chamber_mask(shape, fit, box=box, margin=depth + 0.5) & ~chamber_mask(
-            shape, fit, box=box, margin=depth - 0.5
-        )
+    for behind in (1.0, 2.0, 3.0, 4.0):
+        band = (depth <= -(behind - 0.5)) & (depth > -(behind + 0.5))
         if band.sum() < 16:
             continue
         band_level = np.median(img[band], axis=0).astype(float)

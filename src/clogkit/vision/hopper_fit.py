@@ -1640,6 +1640,29 @@ def wall_side_distances(points_px, fit: HopperFit) -> tuple[np.ndarray, np.ndarr
     return d_left, d_right, y * scale
 
 
+def chamber_depth(shape, fit: HopperFit, *, box: tuple = ()) -> np.ndarray:
+    """Per pixel, how far inside the chamber it lies, px (negative: in the material).
+
+    Upstream of the exit line, the smallest signed distance to the two wall lines and to
+    the box walls in ``box`` (:func:`fit_box_walls`), positive on the chamber side;
+    downstream of it ``+inf`` (particles leave there). :func:`chamber_mask` is this
+    field above ``-margin``.
+
+    Returns
+    -------
+    ndarray of float32, ``(H, W)``
+    """
+    h, w = shape[:2]
+    yy, xx = np.mgrid[0:h, 0:w]
+    pix = np.column_stack([xx.ravel(), yy.ravel()]).astype(float)
+    d_left, d_right, y = wall_side_distances(pix, fit)
+    depth = np.minimum(d_left, d_right)
+    for ln, n in box:
+        np.minimum(depth, (pix[:, 0] - ln.x0) * n[0] + (pix[:, 1] - ln.y0) * n[1], out=depth)
+    depth[y <= 0.0] = np.inf
+    return depth.reshape(h, w).astype(np.float32)
+
+
 def chamber_mask(
     shape, fit: HopperFit, *, box: tuple = (), margin: float = CHAMBER_MARGIN
 ) -> np.ndarray:
@@ -1665,13 +1688,4 @@ def chamber_mask(
     -------
     ndarray of bool, ``(H, W)``
     """
-    h, w = shape[:2]
-    yy, xx = np.mgrid[0:h, 0:w]
-    pix = np.column_stack([xx.ravel(), yy.ravel()]).astype(float)
-    d_left, d_right, y = wall_side_distances(pix, fit)
-    m = float(margin)
-    inside = (d_left > -m) & (d_right > -m)
-    for ln, n in box:
-        inside &= (pix[:, 0] - ln.x0) * n[0] + (pix[:, 1] - ln.y0) * n[1] > -m
-    keep = (y <= 0.0) | inside
-    return keep.reshape(h, w)
+    return chamber_depth(shape, fit, box=box) > -float(margin)
