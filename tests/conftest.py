@@ -41,7 +41,7 @@ def drained_hydrogel_frames():
 
     video = synthetic_video(
         (288, 288),
-        look="hydrogel",
+        material="hydrogel",
         outcomes=("drained",),
         diameter=24.0,
         n=40,

@@ -5,6 +5,9 @@
 * The command-line layer holds no physics: the model's distinctive defaults (the clog
   criterion, the arch and relaxation speeds, the wall angle) are written only in
   :mod:`clogkit.sim.model`.
+* One word per concept: the particle material (emulsion, hydrogel) is ``material``, never
+  ``look`` (the detector's look) or ``style``; image sizes are ``shape=(H, W)``; noise is
+  ``noise`` and blur ``blur`` (no ``noise_sd``, ``blur_sigma``).
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from pathlib import Path
 import pytest
 
 from clogkit.sim.model import SimParams
+from clogkit.tables import MATERIALS
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "clogkit"
 
@@ -94,3 +98,62 @@ def test_the_constant_check_sees_a_copy(tmp_path):
     probe = tmp_path / "probe.py"
     probe.write_text('"""Uses 1e-10 in prose only."""\nFACTOR = 1e-10\n')
     assert _code_numbers(probe) == [(2, 1e-10)]
+
+
+#: Names that once meant a concept that now has one other name (see the module doc).
+RETIRED_NAMES = ("noise_sd", "blur_sigma")
+
+
+def _naming_faults(path: Path) -> list[str]:
+    """``look=`` / ``style=`` carrying a material, and retired parameter names."""
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    faults = []
+
+    def is_material(node) -> bool:
+        return isinstance(node, ast.Constant) and node.value in MATERIALS
+
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call):
+            callee = node.func.attr if isinstance(node.func, ast.Attribute) else node.func
+            if getattr(callee, "id", callee) == "renamed_keywords":
+                continue  # the one place an old name is written: its deprecated alias
+            for kw in node.keywords:
+                if kw.arg == "style" or (kw.arg == "look" and is_material(kw.value)):
+                    faults.append(f"line {node.lineno}: {kw.arg}= (use material=)")
+        elif isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            args = node.args
+            positional = args.posonlyargs + args.args
+            pairs = list(zip(positional[len(positional) - len(args.defaults) :], args.defaults))
+            pairs += [(a, d) for a, d in zip(args.kwonlyargs, args.kw_defaults) if d is not None]
+            for arg, default in pairs:
+                if arg.arg in ("look", "style") and is_material(default):
+                    faults.append(f"line {node.lineno}: parameter {arg.arg}={default.value!r}")
+            for arg in positional + args.kwonlyargs:
+                if arg.arg in RETIRED_NAMES:
+                    faults.append(f"line {node.lineno}: parameter {arg.arg}")
+        elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+            if node.target.id in RETIRED_NAMES or (
+                node.target.id in ("look", "style") and is_material(node.value)
+            ):
+                faults.append(f"line {node.lineno}: field {node.target.id}")
+    return faults
+
+
+@pytest.mark.parametrize("path", sorted(SRC.rglob("*.py")), ids=lambda p: str(p.relative_to(SRC)))
+def test_the_material_has_one_name(path):
+    faults = _naming_faults(path)
+    assert not faults, f"{path.relative_to(SRC)}: {faults}"
+
+
+def test_the_naming_check_sees_each_old_name(tmp_path):
+    probe = tmp_path / "probe.py"
+    probe.write_text(
+        "from dataclasses import dataclass\n"
+        "def f(x, look='hydrogel'):\n    return draw(x, style='emulsion', look='emulsion')\n"
+        "def g(*, noise_sd=3.0):\n    return noise_sd\n"
+        "@dataclass\nclass O:\n    style: str = 'emulsion'\n    blur_sigma: float = 1.0\n"
+        "def ok(look='ring'):\n    return detect(look='auto')\n"
+        "f = renamed_keywords(style='material')(f)\n"
+    )
+    assert len(_naming_faults(probe)) == 6
+

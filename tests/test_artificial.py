@@ -16,13 +16,26 @@ from clogkit.errors import ParameterError
 
 
 def test_frame_is_seeded_and_has_truth():
-    a = synthetic_frame((200, 200), look="emulsion", diameter=20.0, seed=3)
-    b = synthetic_frame((200, 200), look="emulsion", diameter=20.0, seed=3)
+    a = synthetic_frame((200, 200), material="emulsion", diameter=20.0, seed=3)
+    b = synthetic_frame((200, 200), material="emulsion", diameter=20.0, seed=3)
     assert np.array_equal(a.image, b.image)
     assert a.image.ndim == 2 and a.pixel_frame.flow == "up"
-    h = synthetic_frame((200, 200), look="hydrogel", diameter=20.0, seed=3)
+    h = synthetic_frame((200, 200), material="hydrogel", diameter=20.0, seed=3)
     assert h.image.shape == (200, 200, 3) and h.pixel_frame.flow == "down"
     assert {"x", "y", "r", "edge", "wall", "in_view", "in_hopper"} <= set(a.truth.columns)
+    assert a.material == "emulsion" and h.material == "hydrogel"
+
+
+def test_the_old_look_keyword_still_works_with_a_warning():
+    """``look=`` meant the material here; it is kept one release as a deprecated alias."""
+    new = synthetic_frame((96, 96), material="hydrogel", diameter=20.0, seed=3)
+    with pytest.warns(DeprecationWarning, match="look is the old name of material"):
+        old = synthetic_frame((96, 96), look="hydrogel", diameter=20.0, seed=3)
+    assert np.array_equal(old.image, new.image) and old.material == "hydrogel"
+    with pytest.raises(ParameterError, match="give one, not both"):
+        synthetic_frame((96, 96), look="hydrogel", material="emulsion")
+    with pytest.raises(ParameterError, match="material must be one of emulsion, hydrogel"):
+        synthetic_frame((96, 96), material="ring")
 
 
 def test_packing_is_dense_inside_and_nearly_overlap_free():
@@ -56,7 +69,7 @@ def test_arch_impossible_raises():
 def test_video_truth_drains_and_clogs():
     sv = synthetic_video(
         (256, 256),
-        look="hydrogel",
+        material="hydrogel",
         outcomes=("clogged", "drained"),
         arch_sizes=(2,),
         diameter=20.0,

@@ -62,18 +62,18 @@ def fake_run(n_frames=6):
     )
 
 
-@pytest.mark.parametrize("style", ["emulsion", "hydrogel"])
+@pytest.mark.parametrize("material", ["emulsion", "hydrogel"])
 @pytest.mark.parametrize("flow", ["up", "down"])
-def test_disks_are_drawn_at_the_true_positions(style, flow):
+def test_disks_are_drawn_at_the_true_positions(material, flow):
     run = fake_run()
     options = RenderOptions(
-        style=style, flow=flow, noise_sd=0, blur_sigma=0, illumination=0, px_per_d=20
+        material=material, flow=flow, noise=0, blur=0, illumination=0, px_per_d=20
     )
     frames = list(render_frames(run.trajectory, run.hopper, options))
     assert len(frames) == 6
     image, truth = frames[-1]
     assert len(frames[0][1]) == 4
-    assert image.ndim == (2 if style == "emulsion" else 3)
+    assert image.ndim == (2 if material == "emulsion" else 3)
     assert image.shape[0] % 2 == 0 and image.shape[1] % 2 == 0
     assert len(truth) == 3 and truth["in_view"].all() and not truth["wall"].any()
     np.testing.assert_allclose(truth["r"], 10.0)
@@ -82,7 +82,7 @@ def test_disks_are_drawn_at_the_true_positions(style, flow):
     for x, y, r in truth[["x", "y", "r"]].to_numpy():
         centre = grey[int(round(y)), int(round(x))]
         outside = grey[int(round(y)), int(round(x + r + 3))]
-        if style == "emulsion":
+        if material == "emulsion":
             assert centre > background + 50  # bright lens
             rim = grey[int(round(y)), int(round(x + r - 1))]
             assert rim < centre - 80  # dark rim
@@ -95,11 +95,11 @@ def test_disks_are_drawn_at_the_true_positions(style, flow):
 
 def test_render_run_writes_video_and_truth(tmp_path):
     out = tmp_path / "trial.avi"
-    truth = render_run(fake_run(), out, RenderOptions(style="emulsion", seed=3, tail_frames=2))
+    truth = render_run(fake_run(), out, RenderOptions(material="emulsion", seed=3, tail_frames=2))
     with open_video(out) as video:
         # The hopper's count last changes at frame 1; two tail frames are kept.
         assert len(video) == truth["trial"]["n_frames"] == 4
-        assert video.frame_shape == tuple(reversed(truth["render"]["size"]))
+        assert video.frame_shape == tuple(truth["render"]["shape"])
     saved = json.loads(truth_path(out).read_text())
     trial = saved["trial"]
     assert trial["clogged"] is True and trial["arch_size"] == 1
@@ -112,14 +112,14 @@ def test_render_run_writes_video_and_truth(tmp_path):
 
 def test_same_seed_same_video_and_options_change_it():
     run = fake_run(2)
-    base = RenderOptions(style="hydrogel", seed=5)
+    base = RenderOptions(material="hydrogel", seed=5)
     a = [f for f, _ in render_frames(run.trajectory, run.hopper, base)]
     b = [f for f, _ in render_frames(run.trajectory, run.hopper, base)]
     np.testing.assert_array_equal(a[1], b[1])
-    other = RenderOptions(style="hydrogel", seed=6)
+    other = RenderOptions(material="hydrogel", seed=6)
     c = [f for f, _ in render_frames(run.trajectory, run.hopper, other)]
     assert not np.array_equal(a[1], c[1])
-    jpeg = RenderOptions(style="hydrogel", seed=5, jpeg_quality=30)
+    jpeg = RenderOptions(material="hydrogel", seed=5, jpeg_quality=30)
     d = [f for f, _ in render_frames(run.trajectory, run.hopper, jpeg)]
     assert 0 < np.abs(a[1].astype(int) - d[1].astype(int)).mean() < 10
 
@@ -127,17 +127,40 @@ def test_same_seed_same_video_and_options_change_it():
 @pytest.mark.parametrize(
     "kwargs",
     [
-        {"style": "foam"},
+        {"material": "foam"},
         {"px_per_d": 1},
-        {"noise_sd": -1},
+        {"noise": -1},
+        {"noise": 3.0},  # grey levels, not a fraction of the range
         {"jpeg_quality": 0},
         {"flow": "left"},
-        {"size": (8, 8)},
+        {"shape": (8, 8)},
     ],
 )
 def test_bad_options(kwargs):
     with pytest.raises(ParameterError):
         RenderOptions(**kwargs)
+
+
+def test_the_old_option_names_still_work_with_a_warning():
+    """style, size (W, H), noise_sd (grey levels), blur_sigma: one release, deprecated."""
+    with pytest.warns(DeprecationWarning) as record:
+        old = RenderOptions(style="hydrogel", size=(64, 48), noise_sd=6.0, blur_sigma=0.5)
+    assert sorted(str(w.message).split()[0] for w in record) == [
+        "blur_sigma",
+        "noise_sd",
+        "size",
+        "style",
+    ]
+    assert old == RenderOptions(material="hydrogel", shape=(48, 64), noise=6 / 255, blur=0.5)
+    with pytest.raises(ParameterError, match="style is the old name of material"):
+        RenderOptions(style="hydrogel", material="emulsion")
+
+
+def test_shape_is_the_frame_shape():
+    run = fake_run()
+    options = RenderOptions(shape=(48, 64), noise=0)
+    image, _ = next(render_frames(run.trajectory, run.hopper, options))
+    assert image.shape == (48, 64)
 
 
 def test_walls_are_drawn_at_their_true_positions():
@@ -146,7 +169,7 @@ def test_walls_are_drawn_at_their_true_positions():
 
     run = fake_run(1)
     options = RenderOptions(
-        style="emulsion", noise_sd=0, blur_sigma=0, illumination=0, px_per_d=20, flow="down"
+        material="emulsion", noise=0, blur=0, illumination=0, px_per_d=20, flow="down"
     )
     frame_map, _ = view_for(run.trajectory, run.hopper, options)
     empty = run.trajectory.iloc[:0]
@@ -224,7 +247,7 @@ def test_particle_squeezed_into_a_wall_is_not_in_view():
             "r": [1.0, 0.5],
         }
     )
-    options = RenderOptions(style="hydrogel", noise_sd=0, blur_sigma=0, px_per_d=20)
+    options = RenderOptions(material="hydrogel", noise=0, blur=0, px_per_d=20)
     _, truth = next(render_frames(snap, hopper, options))
     assert truth["wall"].tolist() == [True, False]
     assert truth["in_view"].tolist() == [False, True]

@@ -12,7 +12,7 @@ from clogkit.vision.trial import split_trials
 
 def test_link_recovers_truth_ids():
     sv = synthetic_video(
-        (256, 256), look="hydrogel", outcomes=("drained",), diameter=20.0, n=40, seed=1
+        (256, 256), material="hydrogel", outcomes=("drained",), diameter=20.0, n=40, seed=1
     )
     truth = sv.truth.rename(columns={"particle": "true_id"})
     tracks = velocities(link(truth[["frame", "x", "y", "r", "true_id"]], 12.0, predict=False))
@@ -50,7 +50,7 @@ def test_split_three_refills():
 def test_drained_video_end_to_end():
     sv = synthetic_video(
         (256, 256),
-        look="hydrogel",
+        material="hydrogel",
         outcomes=("drained",),
         diameter=20.0,
         n=30,
@@ -68,7 +68,7 @@ def test_drained_video_end_to_end():
 def test_three_drained_trials_split():
     sv = synthetic_video(
         (224, 224),
-        look="hydrogel",
+        material="hydrogel",
         outcomes=("drained",) * 3,
         diameter=20.0,
         n=20,
@@ -101,7 +101,7 @@ def test_split_ignores_flicker_near_the_exit():
 def test_clogged_video_final_state_and_arch():
     sv = synthetic_video(
         (256, 256),
-        look="emulsion",
+        material="emulsion",
         outcomes=("clogged",),
         diameter=20.0,
         n=20,
@@ -135,7 +135,7 @@ def test_a_trial_ended_by_unclogging_keeps_its_clogged_final_state():
     assert a2 >= 30 + 15 + 3 and b2 == len(counts) - 1  # a drained trial keeps its end
 
 
-# (look, outcome, arch size, exit width / d, seed): both looks, arches of 1 to 4 and
+# (material, outcome, arch size, exit width / d, seed): both materials, arches of 1 to 4 and
 # drained trials, each a separate synthetic video (clogkit.artificial, not the renderer)
 VIDEO_CASES = [
     ("emulsion", "clogged", 1, 0.8, 11),
@@ -156,10 +156,10 @@ VIDEO_CASES = [
 @pytest.fixture(scope="module")
 def video_case_results():
     rows = []
-    for look, outcome, arch, exit_over_d, seed in VIDEO_CASES:
+    for material, outcome, arch, exit_over_d, seed in VIDEO_CASES:
         sv = synthetic_video(
             (256, 256),
-            look=look,
+            material=material,
             outcomes=(outcome,),
             arch_sizes=(arch,) if arch else None,
             diameter=20.0,
@@ -173,7 +173,7 @@ def video_case_results():
         found = res.trials[0] if len(res.trials) == 1 else None
         rows.append(
             {
-                "case": f"{look} {outcome} arch={arch} w/d={exit_over_d} seed={seed}",
+                "case": f"{material} {outcome} arch={arch} w/d={exit_over_d} seed={seed}",
                 "n_trials": len(res.trials),
                 "outcome": found.outcome if found else None,
                 "outcome_true": truth["outcome"],
@@ -197,7 +197,7 @@ def test_arch_size_exact_on_95_percent_of_clogs(video_case_results):
     assert exact >= 0.95, clogged.to_string()
 
 
-def test_arch_size_exact_on_the_emulsion_look(video_case_results):
+def test_arch_size_exact_on_the_emulsion_videos(video_case_results):
     t = video_case_results
     clogged = t[(t["outcome_true"] == "clogged") & t["case"].str.startswith("emulsion")]
     assert (clogged["arch"] == clogged["arch_true"]).all(), clogged.to_string()

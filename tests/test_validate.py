@@ -11,7 +11,7 @@ from clogkit.validate import cases, detection_scores, summarise, validate
 def _row(**over):
     row = {
         "trial": "t",
-        "style": "emulsion",
+        "material": "emulsion",
         "outcome_true": "clogged",
         "arch_true": 1,
         "n_true": 100,
@@ -72,11 +72,15 @@ def test_detection_scores_on_known_points():
     assert s["centre_error"] == pytest.approx(0.25 / 16.0)
 
 
-def test_cases_and_bad_style():
+def test_cases_and_bad_material():
     assert len(cases(quick=True)) == 4
-    assert len(cases(runs=6, styles=("hydrogel",))) == 6
-    with pytest.raises(ParameterError):
-        cases(styles=("paint",))
+    assert len(cases(runs=6, materials=("hydrogel",))) == 6
+    with pytest.raises(ParameterError, match="material must be"):
+        cases(materials=("paint",))
+    with pytest.warns(DeprecationWarning, match="styles is the old name of materials"):
+        assert cases(styles=("hydrogel",), quick=True) == cases(
+            materials=("hydrogel",), quick=True
+        )
 
 
 def test_quick_validation_passes():
@@ -98,7 +102,7 @@ def test_broken_radius_makes_validation_fail(monkeypatch):
         return found.assign(r=found["r"] * 1.2)
 
     monkeypatch.setattr(detect.Detector, "__call__", too_big)
-    report = validate(quick=True, runs=1, styles=("emulsion",))
+    report = validate(quick=True, runs=1, materials=("emulsion",))
     assert not report.passed
     assert "d" in report.failed
 

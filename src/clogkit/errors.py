@@ -8,7 +8,9 @@ ordinary Python exceptions they are.
 
 from __future__ import annotations
 
+import functools
 import os
+import warnings
 
 
 class ClogkitError(Exception):
@@ -47,3 +49,35 @@ class ParameterError(ClogkitError, ValueError):
 
 class FitError(ClogkitError):
     """A fit that cannot be done on the data given (degenerate data, no convergence)."""
+
+
+def renamed_keywords(**renames):
+    """Decorator: accept the old names of renamed keyword arguments for one release.
+
+    ``renames`` maps each old name to its new name, or to ``(new_name, convert)`` when the
+    unit changed too (``convert`` turns an old value into the new unit). A call with the
+    old name warns (:class:`DeprecationWarning`, "X is the old name of Y") and goes on
+    with the new one; giving both names is refused.
+    """
+    table = {old: new if isinstance(new, tuple) else (new, None) for old, new in renames.items()}
+
+    def wrap(func):
+        @functools.wraps(func)
+        def call(*args, **kwargs):
+            for old, (new, convert) in table.items():
+                if old not in kwargs:
+                    continue
+                value = kwargs.pop(old)
+                if new in kwargs:
+                    raise ParameterError(f"{old} is the old name of {new}: give one, not both")
+                warnings.warn(
+                    f"{old} is the old name of {new} (deprecated): use {new}",
+                    DeprecationWarning,
+                    stacklevel=2,
+                )
+                kwargs[new] = value if convert is None else convert(value)
+            return func(*args, **kwargs)
+
+        return call
+
+    return wrap

@@ -151,10 +151,13 @@ CONTRACTS: dict[str, tuple[Column, ...]] = {
 }
 OPTIONAL: dict[str, tuple[Column, ...]] = {"trials": TRIALS_OPTIONAL}
 
+#: The particle materials of the lab's videos (and of the synthetic ones that imitate them).
+MATERIALS = ("emulsion", "hydrogel")
+
 #: Allowed values of the categorical trial columns.
 TRIAL_VALUES = {
     "kind": ("experiment", "simulation"),
-    "material": ("emulsion", "hydrogel", "bubble-model"),
+    "material": (*MATERIALS, "bubble-model"),
     "outcome": ("drained", "clogged", "unfinished", "ambiguous"),
     "length_unit": ("px", "mm", "um", "R"),
     "geometry": ("auto", "file"),

@@ -24,9 +24,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from clogkit.errors import ParameterError
+from clogkit.errors import ParameterError, renamed_keywords
+from clogkit.tables import MATERIALS
 
-#: (style, g/F0, w/d, droplets, seed) of the quick validation (both looks and outcomes).
+#: (material, g/F0, w/d, droplets, seed) of the quick validation (both materials and outcomes).
 QUICK_CASES = (
     ("emulsion", 0.1, 0.6, 100, 3),
     ("emulsion", 0.1, 2.0, 100, 4),
@@ -34,7 +35,7 @@ QUICK_CASES = (
     ("hydrogel", 0.01, 3.0, 100, 2),
 )
 #: Extra cases of the full validation: arches of one at g/F0 = 0.1 near the clogging
-#: centre, several-particle arches at g/F0 = 0.01, more seeds of each look.
+#: centre, several-particle arches at g/F0 = 0.01, more seeds of each material.
 FULL_EXTRA = (
     ("emulsion", 0.1, 0.8, 120, 5),
     ("hydrogel", 0.1, 0.6, 120, 6),
@@ -116,13 +117,14 @@ class ValidationReport:
         }
 
 
-def cases(*, runs: int | None = None, styles=("emulsion", "hydrogel"), quick: bool = False):
-    """The trial cases to validate: ``[(style, g, w_over_d, n, seed), ...]``."""
-    for s in styles:
-        if s not in ("emulsion", "hydrogel"):
-            raise ParameterError(f"style must be emulsion or hydrogel, got {s!r}")
+@renamed_keywords(styles="materials")
+def cases(*, runs: int | None = None, materials=MATERIALS, quick: bool = False):
+    """The trial cases to validate: ``[(material, g, w_over_d, n, seed), ...]``."""
+    for s in materials:
+        if s not in MATERIALS:
+            raise ParameterError(f"material must be emulsion or hydrogel, got {s!r}")
     pool = list(QUICK_CASES) + ([] if quick else list(FULL_EXTRA))
-    pool = [c for c in pool if c[0] in styles]
+    pool = [c for c in pool if c[0] in materials]
     if runs is None:
         return pool
     if runs < 1:
@@ -130,8 +132,8 @@ def cases(*, runs: int | None = None, styles=("emulsion", "hydrogel"), quick: bo
     out = []
     k = 0
     while len(out) < runs:
-        style, g, wd, n, seed = pool[k % len(pool)]
-        out.append((style, g, wd, n, seed + 100 * (k // len(pool))))
+        material, g, wd, n, seed = pool[k % len(pool)]
+        out.append((material, g, wd, n, seed + 100 * (k // len(pool))))
         k += 1
     return out
 
@@ -192,13 +194,13 @@ def _simulate_and_render(case, folder: Path, *, frames: int):
     from clogkit.sim.render import RenderOptions, render_run
     from clogkit.sim.run import run_simulation
 
-    style, g, wd, n, seed = case
+    material, g, wd, n, seed = case
     params = SimParams(g=g, w_over_d=wd, n=n, seed=seed, trajectory_every=20, stop="arch")
     run = run_simulation(params)
-    name = f"{style}_g{g:g}_w{wd:g}_n{n}_s{seed}"
+    name = f"{material}_g{g:g}_w{wd:g}_n{n}_s{seed}"
     video = folder / f"{name}.avi"
     options = RenderOptions(
-        style=style, px_per_d=PX_PER_D, seed=seed, max_frames=frames, tail_frames=TAIL_FRAMES
+        material=material, px_per_d=PX_PER_D, seed=seed, max_frames=frames, tail_frames=TAIL_FRAMES
     )
     truth = render_run(run, video, options)
     return name, video, truth
@@ -211,7 +213,7 @@ def compare_trial(truth: dict, result, rows: list[dict], *, score_frames=3) -> d
     t = truth["trial"]
     row = {
         "trial": Path(t["source"]).stem,
-        "style": t["material"],
+        "material": t["material"],
         "outcome_true": t["outcome"],
         "arch_true": int(t["arch_size"]) if t["clogged"] else 0,
         "n_true": int(t["n_initial"]),
@@ -310,7 +312,7 @@ def compare_plate_trial(name, truth, particles, result, rows, *, score_frames=3)
     t = truth["trial"]
     row = {
         "trial": name,
-        "style": t["material"],
+        "material": t["material"],
         "outcome_true": t["outcome"],
         "arch_true": int(t["arch_size"]) if t["clogged"] else 0,
         "n_true": int(t["n_initial"]),
@@ -382,10 +384,11 @@ def summarise(table: pd.DataFrame) -> tuple[dict, list[str]]:
     return summary, failed
 
 
+@renamed_keywords(styles="materials")
 def validate(
     *,
     runs: int | None = None,
-    styles=("emulsion", "hydrogel"),
+    materials=MATERIALS,
     quick: bool = False,
     out_dir=None,
     seed: int = 0,
@@ -399,8 +402,8 @@ def validate(
     runs : int, optional
         Number of trials (default: 4 with ``quick``, 12 otherwise); cases repeat with new
         seeds when more are asked for than listed.
-    styles : tuple of str
-        Looks to render (``"emulsion"``, ``"hydrogel"``).
+    materials : tuple of str
+        Materials to render (``"emulsion"``, ``"hydrogel"``).
     quick : bool
         The 4-trial, short-video validation (under a minute).
     out_dir : path, optional
@@ -410,7 +413,7 @@ def validate(
     progress : callable, optional
         Called as ``progress(done, total, name)`` after each trial.
     world : {"render", "plates"}
-        ``"render"``: :mod:`clogkit.sim.render`'s videos (``styles``, ``runs`` apply);
+        ``"render"``: :mod:`clogkit.sim.render`'s videos (``materials``, ``runs`` apply);
         ``"plates"``: the second world, :mod:`clogkit.artificial.hopper_world` (wall
         plates of several thicknesses and end shapes, FFV1/MJPG/H.264, tilt; the
         :data:`PLATE_QUICK` cases, plus :data:`PLATE_EXTRA` unless ``quick``).
@@ -429,7 +432,7 @@ def validate(
         return _validate_plates(quick=quick, out_dir=out_dir, seed=seed, progress=progress)
     todo = [
         (s, g, wd, n, sd + seed)
-        for s, g, wd, n, sd in cases(runs=runs, styles=tuple(styles), quick=quick)
+        for s, g, wd, n, sd in cases(runs=runs, materials=tuple(materials), quick=quick)
     ]
     frames = 30 if quick else 40
     tmp = None

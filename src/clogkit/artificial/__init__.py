@@ -6,7 +6,7 @@ This module is independent of the simulator's renderer (:mod:`clogkit.sim.render
 particle motion here is a cheap kinematic model (gravity steps plus overlap projection),
 not the bubble model, and the drawing code is its own.
 
-Two looks, after the paper's two experiments:
+Two materials, after the paper's two experiments:
 
 ``"emulsion"``
     grey-scale, back-lit oil droplets: a bright disk with a dark rim on a grey
@@ -23,7 +23,7 @@ vignette).
 Geometry: a :class:`clogkit.hopper.Hopper` in pixel lengths (exit centre at the
 hopper-frame origin, ``y`` upstream), inclined walls that run to near the image sides and
 vertical box walls above them, and the :class:`clogkit.hopper.PixelFrame` that maps it
-into the image. The wall *material* is everything upstream of the exit line and outside
+into the image. The *walls* are everything upstream of the exit line and outside
 the chamber; downstream of the exit line the view is open (where drained particles fall).
 
 Coordinates of the truth tables are image pixels (x right, y down), pixel centres at
@@ -32,7 +32,7 @@ integer coordinates, like trackpy.
 Examples
 --------
 >>> from clogkit.artificial import synthetic_frame
->>> sf = synthetic_frame((256, 256), look="hydrogel", diameter=24.0, seed=1)
+>>> sf = synthetic_frame((256, 256), material="hydrogel", diameter=24.0, seed=1)
 >>> sf.image.shape, sf.image.dtype.name
 ((256, 256, 3), 'uint8')
 >>> bool(sf.truth["in_view"].sum() > 20)
@@ -47,10 +47,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from clogkit.errors import ParameterError
+from clogkit.errors import ParameterError, renamed_keywords
 from clogkit.hopper import Hopper, PixelFrame
-
-LOOKS = ("emulsion", "hydrogel")
+from clogkit.tables import MATERIALS
 
 #: Packing fraction the pile reaches after settling (hexagonal order with defects).
 _PACKING = 0.84
@@ -72,14 +71,14 @@ class SyntheticFrame:
         The true geometry, lengths in px.
     pixel_frame : PixelFrame
         Hopper frame to image (``px_per_unit = 1``).
-    look : str
+    material : {"emulsion", "hydrogel"}
     """
 
     image: np.ndarray
     truth: pd.DataFrame
     hopper: Hopper
     pixel_frame: PixelFrame
-    look: str
+    material: str
 
 
 @dataclass(frozen=True)
@@ -97,7 +96,7 @@ class SyntheticVideo:
         ``clog_frame`` (last exit crossing of a clogged trial, else -1), ``drain_frame``
         (frame the hopper emptied, else -1), ``n_initial, n_remaining, arch_size,
         arch`` (particle ids of the arch, left to right, as a tuple).
-    hopper, pixel_frame, look, fps : as for :class:`SyntheticFrame`; fps is nominal.
+    hopper, pixel_frame, material, fps : as for :class:`SyntheticFrame`; fps is nominal.
     """
 
     frames: np.ndarray
@@ -105,7 +104,7 @@ class SyntheticVideo:
     trials: pd.DataFrame
     hopper: Hopper
     pixel_frame: PixelFrame
-    look: str
+    material: str
     fps: float = 10.0
     params: dict = field(default_factory=dict)
 
@@ -113,22 +112,22 @@ class SyntheticVideo:
 # ---------------------------------------------------------------------------------------
 # geometry
 # ---------------------------------------------------------------------------------------
-def default_flow(look: str) -> str:
-    """Flow direction in the image for a look: ``"up"`` (emulsion) or ``"down"``."""
-    _check_look(look)
-    return "up" if look == "emulsion" else "down"
+def default_flow(material: str) -> str:
+    """Flow direction in the image for a material: ``"up"`` (emulsion) or ``"down"``."""
+    _check_material(material)
+    return "up" if material == "emulsion" else "down"
 
 
-def default_polydispersity(look: str) -> float:
-    """Relative size spread σ_d/d of a look: 0.03 (emulsion) or 0.04 (hydrogel), the
+def default_polydispersity(material: str) -> float:
+    """Relative size spread σ_d/d of a material: 0.03 (emulsion) or 0.04 (hydrogel), the
     paper's values."""
-    _check_look(look)
-    return 0.03 if look == "emulsion" else 0.04
+    _check_material(material)
+    return 0.03 if material == "emulsion" else 0.04
 
 
-def _check_look(look: str) -> None:
-    if look not in LOOKS:
-        raise ParameterError(f"look must be one of {', '.join(LOOKS)}, got {look!r}")
+def _check_material(material: str) -> None:
+    if material not in MATERIALS:
+        raise ParameterError(f"material must be one of {', '.join(MATERIALS)}, got {material!r}")
 
 
 def make_hopper(
@@ -191,21 +190,21 @@ def make_hopper(
     return hopper, PixelFrame(origin_px=(ex, ey), px_per_unit=1.0, flow=flow)
 
 
-def _material_mask(hopper: Hopper, pixel_frame: PixelFrame, shape) -> np.ndarray:
-    """Coverage (0..1, anti-aliased) of the wall material at every pixel."""
+def _wall_mask(hopper: Hopper, pixel_frame: PixelFrame, shape) -> np.ndarray:
+    """Coverage (0..1, anti-aliased) of the walls at every pixel."""
     height, width = shape
     jj, ii = np.meshgrid(np.arange(width, dtype=float), np.arange(height, dtype=float))
     pts = pixel_frame.from_pixels(np.column_stack([jj.ravel(), ii.ravel()]))
     hx, hy = pts[:, 0], pts[:, 1]
     left, right = hopper.x_limits_at(hy)
-    # signed distance (px) into the material, for each side, approximated through the
+    # signed distance (px) into the wall, for each side, approximated through the
     # wall normal: horizontal gap times sin(angle) on the funnel, plain gap on the box.
     height_in = np.clip(hy - hopper.exit_y, 0.0, None)
     on_funnel = height_in < hopper.funnel_height
     sl = np.where(on_funnel, math.sin(math.radians(hopper.left_angle_deg)), 1.0)
     sr = np.where(on_funnel, math.sin(math.radians(hopper.right_angle_deg)), 1.0)
     depth = np.maximum((left - hx) * sl, (hx - right) * sr)
-    # material only upstream of the exit line; anti-alias that edge too
+    # walls only upstream of the exit line; anti-alias that edge too
     depth = np.minimum(depth, hy - hopper.exit_y)
     return np.clip(depth + 0.5, 0.0, 1.0).reshape(height, width)
 
@@ -436,7 +435,7 @@ def pack_disks(
 # ---------------------------------------------------------------------------------------
 _EMULSION = {
     "background": 0.55,
-    "material": 0.30,
+    "wall": 0.30,
     "interior": 0.86,
     "centre_boost": 0.04,
     "rim": 0.14,
@@ -444,20 +443,21 @@ _EMULSION = {
 }
 _HYDROGEL = {
     "background": np.array([0.70, 0.74, 0.70]),
-    "material": np.array([0.45, 0.50, 0.60]),
+    "wall": np.array([0.45, 0.50, 0.60]),
     "centre": np.array([0.80, 0.98, 0.70]),
     "edge": np.array([0.10, 0.40, 0.14]),
     "rim_start": 0.78,  # the refracting rim of the bead starts here (fraction of r)
 }
 
 
+@renamed_keywords(look="material")
 def draw_frame(
     x: np.ndarray,
     y: np.ndarray,
     r: np.ndarray,
     shape: tuple[int, int],
     *,
-    look: str = "emulsion",
+    material: str = "emulsion",
     hopper: Hopper | None = None,
     pixel_frame: PixelFrame | None = None,
     noise: float = 0.02,
@@ -465,16 +465,16 @@ def draw_frame(
     illumination: float = 0.1,
     seed: int | None = 0,
 ) -> np.ndarray:
-    """Draw disks (image px) and, if given, the hopper walls in one of the two looks.
+    """Draw disks (image px) and, if given, the hopper walls in one of the two materials.
 
     Parameters
     ----------
     x, y, r : array_like
         Disk centres and radii in image pixels.
     shape : (H, W)
-    look : {"emulsion", "hydrogel"}
+    material : {"emulsion", "hydrogel"}
     hopper, pixel_frame : optional
-        Walls to draw (the material is drawn over the disks).
+        Walls to draw (drawn over the disks).
     noise : float
         Standard deviation of additive Gaussian noise, fraction of the intensity range.
     blur : float
@@ -491,7 +491,7 @@ def draw_frame(
 
     from clogkit.artificial.kernels import nearest_disk_map
 
-    _check_look(look)
+    _check_material(material)
     height, width = int(shape[0]), int(shape[1])
     x = np.ascontiguousarray(x, dtype=np.float64)
     y = np.ascontiguousarray(y, dtype=np.float64)
@@ -502,15 +502,15 @@ def draw_frame(
     dd = np.where(has, dist, np.inf)
     cover = np.clip(rr - dd + 0.5, 0.0, 1.0)  # anti-aliased disk coverage
     rho = np.where(has, dd / rr, 2.0)
-    if look == "emulsion":
+    if material == "emulsion":
         p = _EMULSION
         inner = rr * (1.0 - p["rim_width"])
         cover_in = np.clip(inner - dd + 0.5, 0.0, 1.0)
         interior = p["interior"] + p["centre_boost"] * (1 - np.clip(rho, 0, 1) ** 2)
         img = p["background"] * (1 - cover) + p["rim"] * (cover - cover_in) + interior * cover_in
         if hopper is not None:
-            mat = _material_mask(hopper, pixel_frame, (height, width))
-            img = img * (1 - mat) + p["material"] * mat
+            mat = _wall_mask(hopper, pixel_frame, (height, width))
+            img = img * (1 - mat) + p["wall"] * mat
         img = img[..., None]
     else:
         p = _HYDROGEL
@@ -518,8 +518,8 @@ def draw_frame(
         bead = p["centre"] * (1 - t) + p["edge"] * t
         img = p["background"] * (1 - cover[..., None]) + bead * cover[..., None]
         if hopper is not None:
-            mat = _material_mask(hopper, pixel_frame, (height, width))[..., None]
-            img = img * (1 - mat) + p["material"] * mat
+            mat = _wall_mask(hopper, pixel_frame, (height, width))[..., None]
+            img = img * (1 - mat) + p["wall"] * mat
     if illumination:
         jj, ii = np.meshgrid(np.linspace(-0.5, 0.5, width), np.linspace(-0.5, 0.5, height))
         field_ = 1.0 + illumination * (0.6 * jj + 0.4 * ii - 0.8 * (jj**2 + ii**2))
@@ -533,7 +533,7 @@ def draw_frame(
         rng = np.random.default_rng(seed)
         img = img + rng.normal(0.0, noise, img.shape).astype(np.float32)
     out = np.clip(np.rint(img * 255.0), 0, 255).astype(np.uint8)
-    return out[..., 0] if look == "emulsion" else out
+    return out[..., 0] if material == "emulsion" else out
 
 
 def truth_table(x, y, r, shape, hopper, pixel_frame, *, wall_tol=0.0) -> pd.DataFrame:
@@ -565,10 +565,11 @@ def truth_table(x, y, r, shape, hopper, pixel_frame, *, wall_tol=0.0) -> pd.Data
     )
 
 
+@renamed_keywords(look="material")
 def synthetic_frame(
     shape: tuple[int, int] = (512, 512),
     *,
-    look: str = "emulsion",
+    material: str = "emulsion",
     diameter: float = 24.0,
     polydispersity: float | None = None,
     n: int | None = None,
@@ -587,11 +588,11 @@ def synthetic_frame(
     Parameters
     ----------
     shape : (H, W)
-    look : {"emulsion", "hydrogel"}
+    material : {"emulsion", "hydrogel"}
     diameter : float
         Mean particle diameter, px.
     polydispersity : float, optional
-        Default :func:`default_polydispersity` of the look.
+        Default :func:`default_polydispersity` of the material.
     n : int, optional
         Number of particles; default: enough to fill ``fill`` of the chamber in view.
     exit_width : float, optional
@@ -599,7 +600,7 @@ def synthetic_frame(
     wall_angle_deg, right_wall_angle_deg : float
         Wall angles to the horizontal.
     flow : {"up", "down"}, optional
-        Default :func:`default_flow` of the look.
+        Default :func:`default_flow` of the material.
     noise, blur, illumination : float
         See :func:`draw_frame`.
     fill : float
@@ -610,10 +611,10 @@ def synthetic_frame(
     -------
     SyntheticFrame
     """
-    _check_look(look)
-    flow = default_flow(look) if flow is None else flow
+    _check_material(material)
+    flow = default_flow(material) if flow is None else flow
     if polydispersity is None:
-        polydispersity = default_polydispersity(look)
+        polydispersity = default_polydispersity(material)
     exit_width = 1.5 * diameter if exit_width is None else exit_width
     hopper, frame = make_hopper(
         shape,
@@ -640,7 +641,7 @@ def synthetic_frame(
         y,
         r,
         shape,
-        look=look,
+        material=material,
         hopper=hopper,
         pixel_frame=frame,
         noise=noise,
@@ -649,13 +650,16 @@ def synthetic_frame(
         seed=seed,
     )
     truth = truth_table(x, y, r, shape, hopper, frame)
-    return SyntheticFrame(image=image, truth=truth, hopper=hopper, pixel_frame=frame, look=look)
+    return SyntheticFrame(
+        image=image, truth=truth, hopper=hopper, pixel_frame=frame, material=material
+    )
 
 
+@renamed_keywords(look="material")
 def scatter_frame(
     shape: tuple[int, int] = (256, 256),
     *,
-    look: str = "emulsion",
+    material: str = "emulsion",
     diameter: float = 24.0,
     polydispersity: float = 0.05,
     n: int = 30,
@@ -688,7 +692,15 @@ def scatter_frame(
             rs.append(rr)
     x, y, r = np.array(xs), np.array(ys), np.array(rs)
     image = draw_frame(
-        x, y, r, shape, look=look, noise=noise, blur=blur, illumination=illumination, seed=seed
+        x,
+        y,
+        r,
+        shape,
+        material=material,
+        noise=noise,
+        blur=blur,
+        illumination=illumination,
+        seed=seed,
     )
     edge = (x - r < -0.5) | (y - r < -0.5) | (x + r > shape[1] - 0.5) | (y + r > shape[0] - 0.5)
     return image, pd.DataFrame({"x": x, "y": y, "r": r, "edge": edge})
@@ -765,10 +777,11 @@ def _apex(hopper: Hopper) -> np.ndarray:
     return np.array([xl - h / ta, y0 + h])
 
 
+@renamed_keywords(look="material")
 def synthetic_video(
     shape: tuple[int, int] = (320, 320),
     *,
-    look: str = "hydrogel",
+    material: str = "hydrogel",
     outcomes: tuple[str, ...] = ("drained",),
     arch_sizes: tuple[int, ...] | None = None,
     diameter: float = 20.0,
@@ -803,7 +816,7 @@ def synthetic_video(
     Parameters
     ----------
     shape : (H, W)
-    look : {"emulsion", "hydrogel"}
+    material : {"emulsion", "hydrogel"}
     outcomes : tuple of {"drained", "clogged"}
         One entry per trial, in order.
     arch_sizes : tuple of int, optional
@@ -822,10 +835,10 @@ def synthetic_video(
     -------
     SyntheticVideo
     """
-    _check_look(look)
-    flow = default_flow(look) if flow is None else flow
+    _check_material(material)
+    flow = default_flow(material) if flow is None else flow
     if polydispersity is None:
-        polydispersity = default_polydispersity(look)
+        polydispersity = default_polydispersity(material)
     for o in outcomes:
         if o not in ("drained", "clogged"):
             raise ParameterError(f"outcome must be drained or clogged, got {o!r}")
@@ -923,7 +936,7 @@ def synthetic_video(
                     pix[vis, 1],
                     r[active][vis],
                     shape,
-                    look=look,
+                    material=material,
                     hopper=hopper,
                     pixel_frame=frame,
                     noise=noise,
@@ -1010,7 +1023,7 @@ def synthetic_video(
         trials=pd.DataFrame(trial_rows),
         hopper=hopper,
         pixel_frame=frame,
-        look=look,
+        material=material,
         fps=fps,
         params={"diameter": diameter, "n": n, "exit_width": exit_width, "seed": seed},
     )

@@ -7,8 +7,7 @@ import warnings
 
 import click
 
-#: The materials a synthetic video can show (as ``clogkit.sim.render.STYLES``).
-MATERIALS = ("emulsion", "hydrogel")
+from clogkit.tables import MATERIALS
 
 
 def material_option(*, multiple: bool, help: str):

@@ -35,15 +35,13 @@ from clogkit.cli._material import material_option, resolve_material
 )
 @click.option(
     "--noise",
-    "noise_sd",
     type=float,
-    default=3.0,
-    show_default=True,
-    help="Sensor noise, grey levels (sd).",
+    default=None,
+    help="Sensor noise: Gaussian sd, a fraction of the intensity range "
+    "[default: 3/255, 3 grey levels].",
 )
 @click.option(
     "--blur",
-    "blur_sigma",
     type=float,
     default=0.6,
     show_default=True,
@@ -91,8 +89,8 @@ def command(
     fps,
     size,
     flow,
-    noise_sd,
-    blur_sigma,
+    noise,
+    blur,
     illumination,
     jpeg_quality,
     codec,
@@ -109,13 +107,13 @@ def command(
 
     material = resolve_material(material, style_alias)
     options = RenderOptions(
-        **({"style": material} if material is not None else {}),
+        **({"material": material} if material is not None else {}),
+        **({"noise": noise} if noise is not None else {}),
         px_per_d=px_per_d,
         fps=fps,
-        size=parse_size(size),
+        shape=parse_size(size),
         flow=flow,
-        noise_sd=noise_sd,
-        blur_sigma=blur_sigma,
+        blur=blur,
         illumination=illumination,
         jpeg_quality=jpeg_quality,
         tail_frames=tail_frames,
@@ -124,9 +122,9 @@ def command(
     )
     truth = render_run(run_dir, out_file, options, codec=codec)
     trial = truth["trial"]
-    width, height = truth["render"]["size"]
+    height, width = truth["render"]["shape"]
     click.echo(
-        f"{out_file}: {trial['n_frames']} frames {width}x{height}, {options.style}, flow "
+        f"{out_file}: {trial['n_frames']} frames {width}x{height}, {options.material}, flow "
         f"{trial['flow']}; truth: {trial['outcome']}, N = {trial['n_initial']}, "
         f"d = {trial['d']:.2f} px, w/d = {trial['w_over_d']:.3f}, arch {trial['arch_size']}"
     )

@@ -41,18 +41,18 @@ def command(runs, material, style_alias, quick, out_dir, seed, worlds):
     from clogkit.progress import Progress
     from clogkit.validate import PLATE_EXTRA, PLATE_QUICK, cases, format_table, validate
 
-    styles = tuple(resolve_material(material, style_alias)) or MATERIALS
+    materials = tuple(resolve_material(material, style_alias)) or MATERIALS
     worlds = tuple(dict.fromkeys(worlds)) or ("render", "plates")
     failed = False
     for world in worlds:
         if world == "render":
-            total = len(cases(runs=runs, styles=styles, quick=quick))
+            total = len(cases(runs=runs, materials=materials, quick=quick))
         else:
             total = len(PLATE_QUICK) + (0 if quick else len(PLATE_EXTRA))
         with Progress(total, desc=f"validate {world}", unit="trial") as bar:
             report = validate(
                 runs=runs,
-                styles=styles,
+                materials=materials,
                 quick=quick,
                 out_dir=out_dir,
                 seed=seed,

@@ -1,19 +1,19 @@
 """Render simulated hopper runs as synthetic videos that look like the lab's.
 
-Two looks, matched to the paper's experiments:
+Two materials, matched to the paper's experiments:
 
 ``emulsion``
     Grey-scale, back-lit oil droplets in water: bright disks with dark refracting rims on
     a grey background, the hopper walls dark. Oil rises, so raw videos show the flow
-    going *up* the image (``flow="up"``, the default for this style).
+    going *up* the image (``flow="up"``, the default for this material).
 ``hydrogel``
     Colour: translucent green polyacrylamide beads with a darker rim and a specular
     highlight, on a light background, acrylic walls; the beads fall, flow *down*.
 
 Realistic imperfections, each a parameter of :class:`RenderOptions`: sensor noise
-(Gaussian, grey levels), optical blur (Gaussian, px), uneven illumination (a smooth
-vignette plus a left-right gradient) and compression (JPEG at a given quality, applied
-frame by frame, as MJPG cameras do).
+(Gaussian, a fraction of the intensity range, as in :mod:`clogkit.artificial`), optical
+blur (Gaussian, px), uneven illumination (a smooth vignette plus a left-right gradient)
+and compression (JPEG at a given quality, applied frame by frame, as MJPG cameras do).
 
 The truth written beside a video (``FILE.truth.json``) holds the trial row in pixels
 (``d, w, hopper_angle_deg, n_initial, n_remaining, clogged, arch_size, clog_frame``) and
@@ -31,12 +31,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from clogkit.errors import InputError, ParameterError
+from clogkit.errors import InputError, ParameterError, renamed_keywords
 from clogkit.hopper import Hopper, PixelFrame
 from clogkit.io.atomic import atomic_write_json, provenance
 from clogkit.sim import render_kernels
+from clogkit.tables import MATERIALS
 
-STYLES = ("emulsion", "hydrogel")
+#: Grey levels of the full intensity range of an 8-bit frame (``noise`` is a fraction of it).
+FULL_RANGE = 255.0
 
 
 @dataclass(frozen=True)
@@ -45,21 +47,24 @@ class RenderOptions:
 
     Parameters
     ----------
-    style : {"emulsion", "hydrogel"}
+    material : {"emulsion", "hydrogel"}
+        The particles drawn (:data:`clogkit.tables.MATERIALS`).
     px_per_d : float
         Pixels per mean particle diameter d = 2⟨R⟩.
     fps : float
         Frame rate written into the video (one frame per trajectory sample).
-    size : (int, int), optional
-        Frame ``(width, height)`` in px; the view is centred on the exit horizontally and
-        holds the exit near its downstream edge. Default: the whole chamber plus margins.
+    shape : (int, int), optional
+        Frame ``(height, width)`` in px, as a NumPy image's shape; the view is centred on
+        the exit horizontally and holds the exit near its downstream edge. Default: the
+        whole chamber plus margins.
     flow : {"up", "down"}, optional
         Direction of flow in the image; default ``"up"`` for emulsion, ``"down"`` for
         hydrogel.
-    noise_sd : float
-        Sensor noise, standard deviation in grey levels (0-255 scale).
-    blur_sigma : float
-        Gaussian blur of the optics, px (0: none).
+    noise : float
+        Sensor noise: standard deviation of additive Gaussian noise, a fraction of the
+        full intensity range (3/255: 3 grey levels of an 8-bit frame).
+    blur : float
+        Gaussian blur of the optics, sigma in px (0: none).
     illumination : float
         Relative amplitude of uneven illumination (0: perfectly flat).
     jpeg_quality : int, optional
@@ -72,15 +77,18 @@ class RenderOptions:
         needs only a few static frames to show the clog). None keeps every sample.
     seed : int
         Seed of the noise.
+
+    The old names ``style``, ``size`` (``(width, height)``), ``noise_sd`` (grey levels)
+    and ``blur_sigma`` are still accepted, with a deprecation warning.
     """
 
-    style: str = "emulsion"
+    material: str = "emulsion"
     px_per_d: float = 16.0
     fps: float = 10.0
-    size: tuple[int, int] | None = None
+    shape: tuple[int, int] | None = None
     flow: str | None = None
-    noise_sd: float = 3.0
-    blur_sigma: float = 0.6
+    noise: float = 3.0 / FULL_RANGE
+    blur: float = 0.6
     illumination: float = 0.12
     jpeg_quality: int | None = None
     margin_d: float = 1.5
@@ -89,48 +97,65 @@ class RenderOptions:
     seed: int = 0
 
     def __post_init__(self):
-        if self.style not in STYLES:
-            raise ParameterError(f"style must be one of {', '.join(STYLES)}, got {self.style!r}")
+        if self.material not in MATERIALS:
+            raise ParameterError(
+                f"material must be one of {', '.join(MATERIALS)}, got {self.material!r}"
+            )
         if not self.px_per_d >= 4:
             raise ParameterError(f"px_per_d must be at least 4, got {self.px_per_d}")
         if not self.fps > 0:
             raise ParameterError(f"fps must be positive, got {self.fps}")
         if self.flow not in (None, "up", "down"):
             raise ParameterError(f"flow must be 'up' or 'down', got {self.flow!r}")
-        if self.noise_sd < 0 or self.blur_sigma < 0 or self.illumination < 0:
-            raise ParameterError("noise_sd, blur_sigma and illumination must be >= 0")
+        if not 0 <= self.noise <= 1:
+            raise ParameterError(
+                f"noise must be a fraction of the intensity range in [0, 1], got {self.noise}"
+            )
+        if self.blur < 0 or self.illumination < 0:
+            raise ParameterError("blur and illumination must be >= 0")
         if self.jpeg_quality is not None and not 1 <= self.jpeg_quality <= 100:
             raise ParameterError(f"jpeg_quality must be in 1..100, got {self.jpeg_quality}")
         if self.max_frames is not None and self.max_frames < 2:
             raise ParameterError(f"max_frames must be >= 2, got {self.max_frames}")
         if self.tail_frames is not None and self.tail_frames < 1:
             raise ParameterError(f"tail_frames must be >= 1, got {self.tail_frames}")
-        if self.size is not None and (len(self.size) != 2 or min(self.size) < 16):
-            raise ParameterError(f"size must be WxH with both at least 16 px, got {self.size}")
+        if self.shape is not None and (len(self.shape) != 2 or min(self.shape) < 16):
+            raise ParameterError(
+                f"shape must be (height, width) with both at least 16 px, got {self.shape}"
+            )
 
     @property
     def image_flow(self) -> str:
         """The flow direction in the image."""
         if self.flow is not None:
             return self.flow
-        return "up" if self.style == "emulsion" else "down"
+        return "up" if self.material == "emulsion" else "down"
+
+
+RenderOptions.__init__ = renamed_keywords(
+    style="material",
+    size=("shape", lambda wh: None if wh is None else (wh[1], wh[0])),
+    noise_sd=("noise", lambda grey: grey / FULL_RANGE),
+    blur_sigma="blur",
+)(RenderOptions.__init__)
 
 
 def parse_size(text: str | None) -> tuple[int, int] | None:
-    """``"640x480"`` → ``(640, 480)``; None stays None."""
+    """A frame size written ``WIDTHxHEIGHT`` → its shape: ``"640x480"`` → ``(480, 640)``;
+    None stays None."""
     if text is None:
         return None
     try:
         w, h = (int(v) for v in text.lower().split("x"))
     except ValueError:
         raise ParameterError(f"size must look like 640x480, got {text!r}") from None
-    return w, h
+    return h, w
 
 
 def pixel_frame(
     hopper: Hopper, mean_radius: float, options: RenderOptions, *, content_top: float | None = None
 ) -> tuple[PixelFrame, tuple[int, int]]:
-    """Where the hopper lands in the image, and the frame size ``(width, height)``.
+    """Where the hopper lands in the image, and the frame's shape ``(height, width)``.
 
     ``content_top`` (hopper units) limits the default view to the height the particles
     reach, so an empty settling box above the pile is not drawn.
@@ -142,22 +167,22 @@ def pixel_frame(
     x_lo, x_hi = float(left) - margin, float(right) + margin
     y_hi = top + margin
     y_lo = hopper.exit_y - 2.0 * margin
-    if options.size is None:
+    if options.shape is None:
         # Video encoders need even sizes.
         width = 2 * math.ceil((x_hi - x_lo) * px_per_unit / 2)
         height = 2 * math.ceil((y_hi - y_lo) * px_per_unit / 2)
     else:
-        width, height = options.size
+        height, width = options.shape
     # The exit sits one downstream margin (2·margin) inside the downstream image edge.
-    if options.size is None:
+    if options.shape is None:
         ox = (hopper.exit_x - x_lo) * px_per_unit
     else:
         ox = width / 2.0  # a cropped view is centred on the exit
     below = 2.0 * margin * px_per_unit
     oy = height - below if options.image_flow == "down" else below
     return PixelFrame(origin_px=(ox, oy), px_per_unit=px_per_unit, flow=options.image_flow), (
-        width,
         height,
+        width,
     )
 
 
@@ -177,7 +202,7 @@ def _open_mask(hopper: Hopper, frame: PixelFrame, xs: np.ndarray, ys: np.ndarray
 def _background(
     hopper: Hopper,
     frame: PixelFrame,
-    size: tuple[int, int],
+    shape: tuple[int, int],
     options: RenderOptions,
     *,
     subsamples: int = 4,
@@ -189,7 +214,7 @@ def _background(
     ``subsamples`` grid so wall edges and exit corners are anti-aliased and sit where the
     geometry says, not on the nearest pixel centre.
     """
-    width, height = size
+    height, width = shape
     offsets = (np.arange(subsamples) + 0.5) / subsamples - 0.5
     cover = np.zeros((height, width), dtype=np.float32)
     jj, ii = np.meshgrid(np.arange(width, dtype=float), np.arange(height, dtype=float))
@@ -197,15 +222,15 @@ def _background(
         for dx in offsets:
             cover += _open_mask(hopper, frame, jj + dx, ii + dy).reshape(height, width)
     cover /= subsamples * subsamples
-    if options.style == "emulsion":
+    if options.material == "emulsion":
         return (45.0 + (128.0 - 45.0) * cover).astype(np.float32)
     open_colour = np.array([228.0, 230.0, 222.0], dtype=np.float32)
     wall_colour = np.array([150.0, 162.0, 175.0], dtype=np.float32)
     return (wall_colour + (open_colour - wall_colour) * cover[..., None]).astype(np.float32)
 
 
-def _illumination(size: tuple[int, int], amplitude: float) -> np.ndarray:
-    width, height = size
+def _illumination(shape: tuple[int, int], amplitude: float) -> np.ndarray:
+    height, width = shape
     x = (np.arange(width) - width / 2.0) / max(width, height)
     y = (np.arange(height) - height / 2.0) / max(width, height)
     xx, yy = np.meshgrid(x, y)
@@ -218,10 +243,11 @@ def _finish(
     import cv2
 
     image = canvas * (light if canvas.ndim == 2 else light[..., None])
-    if options.blur_sigma > 0:
-        image = cv2.GaussianBlur(image, (0, 0), options.blur_sigma)
-    if options.noise_sd > 0:
-        image = image + rng.normal(0.0, options.noise_sd, size=image.shape).astype(np.float32)
+    if options.blur > 0:
+        image = cv2.GaussianBlur(image, (0, 0), options.blur)
+    if options.noise > 0:
+        sd = options.noise * FULL_RANGE  # the canvas is in grey levels
+        image = image + rng.normal(0.0, sd, size=image.shape).astype(np.float32)
     out = np.clip(np.rint(image), 0, 255).astype(np.uint8)
     if options.jpeg_quality is not None:
         code = cv2.cvtColor(out, cv2.COLOR_RGB2BGR) if out.ndim == 3 else out
@@ -282,7 +308,7 @@ def frame_times(
 def view_for(
     trajectory: pd.DataFrame, hopper: Hopper, options: RenderOptions, *, mean_radius: float = 1.0
 ) -> tuple[PixelFrame, tuple[int, int]]:
-    """The pixel frame and frame size used to draw ``trajectory`` (view up to the pile top)."""
+    """The pixel frame and frame shape used to draw ``trajectory`` (view up to the pile top)."""
     first = trajectory[trajectory["t"] == trajectory["t"].min()]
     content_top = float((first["y"] + first["r"]).max()) if len(first) else None
     return pixel_frame(hopper, mean_radius, options, content_top=content_top)
@@ -308,7 +334,7 @@ def render_frames(
     options : RenderOptions
     mean_radius : float
         ⟨R⟩ of the run, which ``px_per_d`` refers to.
-    view : (PixelFrame, (width, height)), optional
+    view : (PixelFrame, (height, width)), optional
         A fixed camera (e.g. from :func:`view_for` on another run, for several trials
         in one video); default: :func:`view_for` this trajectory.
     times : array, optional
@@ -327,10 +353,10 @@ def render_frames(
     """
     if view is None:
         view = view_for(trajectory, hopper, options, mean_radius=mean_radius)
-    frame_map, size = view
-    width, height = size
-    background = _background(hopper, frame_map, size, options)
-    light = _illumination(size, options.illumination)
+    frame_map, shape = view
+    height, width = shape
+    background = _background(hopper, frame_map, shape, options)
+    light = _illumination(shape, options.illumination)
     rng = np.random.default_rng(options.seed)
     scale = frame_map.px_per_unit
     groups = {t: rows for t, rows in trajectory.groupby("t", sort=True)}
@@ -351,7 +377,7 @@ def render_frames(
         ys = np.ascontiguousarray(px[visible, 1])
         rs = np.ascontiguousarray(radius[visible])
         canvas = background.copy()
-        if options.style == "emulsion":
+        if options.material == "emulsion":
             render_kernels.paint_emulsion(canvas, xs, ys, rs, 215.0, 40.0, 0.2, 1.0)
         else:
             render_kernels.paint_hydrogel(
@@ -440,7 +466,7 @@ def render_run(
     times = frame_times(
         trajectory, run.hopper, tail_frames=options.tail_frames, max_frames=options.max_frames
     )
-    frame_map, size = view_for(trajectory, run.hopper, options, mean_radius=mean_radius)
+    frame_map, shape = view_for(trajectory, run.hopper, options, mean_radius=mean_radius)
     truths: list[pd.DataFrame] = []
 
     def frames():
@@ -449,7 +475,7 @@ def render_run(
             run.hopper,
             options,
             mean_radius=mean_radius,
-            view=(frame_map, size),
+            view=(frame_map, shape),
             times=times,
         ):
             truths.append(truth)
@@ -475,7 +501,7 @@ def render_run(
         # the video's file name: the truth file sits beside it, wherever the pair is copied
         "source": Path(out_file).name,
         "kind": "simulation",
-        "material": options.style,
+        "material": options.material,
         "outcome": row["outcome"],
         "clogged": row["clogged"],
         "arch_size": row["arch_size"],
@@ -511,7 +537,7 @@ def render_run(
         }
         for k, t in enumerate(truths)
     ]
-    render = {**asdict(options), "flow": options.image_flow, "size": list(size)}
+    render = {**asdict(options), "flow": options.image_flow, "shape": list(shape)}
     truth = {
         "trial": trial,
         "render": render,
@@ -543,7 +569,7 @@ def truth_detections(truth: dict) -> pd.DataFrame:
 
 
 __all__ = [
-    "STYLES",
+    "FULL_RANGE",
     "RenderOptions",
     "frame_times",
     "parse_size",
