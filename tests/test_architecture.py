@@ -157,3 +157,13 @@ def test_the_naming_check_sees_each_old_name(tmp_path):
     )
     assert len(_naming_faults(probe)) == 6
 
+
+def test_no_detector_setting_shares_a_name_with_a_detect_function():
+    """A settings field and a function of vision/detect.py with one name read as one thing."""
+    from clogkit.vision.detect import DetectorSettings
+
+    tree = ast.parse((SRC / "vision" / "detect.py").read_text(encoding="utf-8"))
+    functions = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
+    assert functions >= {"interior_mean", "calibrate", "locate"}
+    shared = sorted(functions & {f.name for f in fields(DetectorSettings)})
+    assert not shared, f"DetectorSettings fields named like functions: {shared}"

@@ -375,8 +375,9 @@ def refine(
     return out
 
 
-def interior_level(smooth: np.ndarray, x, y, r) -> np.ndarray:
-    """Mean intensity at 9 points within 0.35 r of each centre."""
+def interior_mean(smooth: np.ndarray, x, y, r) -> np.ndarray:
+    """Mean intensity at 9 points within 0.35 r of each centre (compared with
+    :attr:`DetectorSettings.interior_level`, the typical value a look calibrated)."""
     from clogkit.vision.kernels import sample_points
 
     x = np.asarray(x, dtype=np.float64)
@@ -390,6 +391,11 @@ def interior_level(smooth: np.ndarray, x, y, r) -> np.ndarray:
         )
         total += np.nan_to_num(v, nan=0.0)
     return total / len(offsets)
+
+
+#: The old name of :func:`interior_mean`, which clashed with the settings field
+#: :attr:`DetectorSettings.interior_level`; kept while ``vision/looks/`` import it.
+interior_level = interior_mean
 
 
 def _unique_points(pts: np.ndarray, radius: float) -> np.ndarray:
