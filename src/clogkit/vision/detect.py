@@ -516,7 +516,7 @@ class Detector:
     Examples
     --------
     >>> from clogkit.artificial import synthetic_frame
-    >>> sf = synthetic_frame((256, 256), look="hydrogel", diameter=24.0, seed=2)
+    >>> sf = synthetic_frame((256, 256), material="hydrogel", diameter=24.0, seed=2)
     >>> det = Detector(look="ring")
     >>> found = det(sf.image)
     >>> abs(len(found) - len(sf.truth)) <= 2
