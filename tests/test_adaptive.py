@@ -27,30 +27,30 @@ GRID = tuple(np.round(np.arange(0.7, 1.3001, 0.025), 10))
 
 def synthetic_run(task):
     """A trial row whose outcome is Bernoulli(P(w/d; a=1.0, b=0.05)), seeded by the task."""
-    rng = np.random.default_rng(task["seed"])
-    clogged = bool(rng.random() < sigmoid(task["w_over_d"], TRUE_A, TRUE_B))
-    g_over_f0 = task["g"] / task["f0"]
+    rng = np.random.default_rng(task.seed)
+    clogged = bool(rng.random() < sigmoid(task.w_over_d, TRUE_A, TRUE_B))
+    g_over_f0 = task.g / task.f0
     return {
-        "trial": f"g{task['g']:g}-w{task['w_over_d']:g}-r{task['run']}",
+        "trial": task.trial,
         "source": "synthetic",
         "kind": "simulation",
         "material": "bubble-model",
         "outcome": "clogged" if clogged else "drained",
-        "n_initial": task["n"],
+        "n_initial": task.n,
         "n_remaining": 3 if clogged else 0,
         "clogged": clogged,
         "arch_size": 1 if clogged else 0,
         "t_end": 1.0,
         "d": 2.0,
         "d_std": 0.2,
-        "w": 2.0 * task["w_over_d"],
-        "w_over_d": task["w_over_d"],
+        "w": 2.0 * task.w_over_d,
+        "w_over_d": task.w_over_d,
         "hopper_angle_deg": 34.0,
         "length_unit": "R",
         "g_over_f0": g_over_f0,
-        "f0": task["f0"],
-        "seed": task["seed"],
-        "run": task["run"],
+        "f0": task.f0,
+        "seed": task.seed,
+        "run": task.run,
     }
 
 

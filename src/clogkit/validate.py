@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import astuple, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -117,14 +117,30 @@ class ValidationReport:
         }
 
 
+@dataclass(frozen=True)
+class RenderCase:
+    """One trial of the render world: a simulated run, rendered in ``material``."""
+
+    material: str
+    g: float
+    w_over_d: float
+    n: int
+    seed: int
+
+    @property
+    def name(self) -> str:
+        """The video's file stem, also the trial-name prefix."""
+        return f"{self.material}_g{self.g:g}_w{self.w_over_d:g}_n{self.n}_s{self.seed}"
+
+
 @renamed_keywords(styles="materials")
 def cases(*, runs: int | None = None, materials=MATERIALS, quick: bool = False):
-    """The trial cases to validate: ``[(material, g, w_over_d, n, seed), ...]``."""
+    """The trial cases to validate: a list of :class:`RenderCase`."""
     for s in materials:
         if s not in MATERIALS:
             raise ParameterError(f"material must be emulsion or hydrogel, got {s!r}")
     pool = list(QUICK_CASES) + ([] if quick else list(FULL_EXTRA))
-    pool = [c for c in pool if c[0] in materials]
+    pool = [RenderCase(*c) for c in pool if c[0] in materials]
     if runs is None:
         return pool
     if runs < 1:
@@ -132,8 +148,8 @@ def cases(*, runs: int | None = None, materials=MATERIALS, quick: bool = False):
     out = []
     k = 0
     while len(out) < runs:
-        material, g, wd, n, seed = pool[k % len(pool)]
-        out.append((material, g, wd, n, seed + 100 * (k // len(pool))))
+        case = pool[k % len(pool)]
+        out.append(replace(case, seed=case.seed + 100 * (k // len(pool))))
         k += 1
     return out
 
@@ -194,13 +210,23 @@ def _simulate_and_render(case, folder: Path, *, frames: int):
     from clogkit.sim.render import RenderOptions, render_run
     from clogkit.sim.run import run_simulation
 
-    material, g, wd, n, seed = case
-    params = SimParams(g=g, w_over_d=wd, n=n, seed=seed, trajectory_every=20, stop="arch")
+    params = SimParams(
+        g=case.g,
+        w_over_d=case.w_over_d,
+        n=case.n,
+        seed=case.seed,
+        trajectory_every=20,
+        stop="arch",
+    )
     run = run_simulation(params)
-    name = f"{material}_g{g:g}_w{wd:g}_n{n}_s{seed}"
+    name = case.name
     video = folder / f"{name}.avi"
     options = RenderOptions(
-        material=material, px_per_d=PX_PER_D, seed=seed, max_frames=frames, tail_frames=TAIL_FRAMES
+        material=case.material,
+        px_per_d=PX_PER_D,
+        seed=case.seed,
+        max_frames=frames,
+        tail_frames=TAIL_FRAMES,
     )
     truth = render_run(run, video, options)
     return name, video, truth
@@ -431,8 +457,8 @@ def validate(
     if world == "plates":
         return _validate_plates(quick=quick, out_dir=out_dir, seed=seed, progress=progress)
     todo = [
-        (s, g, wd, n, sd + seed)
-        for s, g, wd, n, sd in cases(runs=runs, materials=tuple(materials), quick=quick)
+        replace(c, seed=c.seed + seed)
+        for c in cases(runs=runs, materials=tuple(materials), quick=quick)
     ]
     frames = 30 if quick else 40
     tmp = None
@@ -457,7 +483,7 @@ def validate(
             except ClogkitError as exc:
                 note = " ".join(str(exc).split())
             row = compare_trial(truth, result, trial_rows_)
-            row["g_over_f0"] = case[1]
+            row["g_over_f0"] = case.g
             row["note"] = note
             rows.append(row)
             if progress is not None:
@@ -471,7 +497,7 @@ def validate(
                 table,
                 folder / "validation.csv",
                 parameters={
-                    "cases": [list(c) for c in todo],
+                    "cases": [list(astuple(c)) for c in todo],
                     "quick": quick,
                     "seed": seed,
                     "summary": summary,
@@ -576,6 +602,7 @@ __all__ = [
     "QUICK_CASES",
     "TARGETS",
     "WORLDS",
+    "RenderCase",
     "ValidationReport",
     "cases",
     "compare_plate_trial",

@@ -60,7 +60,7 @@ from clogkit.io.atomic import (
     remove_stale_partials,
     to_jsonable,
 )
-from clogkit.sim.sweep import RUN_KEY, TRIALS_FILE, run_one, run_seed
+from clogkit.sim.sweep import RUN_KEY, TRIALS_FILE, SweepTask, run_one
 
 #: The adaptive sweep's record: its spec, provenance and every batch planned.
 ADAPTIVE_FILE = "adaptive.json"
@@ -143,18 +143,17 @@ class AdaptiveSpec:
             level=float(d["level"]),
         )
 
-    def task(self, w_over_d: float, run: int) -> dict:
+    def task(self, w_over_d: float, run: int) -> SweepTask:
         """The task of run ``run`` at ``w_over_d``: what :func:`run_one` takes."""
-        w = round(float(w_over_d), _DECIMALS)
-        return {
-            "g": self.g,
-            "f0": self.f0,
-            "w_over_d": w,
-            "run": int(run),
-            "n": self.n,
-            "seed": run_seed(self.seed, self.g, self.f0, w, int(run)),
-            "sim": dict(self.sim),
-        }
+        return SweepTask.of(
+            g=self.g,
+            f0=self.f0,
+            w_over_d=round(float(w_over_d), _DECIMALS),
+            run=run,
+            n=self.n,
+            seed=self.seed,
+            sim=self.sim,
+        )
 
 
 # -- design ---------------------------------------------------------------------------
@@ -362,15 +361,15 @@ class ReplayRunner:
             key = (round(float(row["w_over_d"]), _DECIMALS), int(row["run"]))
             self.rows[key] = row
 
-    def __call__(self, task: dict) -> dict:
-        key = (round(float(task["w_over_d"]), _DECIMALS), int(task["run"]))
+    def __call__(self, task: SweepTask) -> dict:
+        key = (round(float(task.w_over_d), _DECIMALS), int(task.run))
         if key not in self.rows:
-            raise KeyError(f"run {task['run']} at w/d = {task['w_over_d']:g} was not recorded")
+            raise KeyError(f"run {task.run} at w/d = {task.w_over_d:g} was not recorded")
         row = dict(self.rows[key])
-        if "seed" in row and int(row["seed"]) != int(task["seed"]):
+        if "seed" in row and int(row["seed"]) != int(task.seed):
             raise ValueError(f"the recorded run {key} has another seed: not the same run")
-        if "n_initial" in row and int(row["n_initial"]) != int(task["n"]):
-            raise ValueError(f"the recorded run {key} has N = {row['n_initial']}, not {task['n']}")
+        if "n_initial" in row and int(row["n_initial"]) != int(task.n):
+            raise ValueError(f"the recorded run {key} has N = {row['n_initial']}, not {task.n}")
         return row
 
 
@@ -425,20 +424,10 @@ def _check_protocol(rows: pd.DataFrame, spec: AdaptiveSpec) -> None:
     from the spec (its default is capped by a stability bound); a changed derivation
     would mix two protocols in one sweep without a word.
     """
-    from clogkit.sim.model import SimParams
-
     if not len(rows) or "dt" not in rows.columns:
         return
     for row in rows.head(4).itertuples(index=False):
-        task = spec.task(row.w_over_d, row.run)
-        params = SimParams(
-            g=task["g"],
-            f0=task["f0"],
-            w_over_d=task["w_over_d"],
-            n=task["n"],
-            seed=task["seed"],
-            **task["sim"],
-        )
+        params = spec.task(row.w_over_d, row.run).params()
         if not np.isclose(params.time_step, float(row.dt), rtol=1e-12, atol=0.0):
             raise ParameterError(
                 f"the recorded run {row.run} at w/d = {row.w_over_d:g} used dt = {row.dt:g}, "
@@ -578,7 +567,7 @@ def _loop(
         for task, row, error in run_tasks(runner, tasks, workers=workers, scheduler=scheduler):
             if error is not None:
                 failed.append(
-                    f"w/d={task['w_over_d']:g} run={task['run']} seed={task['seed']}: "
+                    f"w/d={task.w_over_d:g} run={task.run} seed={task.seed}: "
                     f"{type(error).__name__}: {error}"
                 )
                 continue

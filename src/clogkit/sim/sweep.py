@@ -131,6 +131,66 @@ def run_seed(sweep_seed: int, g: float, f0: float, w_over_d: float, run: int) ->
 
 
 @dataclass(frozen=True)
+class SweepTask:
+    """One run of a sweep: what a worker process receives and runs (:func:`run_one`).
+
+    Parameters
+    ----------
+    g, f0 : float
+        Gravity and contact stiffness of the run.
+    w_over_d : float
+        Exit width over the mean diameter.
+    run : int
+        Run index at this (g, w/d) point.
+    n : int
+        Droplets.
+    seed : int
+        The run's seed (:func:`run_seed` of the sweep seed and the run's identity).
+    sim : dict
+        Further :class:`clogkit.sim.model.SimParams` fields shared by every run.
+    """
+
+    g: float
+    f0: float
+    w_over_d: float
+    run: int
+    n: int
+    seed: int
+    sim: dict = field(default_factory=dict)
+
+    @classmethod
+    def of(cls, *, g, f0, w_over_d, run, n, seed, sim) -> SweepTask:
+        """The task of run ``run`` at (g, w/d) of a sweep with seed ``seed``."""
+        return cls(
+            g=g,
+            f0=f0,
+            w_over_d=w_over_d,
+            run=int(run),
+            n=n,
+            seed=run_seed(seed, g, f0, w_over_d, int(run)),
+            sim=dict(sim),
+        )
+
+    @property
+    def trial(self) -> str:
+        """The trial name of the run's row: ``g0.1-w0.8-r3``."""
+        return f"g{self.g:g}-w{self.w_over_d:g}-r{self.run}"
+
+    def params(self):
+        """The run's :class:`clogkit.sim.model.SimParams` (raises ParameterError for
+        parameters the simulator refuses: an unstable dt, an absurd chamber, ...)."""
+        from clogkit.sim.model import SimParams
+
+        return SimParams(
+            g=self.g, f0=self.f0, w_over_d=self.w_over_d, n=self.n, seed=self.seed, **self.sim
+        )
+
+    def describe(self) -> str:
+        """``g=0.1 w/d=0.8 run=3 seed=...``: the run in an error line."""
+        return f"g={self.g:g} w/d={self.w_over_d:g} run={self.run} seed={self.seed}"
+
+
+@dataclass(frozen=True)
 class SweepSpec:
     """Everything that defines a sweep (stored in ``sweep.json``).
 
@@ -177,22 +237,16 @@ class SweepSpec:
         if len(set(self.g)) != len(self.g):
             raise ParameterError(f"g values repeat: {list(self.g)}")
 
-    def tasks(self) -> list[dict]:
-        """One dict per run: g, f0, w_over_d, run, seed, n and the shared options.
+    def tasks(self) -> list[SweepTask]:
+        """One :class:`SweepTask` per run.
 
         Run index outermost, so a sweep stopped early (or still going) already holds a
         few runs at every (g, w/d) point rather than all runs of the first points.
         """
         return [
-            {
-                "g": g,
-                "f0": self.f0,
-                "w_over_d": w,
-                "run": run,
-                "n": self.n,
-                "seed": run_seed(self.seed, g, self.f0, w, run),
-                "sim": dict(self.sim),
-            }
+            SweepTask.of(
+                g=g, f0=self.f0, w_over_d=w, run=run, n=self.n, seed=self.seed, sim=self.sim
+            )
             for run in range(self.runs)
             for g in self.g
             for w in self.w_over_d
@@ -214,29 +268,14 @@ class SweepSpec:
         )
 
 
-def task_params(task: dict):
-    """The :class:`clogkit.sim.model.SimParams` of one task (raises ParameterError for
-    parameters the simulator refuses: an unstable dt, an absurd chamber, ...)."""
-    from clogkit.sim.model import SimParams
-
-    return SimParams(
-        g=task["g"],
-        f0=task["f0"],
-        w_over_d=task["w_over_d"],
-        n=task["n"],
-        seed=task["seed"],
-        **task["sim"],
-    )
-
-
-def run_one(task: dict) -> dict:
+def run_one(task: SweepTask) -> dict:
     """Run one simulation of a sweep and return its trial row (top-level: picklable)."""
     from clogkit.sim.run import run_simulation
 
-    result = run_simulation(task_params(task))
+    result = run_simulation(task.params())
     row = dict(result.trial_row)
-    row["run"] = task["run"]
-    row["trial"] = f"g{task['g']:g}-w{task['w_over_d']:g}-r{task['run']}"
+    row["run"] = task.run
+    row["trial"] = task.trial
     return row
 
 
@@ -244,11 +283,11 @@ def _key(g_over_f0: float, w_over_d: float, run: int) -> tuple:
     return (round(float(g_over_f0), 12), round(float(w_over_d), _DECIMALS), int(run))
 
 
-def _task_key(task: dict) -> tuple:
+def _task_key(task: SweepTask) -> tuple:
     # the trial row's g_over_f0: the model parameter rho g <R>^2 / F0
-    sim = task.get("sim") or {}
-    control = sim.get("rho", 1.0) * task["g"] * sim.get("radius_mean", 1.0) ** 2 / task["f0"]
-    return _key(control, task["w_over_d"], task["run"])
+    sim = task.sim
+    control = sim.get("rho", 1.0) * task.g * sim.get("radius_mean", 1.0) ** 2 / task.f0
+    return _key(control, task.w_over_d, task.run)
 
 
 def _check_spec(out_dir: Path, spec: SweepSpec) -> dict | None:
@@ -461,8 +500,8 @@ def run_sweep(
     # Parameters the simulator refuses are refused before anything is written: one
     # run of every (g, w/d) point is checked here (the rest run with other seeds only).
     for task in spec.tasks():
-        if task["run"] == 0:
-            task_params(task)
+        if task.run == 0:
+            task.params()
     out_dir.mkdir(parents=True, exist_ok=True)
     recorded = _check_spec(out_dir, spec)
     # A sweep killed mid-write leaves its temporary file behind (never a partial table).
@@ -530,10 +569,7 @@ def run_sweep(
     ) as bar:
         for task, row, error in run_tasks(run_one, todo, workers=workers, scheduler=scheduler):
             if error is not None:
-                errors.append(
-                    f"g={task['g']:g} w/d={task['w_over_d']:g} run={task['run']} "
-                    f"seed={task['seed']}: {type(error).__name__}: {error}"
-                )
+                errors.append(f"{task.describe()}: {type(error).__name__}: {error}")
                 report.failed.append(task)
                 atomic_write_text(out_dir / ERRORS_FILE, "\n".join(errors) + "\n")
             else:
@@ -578,6 +614,7 @@ __all__ = [
     "TRIALS_FILE",
     "SweepReport",
     "SweepSpec",
+    "SweepTask",
     "compact",
     "load_done",
     "parse_widths",
@@ -586,5 +623,4 @@ __all__ = [
     "run_seed",
     "run_sweep",
     "sweep_from_options",
-    "task_params",
 ]
