@@ -556,34 +556,43 @@ def run_simulation(
     >>> res.trial_row["outcome"], res.trial_row["n_remaining"]
     ('drained', 0)
     """
-    from tqdm import tqdm
+    hopper, walls, state = _set_up(params, tuple(_without_walls))
+    relax_steps, relaxed = _relax(state, params, hopper, walls)
+    drained = _drain(state, params, hopper, walls, progress=progress, on_progress=on_progress)
+    return _assemble(params, hopper, state, drained, relax_steps=relax_steps, relaxed=relaxed)
 
+
+def _set_up(params: SimParams, without_walls: tuple[str, ...]):
+    """Protocol steps 1-2: the hopper, the walls that push, radii and placement."""
     hopper = params.hopper()
-    walls = _without(hopper, tuple(_without_walls))
+    walls = _without(hopper, without_walls)
     rng = np.random.default_rng(params.seed)
     # the same draws as params.radii() (the first of the run's random stream)
     r = draw_radii(params.n, params.radius_mean, params.radius_sd, rng)
     x, y = initial_positions(r, hopper, rng)
-    state = _State(x, y, r)
-    dt = params.time_step
-    rho_g = params.rho * params.g
-    v_terminal = params.terminal_speed
+    return hopper, walls, _State(x, y, r)
 
-    # Phase 1: gravity reversed, the droplets pack against the lid.
+
+def _relax(state: _State, params: SimParams, hopper: Hopper, walls) -> tuple[int, bool]:
+    """Protocol step 3: gravity reversed, the droplets pack against the lid.
+
+    Returns the steps taken and whether the speed fell below the relaxation threshold
+    (else the relaxation time ran out)."""
+    dt = params.time_step
+    v_terminal = params.terminal_speed
     rise = hopper.funnel_height + hopper.box_height
     relax_max_time = (
         params.relax_max_time if params.relax_max_time is not None else 20.0 * rise / v_terminal
     )
     relax_max_steps = max(1, math.ceil(relax_max_time / dt - 1e-9))
     relax_steps = 0
-    relaxed = False
     while relax_steps < relax_max_steps:
         n_steps = min(CHUNK_STEPS * 10, relax_max_steps - relax_steps)
         code, steps, _, _ = _advance(
             state,
             params,
             walls,
-            gravity=+rho_g,
+            gravity=+params.rho * params.g,
             remove=False,
             n_steps=n_steps,
             still_speed=params.relax_speed * v_terminal,
@@ -593,10 +602,40 @@ def run_simulation(
         relax_steps += steps
         _enforce(state, hopper, state.alive, params, t=relax_steps * dt, phase="relaxation")
         if code == kernels.STILL:
-            relaxed = True
-            break
+            return relax_steps, True
+    return relax_steps, False
 
-    # Phase 2: gravity toward the exit.
+
+@dataclass
+class _Drained:
+    """What the draining phase leaves for the tables: its end and its time series."""
+
+    step: int
+    outcome: str
+    reason: str
+    speed_rows: list
+    frames: list
+
+
+def _arch_stopped(state: _State, params: SimParams, hopper: Hopper) -> bool:
+    """The ``stop="arch"`` rule: an arch spans the exit and its fastest member moves
+    slower than ``arch_speed * rho g / c``."""
+    idx = np.flatnonzero(state.alive)
+    chain = find_arch(state.x[idx], state.y[idx], state.r[idx], hopper)
+    if not len(chain):
+        return False
+    members = idx[chain]
+    arch_speed = np.hypot(state.vx[members], state.vy[members]).max()
+    return arch_speed < params.arch_speed * params.terminal_speed
+
+
+def _drain(state: _State, params: SimParams, hopper: Hopper, walls, *, progress, on_progress):
+    """Protocol step 4: gravity toward the exit until the run drains, clogs or runs out
+    of time; the speed log and trajectory frames on the way."""
+    from tqdm import tqdm
+
+    dt = params.time_step
+    v_terminal = params.terminal_speed
     max_steps = math.ceil(params.max_time / dt - 1e-9) if params.max_time is not None else None
     speed_every = params.speed_interval
     traj_every = params.trajectory_every
@@ -630,7 +669,7 @@ def run_simulation(
                 state,
                 params,
                 walls,
-                gravity=-rho_g,
+                gravity=-params.rho * params.g,
                 remove=True,
                 n_steps=target - step,
                 still_speed=params.clog_speed * v_terminal,
@@ -655,22 +694,33 @@ def run_simulation(
             if code == kernels.STILL:
                 outcome, reason = "clogged", "exact"
                 break
-            if check_every and step % check_every == 0:
-                idx = np.flatnonzero(state.alive)
-                chain = find_arch(state.x[idx], state.y[idx], state.r[idx], hopper)
-                if len(chain):
-                    members = idx[chain]
-                    arch_speed = np.hypot(state.vx[members], state.vy[members]).max()
-                    if arch_speed < params.arch_speed * v_terminal:
-                        outcome, reason = "clogged", "arch"
-                        break
+            if check_every and step % check_every == 0 and _arch_stopped(state, params, hopper):
+                outcome, reason = "clogged", "arch"
+                break
     finally:
         bar.close()
     if traj_every and last_frame_step != step:
         frames.append(_snapshot(state, step * dt))
     if not speed_rows or speed_rows[-1][0] != step * dt:
         speed_rows.append(_speed_row(state, step * dt))
+    return _Drained(
+        step=step, outcome=outcome, reason=reason, speed_rows=speed_rows, frames=frames
+    )
 
+
+def _assemble(
+    params: SimParams,
+    hopper: Hopper,
+    state: _State,
+    drained: _Drained,
+    *,
+    relax_steps: int,
+    relaxed: bool,
+) -> SimResult:
+    """The run's tables: the final arch, trial row, final state, contacts, speeds,
+    trajectory and the run's notes."""
+    dt = params.time_step
+    step, outcome = drained.step, drained.outcome
     idx = np.flatnonzero(state.alive)
     chain = find_arch(state.x[idx], state.y[idx], state.r[idx], hopper) if len(idx) else idx
     in_arch = np.zeros(params.n, dtype=bool)
@@ -679,7 +729,7 @@ def run_simulation(
     row = trial_row(
         params,
         hopper,
-        r,
+        state.r,
         outcome=outcome,
         n_remaining=len(idx),
         arch_size=arch_size,
@@ -702,14 +752,14 @@ def run_simulation(
     contacts = contacts_table(
         state.x, state.y, state.r, state.alive, hopper, f0=params.f0, wall_force=params.wall_force
     )
-    speeds = pd.DataFrame(speed_rows, columns=["t", "max_speed", "mean_speed", "n_left"])
+    speeds = pd.DataFrame(drained.speed_rows, columns=["t", "max_speed", "mean_speed", "n_left"])
     speeds["n_left"] = speeds["n_left"].astype(np.int64)
-    trajectory = pd.concat(frames, ignore_index=True) if traj_every else None
+    trajectory = pd.concat(drained.frames, ignore_index=True) if params.trajectory_every else None
     info = {
         "relax_steps": int(relax_steps),
         "relax_time": float(relax_steps * dt),
         "relaxed": bool(relaxed),
-        "stop_reason": reason,
+        "stop_reason": drained.reason,
         "arch": [int(i) for i in idx[chain]],
         "placement_packing": PLACEMENT_PACKING,
         "skin": SKIN * params.radius_mean,
