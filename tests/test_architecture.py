@@ -167,3 +167,28 @@ def test_no_detector_setting_shares_a_name_with_a_detect_function():
     assert functions >= {"interior_mean", "calibrate", "locate"}
     shared = sorted(functions & {f.name for f in fields(DetectorSettings)})
     assert not shared, f"DetectorSettings fields named like functions: {shared}"
+
+
+@pytest.mark.parametrize("name", ["sweep.py", "adaptive.py"])
+def test_sweep_specs_take_the_model_defaults(name):
+    """SweepSpec / AdaptiveSpec default f0 and n from SimParams, not a copy of them."""
+    from clogkit.sim.adaptive import AdaptiveSpec
+    from clogkit.sim.sweep import SweepSpec
+
+    n_default = next(f.default for f in fields(SimParams) if f.name == "n")
+    copies = [line for line, value in _code_numbers(SRC / "sim" / name) if value == n_default]
+    assert not copies, f"sim/{name} restates SimParams' n = {n_default} at lines {copies}"
+    for spec in (SweepSpec, AdaptiveSpec):
+        defaults = {f.name: f.default for f in fields(spec)}
+        model = {f.name: f.default for f in fields(SimParams)}
+        assert (defaults["f0"], defaults["n"]) == (model["f0"], model["n"])
+
+
+def test_the_library_builds_no_command_lines():
+    """Text for a command (flags, click, sys.argv) lives in cli/, not in the library."""
+    offenders = [
+        str(path.relative_to(SRC))
+        for path in sorted(SRC.rglob("*.py"))
+        if "cli" not in path.relative_to(SRC).parts and "click" in _imports(path)
+    ]
+    assert not offenders, f"library modules importing click: {offenders}"

@@ -83,3 +83,33 @@ def test_library_messages_name_parameters_and_the_cli_shows_flags(tmp_path, caps
     assert cli_main.as_flag("roughly 3 roi", detect) == "roughly 3 roi"
     assert cli_main.main(["report", str(tmp_path), "--top", "-1"]) == 2
     assert capsys.readouterr().err.strip() == "clogkit: error: --top must be >= 0, got -1"
+
+
+def test_keyword_form_of_a_parameter_is_shown_as_the_flag(tmp_path, capsys):
+    """``by=COL`` (pclog), ``sample_dir=PATH`` (demo), a leading ``frames`` (analyze)."""
+    import pandas as pd
+
+    from clogkit.analysis.pclog import pclog_fits
+    from clogkit.config import parse_frames
+    from clogkit.errors import ParameterError
+
+    with pytest.raises(ParameterError, match=r"^frames must be START:STOP"):
+        parse_frames("7")
+    demo = cli_main.cli.get_command(None, "demo")
+    shown = cli_main.as_flag("no sample data; or pass sample_dir=PATH", demo)
+    assert shown == "no sample data; or pass --sample-data PATH"
+    analyze = cli_main.cli.get_command(None, "analyze")
+    assert cli_main.as_flag("frames must be START:STOP", analyze).startswith("--frames must")
+    # only listed parameters, only where the command has them
+    assert cli_main.as_flag("run=3 seed=4: failed", demo) == "run=3 seed=4: failed"
+    trials = tmp_path / "trials.csv"
+    rows = [
+        {"w_over_d": w, "clogged": w < 1.0, "material": m}
+        for w in (0.8, 0.9, 1.0, 1.1, 1.2)
+        for m in ("emulsion", "hydrogel")
+    ]
+    pd.DataFrame(rows).to_csv(trials, index=False)
+    with pytest.raises(ParameterError, match=r"\(by=material\)"):
+        pclog_fits(pd.read_csv(trials))
+    assert cli_main.main(["pclog", str(trials), "--out", str(tmp_path / "out")]) == 2
+    assert "(--by material)" in capsys.readouterr().err

@@ -124,7 +124,7 @@ def test_group_by_condition_and_refuse_mixed_conditions():
         ],
         ignore_index=True,
     )
-    with pytest.raises(ParameterError, match=r"g_over_f0 varies.*--by g_over_f0"):
+    with pytest.raises(ParameterError, match=r"g_over_f0 varies.*\(by=g_over_f0\)"):
         pclog_table(trials)
     table = pclog_table(trials, by=["g_over_f0"])
     assert table[["g_over_f0", "w_over_d", "n_clogged"]].values.tolist() == [

@@ -71,8 +71,11 @@ def _number(path, table, key, lo, hi) -> float:
     return float(value)
 
 
-def parse_frames(text: str | None, n_frames: int | None = None, *, name="--frames"):
-    """``"START:STOP"`` → ``(start, stop)`` (either may be empty); None stays None."""
+def parse_frames(text: str | None, n_frames: int | None = None, *, name="frames"):
+    """``"START:STOP"`` → ``(start, stop)`` (either may be empty); None stays None.
+
+    ``name`` starts the error messages (the parameter, or the file and key).
+    """
     if text is None:
         return None
     parts = str(text).split(":")

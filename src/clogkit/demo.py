@@ -50,7 +50,7 @@ def default_sample_dir() -> Path:
     try:
         return sample_dir()
     except InputError as error:
-        raise InputError(error.path, f"{error.problem}; or pass --sample-data PATH") from None
+        raise InputError(error.path, f"{error.problem}; or pass sample_dir=PATH") from None
 
 
 @dataclass

@@ -184,7 +184,7 @@ def series_conditions(df: pd.DataFrame, by: Sequence[str], *, name: str = "table
                 where = f" in series {key}" if key else ""
                 raise ParameterError(
                     f"{name}: {column} varies within a series{where} ({shown}); "
-                    f"group by it (--by {column}) or split the trials"
+                    f"group by it (by={column}) or split the trials"
                 )
         carried.append(column)
     return by + carried

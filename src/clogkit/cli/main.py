@@ -18,6 +18,7 @@ Messages go through :mod:`logging` (the ``clogkit`` logger, see
 from __future__ import annotations
 
 import importlib
+import re
 import sys
 import warnings
 
@@ -184,9 +185,9 @@ def _main(args: list[str]) -> int:
         return _run(args)
 
 
-#: Library parameters whose messages start with their name (``"scale must be positive"``);
-#: the CLI shows that name as the command's flag (``--scale``) where the command has one.
-FLAG_PARAMETERS = ("scale", "at_n", "roi", "diameter", "top")
+#: Library parameters that messages name (``"scale must be positive"``, ``"... (by=COL)"``);
+#: the CLI shows each as the command's flag (``--scale``, ``--by COL``) where it has one.
+FLAG_PARAMETERS = ("scale", "at_n", "roi", "diameter", "top", "frames", "by", "sample_dir")
 
 
 def _invoked(args: list[str]) -> click.Command:
@@ -202,16 +203,24 @@ def _invoked(args: list[str]) -> click.Command:
 
 
 def as_flag(message: str, command: click.Command) -> str:
-    """A library message naming a parameter (:data:`FLAG_PARAMETERS`) first, with that name
-    as the command's flag: ``"at_n must be ..."`` → ``"--at-n must be ..."``.
+    """A library message naming parameters (:data:`FLAG_PARAMETERS`), with each name as
+    the command's flag: a first word ``"at_n must be ..."`` → ``"--at-n must be ..."``,
+    and the keyword form ``"(by=series)"`` → ``"(--by series)"`` anywhere.
 
-    Unchanged where the message starts otherwise or ``command`` has no such flag."""
+    A name stays as it is where ``command`` has no such parameter."""
+    flags = {}
+    for p in command.params:
+        long = [o for o in getattr(p, "opts", ()) if o.startswith("--")]
+        if p.name in FLAG_PARAMETERS and long:
+            flags[p.name] = long[0]
     word = message.split(" ", 1)[0]
-    flag = "--" + word.replace("_", "-")
-    flags = {opt for p in command.params for opt in getattr(p, "opts", ())}
-    if word in FLAG_PARAMETERS and flag in flags:
-        return flag + message[len(word) :]
-    return message
+    if word in flags:
+        message = flags[word] + message[len(word) :]
+    return re.sub(
+        r"\b([a-z][a-z0-9_]*)=(?=\S)",
+        lambda m: flags[m[1]] + " " if m[1] in flags else m[0],
+        message,
+    )
 
 
 def _run(args: list[str]) -> int:

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import math
 import shlex
 import sys
+from pathlib import Path
 
 import click
 
@@ -98,9 +100,7 @@ def command(
     sim = given(wall_angle_deg=wall_angle_deg, dt=dt, max_time=max_time)
     sim.update(given(wall_force=wall_force, stop=stop))
     if adaptive or target_ci is not None:
-        from clogkit.sim.adaptive import adaptive_command
-
-        return adaptive_command(
+        return _adaptive(
             g_values, parse_widths(widths), runs, seed, out_dir, workers, scheduler,
             sim, target_ci=target_ci, batch=batch, start=start, adaptive=adaptive, **counts,
         )  # fmt: skip
@@ -116,4 +116,69 @@ def command(
         err=True,
     )
     if report.failed:
+        raise ClogkitError(f"{len(report.failed)} run(s) failed; see {out_dir}/errors.log")
+
+
+def _adaptive(
+    g_values,
+    widths,
+    runs,
+    seed,
+    out_dir,
+    workers,
+    scheduler,
+    sim,
+    *,
+    target_ci,
+    batch,
+    start,
+    adaptive,
+    f0=None,
+    n=None,
+):
+    """``clogkit sweep --adaptive``: check the options, run, print the outcome."""
+    from clogkit.errors import ParameterError
+    from clogkit.io.atomic import atomic_write_text
+    from clogkit.sim.adaptive import AdaptiveSpec, run_adaptive
+
+    if not adaptive:
+        raise ParameterError("--target-ci is an option of an adaptive sweep: add --adaptive")
+    if target_ci is None:
+        raise ParameterError("--adaptive needs --target-ci (the centre's CI half-width to reach)")
+    if len(g_values) != 1:
+        raise ParameterError(f"an adaptive sweep is at one --g, got {len(g_values)}")
+    grid = sorted(widths)
+    spec = AdaptiveSpec(
+        g=g_values[0],
+        grid=tuple(grid),
+        start=0.5 * (grid[0] + grid[-1]) if start is None else start,
+        batch=batch,
+        seed=seed,
+        sim={k: v for k, v in sim.items() if v is not None},
+        **{k: v for k, v in {"f0": f0, "n": n}.items() if v is not None},
+    )
+    command_line = "clogkit " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    report = run_adaptive(
+        spec,
+        out_dir,
+        target_ci=target_ci,
+        max_runs=runs,
+        workers=workers,
+        scheduler=scheduler,
+        command=command_line,
+        log=lambda text: click.echo(text, err=True),
+    )
+    centre = (
+        f"a = {report.a:.4g} [{report.a_lo:.4g}, {report.a_hi:.4g}], b = {report.b:.3g}"
+        if math.isfinite(report.a)
+        else "no fit yet"
+    )
+    click.echo(
+        f"adaptive sweep: {report.runs} runs in {report.batches} batches "
+        f"({report.completed} now, {report.wall_s:.1f} s); {centre}; stopped: {report.stopped}; "
+        f"table: {out_dir}/trials.csv",
+        err=True,
+    )
+    if report.failed:
+        atomic_write_text(Path(out_dir) / "errors.log", "\n".join(report.failed) + "\n")
         raise ClogkitError(f"{len(report.failed)} run(s) failed; see {out_dir}/errors.log")

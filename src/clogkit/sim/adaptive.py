@@ -55,11 +55,11 @@ from clogkit import tables
 from clogkit.errors import FitError, InputError, ParameterError
 from clogkit.io.atomic import (
     atomic_write_json,
-    atomic_write_text,
     provenance,
     remove_stale_partials,
     to_jsonable,
 )
+from clogkit.sim.model import sim_default
 from clogkit.sim.sweep import RUN_KEY, TRIALS_FILE, SweepTask, run_one
 
 #: The adaptive sweep's record: its spec, provenance and every batch planned.
@@ -92,8 +92,8 @@ class AdaptiveSpec:
     grid: tuple[float, ...]
     start: float
     batch: int = 4
-    f0: float = 1.0
-    n: int = 800
+    f0: float = sim_default("f0")
+    n: int = sim_default("n")
     seed: int = 0
     sim: dict = field(default_factory=dict)
     level: float = 0.95
@@ -596,71 +596,3 @@ __all__ = [
     "run_adaptive",
     "run_information",
 ]
-
-
-def adaptive_command(
-    g_values,
-    widths,
-    runs,
-    seed,
-    out_dir,
-    workers,
-    scheduler,
-    sim,
-    *,
-    target_ci,
-    batch,
-    start,
-    adaptive,
-    f0=None,
-    n=None,
-):
-    """``clogkit sweep --adaptive``: check the options, run, print the outcome (CLI layer)."""
-    import shlex
-    import sys
-
-    import click
-
-    from clogkit.errors import ClogkitError
-
-    if not adaptive:
-        raise ParameterError("--target-ci is an option of an adaptive sweep: add --adaptive")
-    if target_ci is None:
-        raise ParameterError("--adaptive needs --target-ci (the centre's CI half-width to reach)")
-    if len(g_values) != 1:
-        raise ParameterError(f"an adaptive sweep is at one --g, got {len(g_values)}")
-    grid = sorted(widths)
-    spec = AdaptiveSpec(
-        g=g_values[0],
-        grid=tuple(grid),
-        start=0.5 * (grid[0] + grid[-1]) if start is None else start,
-        batch=batch,
-        seed=seed,
-        sim={k: v for k, v in sim.items() if v is not None},
-        **{k: v for k, v in {"f0": f0, "n": n}.items() if v is not None},
-    )
-    command_line = "clogkit " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-    report = run_adaptive(
-        spec,
-        out_dir,
-        target_ci=target_ci,
-        max_runs=runs,
-        workers=workers,
-        scheduler=scheduler,
-        command=command_line,
-        log=lambda text: click.echo(text, err=True),
-    )
-    centre = (
-        f"a = {report.a:.4g} [{report.a_lo:.4g}, {report.a_hi:.4g}], b = {report.b:.3g}"
-        if math.isfinite(report.a)
-        else "no fit yet"
-    )
-    click.echo(
-        f"adaptive sweep: {report.runs} runs in {report.batches} batches "
-        f"({report.completed} now, {report.wall_s:.1f} s); {centre}; stopped: {report.stopped}; "
-        f"table: {out_dir}/trials.csv",
-        err=True,
-    )
-    if report.failed:
-        atomic_write_text(Path(out_dir) / "errors.log", "\n".join(report.failed) + "\n")
-        raise ClogkitError(f"{len(report.failed)} run(s) failed; see {out_dir}/errors.log")

@@ -382,3 +382,12 @@ class SimParams:
         if unknown:
             raise ParameterError(f"unknown simulation parameter(s): {', '.join(unknown)}")
         return cls(**d)
+
+
+def sim_default(name: str):
+    """The default of the :class:`SimParams` field ``name``: what a sweep spec or a
+    command takes for a parameter left out (the model's defaults are written only here)."""
+    for f in fields(SimParams):
+        if f.name == name:
+            return f.default
+    raise KeyError(f"SimParams has no field {name!r}")

@@ -64,6 +64,7 @@ from clogkit.io.atomic import (
     remove_stale_partials,
     to_jsonable,
 )
+from clogkit.sim.model import sim_default
 
 TRIALS_FILE = "trials.csv"
 #: The append-only results log (JSON lines) that :func:`compact` folds into TRIALS_FILE.
@@ -216,8 +217,8 @@ class SweepSpec:
     g: tuple[float, ...]
     w_over_d: tuple[float, ...]
     runs: int
-    f0: float = 1.0
-    n: int = 800
+    f0: float = sim_default("f0")
+    n: int = sim_default("n")
     seed: int = 0
     sim: dict = field(default_factory=dict)
 
