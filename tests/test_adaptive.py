@@ -149,7 +149,7 @@ def test_budget_stop_and_refused_changes(tmp_path):
 
 def test_grid_that_cannot_bracket_the_centre_is_an_error(tmp_path):
     low = AdaptiveSpec(g=0.1, grid=(0.5, 0.55, 0.6), start=0.5, batch=2, n=50)
-    with pytest.raises(FitError, match="extend --w-over-d"):
+    with pytest.raises(FitError, match=r"extend the grid \(w_over_d=START:STOP:STEP\)"):
         run_adaptive(low, tmp_path, target_ci=0.05, max_runs=100, runner=synthetic_run, workers=1)
 
 

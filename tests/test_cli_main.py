@@ -100,6 +100,10 @@ def test_keyword_form_of_a_parameter_is_shown_as_the_flag(tmp_path, capsys):
     assert shown == "no sample data; or pass --sample-data PATH"
     analyze = cli_main.cli.get_command(None, "analyze")
     assert cli_main.as_flag("frames must be START:STOP", analyze).startswith("--frames must")
+    sweep = cli_main.cli.get_command(None, "sweep")
+    shown = cli_main.as_flag("rerun with dt=0.1 or use a new folder (out_dir=DIR)", sweep)
+    assert shown == "rerun with --dt 0.1 or use a new folder (--out DIR)"
+    assert "(--w-over-d A:B:C)" in cli_main.as_flag("extend it (w_over_d=A:B:C)", sweep)
     # only listed parameters, only where the command has them
     assert cli_main.as_flag("run=3 seed=4: failed", demo) == "run=3 seed=4: failed"
     trials = tmp_path / "trials.csv"

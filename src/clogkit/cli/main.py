@@ -187,7 +187,10 @@ def _main(args: list[str]) -> int:
 
 #: Library parameters that messages name (``"scale must be positive"``, ``"... (by=COL)"``);
 #: the CLI shows each as the command's flag (``--scale``, ``--by COL``) where it has one.
-FLAG_PARAMETERS = ("scale", "at_n", "roi", "diameter", "top", "frames", "by", "sample_dir")
+FLAG_PARAMETERS = (
+    *("scale", "at_n", "roi", "diameter", "top", "frames", "by", "sample_dir"),
+    *("dt", "out_dir", "w_over_d"),
+)
 
 
 def _invoked(args: list[str]) -> click.Command:
@@ -211,8 +214,10 @@ def as_flag(message: str, command: click.Command) -> str:
     flags = {}
     for p in command.params:
         long = [o for o in getattr(p, "opts", ()) if o.startswith("--")]
-        if p.name in FLAG_PARAMETERS and long:
-            flags[p.name] = long[0]
+        # a parameter is known by its Python name and by its flag's words
+        for name in [p.name] + [o[2:].replace("-", "_") for o in long]:
+            if name in FLAG_PARAMETERS and long:
+                flags.setdefault(name, long[0])
     word = message.split(" ", 1)[0]
     if word in flags:
         message = flags[word] + message[len(word) :]

@@ -267,7 +267,7 @@ def _bracket(spec: AdaptiveSpec, n: np.ndarray, k: np.ndarray, reason: str) -> l
         # the grid's end is reached and already tried: say why the sweep cannot go on
         raise FitError(
             f"{reason}; the grid ends at w/d {grid[0]:g} .. {grid[-1]:g}: "
-            "extend --w-over-d to bracket the centre"
+            "extend the grid (w_over_d=START:STOP:STEP) to bracket the centre"
         )
     return [point] * spec.batch
 
@@ -379,7 +379,7 @@ def _read_record(out_dir: Path, spec: AdaptiveSpec) -> dict | None:
         if (out_dir / TRIALS_FILE).exists():
             raise ParameterError(
                 f"{out_dir} holds a trials table but no {ADAPTIVE_FILE}: not an adaptive "
-                "sweep folder; use a new --out folder"
+                "sweep folder; use a new folder (out_dir=DIR)"
             )
         return None
     try:
@@ -395,7 +395,7 @@ def _read_record(out_dir: Path, spec: AdaptiveSpec) -> dict | None:
         )
         raise ParameterError(
             f"{out_dir} already holds an adaptive sweep with other parameters ({differ}); "
-            "use a new --out folder or rerun with the same parameters"
+            "use a new folder (out_dir=DIR) or rerun with the same parameters"
         )
     return record
 
@@ -432,7 +432,8 @@ def _check_protocol(rows: pd.DataFrame, spec: AdaptiveSpec) -> None:
             raise ParameterError(
                 f"the recorded run {row.run} at w/d = {row.w_over_d:g} used dt = {row.dt:g}, "
                 f"the simulator now gives {params.time_step:g}: not the same protocol; "
-                f"rerun with --dt {row.dt:g} (if that is the paper's) or use a new --out"
+                f"rerun with dt={row.dt:g} (if that is the paper's) or use a new folder "
+                "(out_dir=DIR)"
             )
 
 

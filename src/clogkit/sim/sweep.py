@@ -314,7 +314,7 @@ def _check_spec(out_dir: Path, spec: SweepSpec) -> dict | None:
         hint = " (a sweep can gain runs per point, not lose them)" if differ == ["runs"] else ""
         raise ParameterError(
             f"{out_dir} already holds a sweep with other parameters ({details}){hint}; "
-            "use a new --out folder or rerun with the same parameters"
+            "use a new folder (out_dir=DIR) or rerun with the same parameters"
         )
     return old
 
