@@ -163,6 +163,23 @@ def test_shape_is_the_frame_shape():
     assert image.shape == (48, 64)
 
 
+def test_a_view_is_a_frame_and_a_shape_and_the_old_tuple_still_works():
+    from clogkit.sim.render import View, view_for
+
+    run = fake_run()
+    options = RenderOptions(noise=0)
+    view = view_for(run.trajectory, run.hopper, options)
+    assert isinstance(view, View) and len(view.shape) == 2
+    new, _ = next(render_frames(run.trajectory, run.hopper, options, view=view))
+    assert new.shape[:2] == view.shape
+    height, width = view.shape
+    with pytest.warns(DeprecationWarning, match="view=View"):
+        old, _ = next(
+            render_frames(run.trajectory, run.hopper, options, view=(view.frame, (width, height)))
+        )
+    np.testing.assert_array_equal(old, new)
+
+
 def test_walls_are_drawn_at_their_true_positions():
     """Walls are area-weighted: a pixel row's summed openness is the chamber's width there."""
     from clogkit.sim.render import view_for

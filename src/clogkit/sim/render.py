@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -140,6 +141,27 @@ RenderOptions.__init__ = renamed_keywords(
 )(RenderOptions.__init__)
 
 
+@dataclass(frozen=True)
+class View:
+    """A camera: where the hopper lands in the image, and the image's shape.
+
+    Attributes
+    ----------
+    frame : PixelFrame
+        Hopper units to image pixels.
+    shape : (int, int)
+        ``(height, width)`` of the frames, px.
+
+    Unpacks as ``frame, shape = view``.
+    """
+
+    frame: PixelFrame
+    shape: tuple[int, int]
+
+    def __iter__(self):
+        return iter((self.frame, self.shape))
+
+
 def parse_size(text: str | None) -> tuple[int, int] | None:
     """A frame size written ``WIDTHxHEIGHT`` → its shape: ``"640x480"`` → ``(480, 640)``;
     None stays None."""
@@ -154,8 +176,8 @@ def parse_size(text: str | None) -> tuple[int, int] | None:
 
 def pixel_frame(
     hopper: Hopper, mean_radius: float, options: RenderOptions, *, content_top: float | None = None
-) -> tuple[PixelFrame, tuple[int, int]]:
-    """Where the hopper lands in the image, and the frame's shape ``(height, width)``.
+) -> View:
+    """The :class:`View`: where the hopper lands in the image, and the frame's shape.
 
     ``content_top`` (hopper units) limits the default view to the height the particles
     reach, so an empty settling box above the pile is not drawn.
@@ -180,10 +202,8 @@ def pixel_frame(
         ox = width / 2.0  # a cropped view is centred on the exit
     below = 2.0 * margin * px_per_unit
     oy = height - below if options.image_flow == "down" else below
-    return PixelFrame(origin_px=(ox, oy), px_per_unit=px_per_unit, flow=options.image_flow), (
-        height,
-        width,
-    )
+    frame = PixelFrame(origin_px=(ox, oy), px_per_unit=px_per_unit, flow=options.image_flow)
+    return View(frame, (height, width))
 
 
 def _open_mask(hopper: Hopper, frame: PixelFrame, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
@@ -307,8 +327,8 @@ def frame_times(
 
 def view_for(
     trajectory: pd.DataFrame, hopper: Hopper, options: RenderOptions, *, mean_radius: float = 1.0
-) -> tuple[PixelFrame, tuple[int, int]]:
-    """The pixel frame and frame shape used to draw ``trajectory`` (view up to the pile top)."""
+) -> View:
+    """The :class:`View` used to draw ``trajectory`` (up to the pile top)."""
     first = trajectory[trajectory["t"] == trajectory["t"].min()]
     content_top = float((first["y"] + first["r"]).max()) if len(first) else None
     return pixel_frame(hopper, mean_radius, options, content_top=content_top)
@@ -320,7 +340,7 @@ def render_frames(
     options: RenderOptions,
     *,
     mean_radius: float = 1.0,
-    view: tuple[PixelFrame, tuple[int, int]] | None = None,
+    view: View | None = None,
     times: np.ndarray | None = None,
 ) -> Iterator[tuple[np.ndarray, pd.DataFrame]]:
     """Yield ``(frame, truth)`` for every time sample of a trajectory.
@@ -334,9 +354,10 @@ def render_frames(
     options : RenderOptions
     mean_radius : float
         ⟨R⟩ of the run, which ``px_per_d`` refers to.
-    view : (PixelFrame, (height, width)), optional
+    view : View, optional
         A fixed camera (e.g. from :func:`view_for` on another run, for several trials
-        in one video); default: :func:`view_for` this trajectory.
+        in one video); default: :func:`view_for` this trajectory. The old form, a tuple
+        ``(PixelFrame, (width, height))``, still works, with a deprecation warning.
     times : array, optional
         Times to draw (default: every sample); a time with no rows draws an empty chamber
         (see :func:`frame_times`).
@@ -353,6 +374,15 @@ def render_frames(
     """
     if view is None:
         view = view_for(trajectory, hopper, options, mean_radius=mean_radius)
+    elif not isinstance(view, View):
+        warnings.warn(
+            "view=(frame, (width, height)) is the old name of view=View(frame, (height, width))"
+            " (deprecated): use View",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        frame_map, (width, height) = view
+        view = View(frame_map, (height, width))
     frame_map, shape = view
     height, width = shape
     background = _background(hopper, frame_map, shape, options)
@@ -466,7 +496,8 @@ def render_run(
     times = frame_times(
         trajectory, run.hopper, tail_frames=options.tail_frames, max_frames=options.max_frames
     )
-    frame_map, shape = view_for(trajectory, run.hopper, options, mean_radius=mean_radius)
+    view = view_for(trajectory, run.hopper, options, mean_radius=mean_radius)
+    frame_map, shape = view
     truths: list[pd.DataFrame] = []
 
     def frames():
@@ -475,7 +506,7 @@ def render_run(
             run.hopper,
             options,
             mean_radius=mean_radius,
-            view=(frame_map, shape),
+            view=view,
             times=times,
         ):
             truths.append(truth)
@@ -571,6 +602,7 @@ def truth_detections(truth: dict) -> pd.DataFrame:
 __all__ = [
     "FULL_RANGE",
     "RenderOptions",
+    "View",
     "frame_times",
     "parse_size",
     "pixel_frame",
