@@ -113,10 +113,11 @@ def test_colour_look_not_fooled_by_an_almost_empty_chamber(tmp_path):
     # of "rings") and, its contact ratio being lower, was chosen over the bead look.
     from clogkit.io.video import open_video
     from clogkit.sim.render import truth_detections
-    from clogkit.validate import _simulate_and_render
+    from clogkit.validate import RenderCase, _simulate_and_render
     from clogkit.vision.analyze import _colour_detector
 
-    _, video, truth = _simulate_and_render(("hydrogel", 0.1, 2.0, 120, 10), tmp_path, frames=4)
+    case = RenderCase("hydrogel", 0.1, 2.0, 120, 10)
+    _, video, truth = _simulate_and_render(case, tmp_path, frames=4)
     with open_video(video) as frames:
         first = np.asarray(frames[0])
     detector = _colour_detector(first, None)
