@@ -112,11 +112,35 @@ def test_empty_chamber_gives_no_particles():
     assert len(found) == 0
 
 
+def test_empty_hopper_stills_give_few_particles():
+    """Stills of the empty synthetic hopper (``clogkit.artificial.hopper_world``, synthetic:
+    walls, lighting gradient, grain, noise, MJPG): <= 1 detection per megapixel over the
+    set. Measured on 8 stills (droplet and bead looks, d 16-36 px, 3.9 MP): 2 detections,
+    r 97 and 112 px, each the circle inscribed in the V of the walls of a bead still
+    (d 24 and 28 px; the first is in this test), on the lighting gradient."""
+    from clogkit.artificial.hopper_world import WorldSpec, empty_hopper_image
+    from clogkit.errors import ParameterError
+
+    n, mp = 0, 0.0
+    stills = (("droplet", 16, 11), ("droplet", 24, 12), ("bead", 16, 15), ("bead", 24, 12))
+    for look, px_per_d, seed in stills:
+        img, _ = empty_hopper_image(
+            WorldSpec(look=look, px_per_d=px_per_d, seed=seed, codec="MJPG")
+        )
+        mp += img.shape[0] * img.shape[1] / 1e6
+        try:
+            n += len(locate(img))
+        except ParameterError:
+            pass  # "no particles found"
+    assert n <= mp  # measured 1 in 1.13 MP (the bead still at d 24 px)
+
+
 @pytest.mark.parametrize(
     ("texture", "limit"),
-    # brick meets the target (<= 1 per MP: 1 in 0.26 MP); reached, not the target:
-    # grass 24, gravel 121 detections (gravel's stones are round blobs)
-    [("brick", 1), ("grass", 26), ("gravel", 126)],
+    # brick (0) and grass (1 in 0.26 MP) meet the target (<= 1 per MP, i.e. <= 1 here);
+    # reached, not the target: gravel 7 detections (gravel's stones are round blobs; 6
+    # with two refinement passes instead of three)
+    [("brick", 1), ("grass", 1), ("gravel", 7)],
 )
 def test_textures_give_few_particles(texture, limit):
     from skimage import data
@@ -147,10 +171,28 @@ def test_video_later_frames_find_the_calibration_frames_particles(coins):
 
 
 def test_evidence_columns(coins):
-    """Every auto-look detection carries its evidence: rim seen (score) of at least 0.6,
-    snr of at least 6, residual within 6 % of r."""
+    """Every auto-look detection carries its evidence: rim seen (score) of at least 0.65
+    (21 of 32 rays: the least a significant rim can show, see ``rim_significant``), snr of
+    at least 6, residual within 6 % of r."""
     found = locate(coins)
     assert {"score", "snr", "rms", "contrast"} <= set(found.columns)
-    assert (found["score"] >= 0.6).all() and (found["score"] <= 1).all()
+    assert (found["score"] >= 0.65).all() and (found["score"] <= 1).all()
     assert (found["snr"] >= 6).all()
     assert (found["rms"] <= 0.06 * found["r"] + 1e-9).all()
+
+
+@pytest.mark.parametrize("chance", [0.36, 0.5, 0.7])
+def test_rim_significance_holds_its_false_rate(chance):
+    """Rays that fall on the circle by chance (binomial, the test's null) pass the rim
+    test at most 10^-3 of the time; a rim seen well above chance passes."""
+    from clogkit.vision.looks.auto import rim_significant
+
+    rng = np.random.default_rng(3)
+    seen = rng.binomial(32, chance, 200_000) / 32
+    ok = rim_significant({"seen": seen, "chance": np.full(seen.size, chance)})
+    assert ok.mean() <= 1e-3
+    assert rim_significant({"seen": np.array([1.0]), "chance": np.array([chance])})[0]
+    # more chance needs more rim: a rim that passes at 0.36 fails at 0.7
+    mid = {"seen": np.array([0.75]), "chance": np.array([0.36])}
+    assert rim_significant(mid)[0]
+    assert not rim_significant({"seen": mid["seen"], "chance": np.array([0.7])})[0]

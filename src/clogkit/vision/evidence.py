@@ -29,6 +29,15 @@ RAY_SIGMAS = 4.0
 #: Least half-width of the last pass's search along each ray, level px.
 SPAN_PX = 2.0
 
+#: Refinement passes: one over the candidate's wide span, then narrow ones (0.8-1.25 r)
+#: from the previous pass's circle. A blurred or lens-like particle's drop runs past the
+#: end of the first narrow span when the wide pass sized it small, so its rays there
+#: miss the edge or find it cut off; after two passes 16 % of the hydrogel photograph's
+#: circles still moved by more than half a level pixel, and a third pass from the
+#: second's circle took its recall from 0.877 to 0.958 (a fourth let a large faint
+#: circle settle on a bright-field frame's background).
+PASSES = 3
+
 #: Radius (level px) above which a circle is refined on the next pyramid level.
 LEVEL_RADIUS = 32.0
 
@@ -36,6 +45,10 @@ LEVEL_RADIUS = 32.0
 #: steepest point wanders along a blurred or block-compressed edge; smoothing in
 #: proportion to the particle holds it, at a bias of about σ²/2r), at least 0.7 px.
 RAY_SMOOTHING = 0.1
+
+#: Each ray's edge is the centroid of its drop (over the run steeper than half the steepest
+#: slope) rather than the steepest point (:func:`clogkit.vision.kernels.ray_edges`).
+EDGE_CENTROID = True
 
 _IMMERKAER = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
 
@@ -63,14 +76,26 @@ class Pyramid:
         self._smooth = {}
         img = np.ascontiguousarray(channel, np.float32)
         f = 1
+        img_map = None  # the halving's noise map is the next level's: computed once
         while True:
             self.raw.append(img)
-            self.noise.append(np.maximum(_noise_map(img), quantum / math.sqrt(12.0) / f))
-            if max_radius / f < LEVEL_RADIUS or min(img.shape) < 64:
-                break
-            img = cv2.resize(
+            half = cv2.resize(
                 img, (img.shape[1] // 2, img.shape[0] // 2), interpolation=cv2.INTER_AREA
             )
+            if img_map is None:
+                img_map = _noise_map(img)
+            noise = np.maximum(img_map, quantum / math.sqrt(12.0) / f)
+            # blurred or compressed noise is correlated and hides from the 3x3 estimate:
+            # the noise is at least that of the halving scaled back as white noise would
+            # be (the rule of the scale-space threshold, scale_space_candidates)
+            half_map = _noise_map(half) if min(half.shape) >= 2 else None
+            if half_map is not None:
+                nh = cv2.resize(half_map, noise.shape[::-1], interpolation=cv2.INTER_LINEAR)
+                noise = np.maximum(noise, 2.0 * nh)
+            self.noise.append(noise)
+            if max_radius / f < LEVEL_RADIUS or min(img.shape) < 64:
+                break
+            img, img_map = half, half_map
             f *= 2
 
     #: +1, or -1 for a pyramid that reads its levels negated (:meth:`negated`).
@@ -140,7 +165,7 @@ def refine_at_scale(
     *,
     span: tuple[float, float] = (0.6, 1.5),
     n_rays: int = N_RAYS,
-    passes: int = 2,
+    passes: int = PASSES,
 ) -> dict[str, np.ndarray]:
     """Refine circles (full-res px) each on its own pyramid level; measure their evidence.
 
@@ -151,13 +176,15 @@ def refine_at_scale(
     drop of those rays / derivative noise), ``contrast`` (their median drop, channel units
     per full-res px), ``rms`` (fit residual / r), ``moved`` (centre shift / initial r).
     """
-    from clogkit.vision.kernels import edge_widths, fit_circles, ray_edges
+    from clogkit.vision.kernels import edge_widths, fit_circles, ray_edges, row_nanmedian
 
     x = np.asarray(x, float)
     y = np.asarray(y, float)
     r = np.asarray(r, float)
     n = len(x)
-    out = {k: np.full(n, np.nan) for k in ("x", "y", "r", "seen", "snr", "contrast", "rms")}
+    out = {
+        k: np.full(n, np.nan) for k in ("x", "y", "r", "seen", "snr", "contrast", "rms", "chance")
+    }
     out["seen"][:] = 0.0
     lv = pyr.level_of(r)
     sm = pyr.smoothing_of(r / 2.0**lv)
@@ -186,6 +213,7 @@ def refine_at_scale(
                 step,
                 False,
                 pyr.sign,
+                EDGE_CENTROID,
             )
             fx, fy, fr, _, _ = fit_circles(cx, cy, edge, 3, max(0.6, 0.5 * step))
             good = np.isfinite(fr) & (fr > lo_px) & (fr < hi_px)
@@ -208,7 +236,7 @@ def refine_at_scale(
             width = edge_widths(img, cx, cy, edge, step, np.ascontiguousarray(0.4 * r0), pyr.sign)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)
-                w_med = np.nanmedian(width, axis=1)
+                w_med = row_nanmedian(width)
             tol = np.maximum(tol, RIM_TOLERANCE_WIDTH * np.nan_to_num(w_med))
         tol = tol[:, None]
         sigma_n = _noise_at(pyr.noise[level], fx, fy)
@@ -221,8 +249,8 @@ def refine_at_scale(
         seen = on.sum(axis=1) / n_rays
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
-            snr = np.nanmedian(np.where(on, snr_ray, np.nan), axis=1)
-            con = np.nanmedian(np.where(on, strength, np.nan), axis=1)
+            snr = row_nanmedian(np.where(on, snr_ray, np.nan))
+            con = row_nanmedian(np.where(on, strength, np.nan))
             rms = np.sqrt(np.nanmean(resid**2, axis=1))
         good &= seen > 0
         out["x"][sel] = np.where(good, (fx + 0.5) * f - 0.5, np.nan)
@@ -232,6 +260,8 @@ def refine_at_scale(
         out["snr"][sel] = snr
         out["contrast"][sel] = con / f
         out["rms"][sel] = rms / fr
+        # chance that a ray's edge falls on the circle when it lies anywhere in the span
+        out["chance"][sel] = np.minimum(2.0 * tol[:, 0] / np.maximum(hi_px - lo_px, 1e-9), 1.0)
     out["moved"] = np.hypot(out["x"] - x, out["y"] - y) / r
     return out
 
@@ -249,7 +279,7 @@ def region_contrast(pyr: Pyramid, x, y, r, *, n_rays: int = N_RAYS) -> np.ndarra
     out = np.full(len(x), np.nan)
     if len(x) == 0:
         return out
-    from clogkit.vision.kernels import sample_points
+    from clogkit.vision.kernels import row_nanmedian, sample_points
 
     lv = pyr.level_of(r)
     theta = 2.0 * np.pi * np.arange(n_rays) / n_rays
@@ -274,8 +304,8 @@ def region_contrast(pyr: Pyramid, x, y, r, *, n_rays: int = N_RAYS) -> np.ndarra
         vi, vo = ring(rin), ring(rout)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
-            mi, mo = np.nanmedian(vi, axis=1), np.nanmedian(vo, axis=1)
-            si = 1.4826 * np.nanmedian(np.abs(vi - mi[:, None]), axis=1)
-            so = 1.4826 * np.nanmedian(np.abs(vo - mo[:, None]), axis=1)
+            mi, mo = row_nanmedian(vi), row_nanmedian(vo)
+            si = 1.4826 * row_nanmedian(np.abs(vi - mi[:, None]))
+            so = 1.4826 * row_nanmedian(np.abs(vo - mo[:, None]))
         out[sel] = (mi - mo) / np.sqrt(si**2 + so**2 + 1e-12)
     return out

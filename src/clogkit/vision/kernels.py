@@ -45,7 +45,78 @@ def _vertex_offset(a, b, c):
 
 
 @numba.njit(cache=True)
-def ray_edges(img, xc, yc, r_lo, r_hi, n_rays, step, ring, sign=1.0):
+def _ray_directions(n_rays):
+    """cos and sin of the ray angles 2πk / n_rays, as every kernel here computes them."""
+    c = np.empty(n_rays)
+    s = np.empty(n_rays)
+    for k in range(n_rays):
+        theta = 2.0 * math.pi * k / n_rays
+        c[k] = math.cos(theta)
+        s[k] = math.sin(theta)
+    return c, s
+
+
+@numba.njit(cache=True, inline="always")
+def _sample_ray(img, x0, y0, r0, t0, step, c, s, sign, prof, m):
+    """``prof[t] = sign * img`` (bilinear) at distance ``r0 + (t + t0) step`` along the ray
+    from ``(x0, y0)`` in direction ``(c, s)``, for t < m; False if the ray leaves the image.
+
+    The sample positions are monotonic in t, so a ray whose first and last samples lie in
+    the image lies in it throughout: it is sampled without per-sample bounds tests (the
+    same values as :func:`_bilinear`)."""
+    h, w = img.shape
+    ra = r0 + t0 * step
+    rb = r0 + (m - 1 + t0) * step
+    xa, ya = x0 + ra * c, y0 + ra * s
+    xb, yb = x0 + rb * c, y0 + rb * s
+    inside = (
+        min(xa, xb) >= 0.0
+        and min(ya, yb) >= 0.0
+        and max(xa, xb) <= w - 1.0
+        and max(ya, yb) <= h - 1.0
+    )
+    if not inside:  # partly outside, or nan: sample by sample
+        for t in range(m):
+            rad = r0 + (t + t0) * step
+            v = _bilinear(img, x0 + rad * c, y0 + rad * s)
+            if math.isnan(v):
+                return False
+            prof[t] = sign * v
+        return True
+    for t in range(m):
+        rad = r0 + (t + t0) * step
+        x = x0 + rad * c
+        y = y0 + rad * s
+        j = int(x)
+        i = int(y)
+        if j >= w - 1:
+            j = w - 2
+        if i >= h - 1:
+            i = h - 2
+        fx = x - j
+        fy = y - i
+        prof[t] = sign * (
+            img[i, j] * (1 - fx) * (1 - fy)
+            + img[i, j + 1] * fx * (1 - fy)
+            + img[i + 1, j] * (1 - fx) * fy
+            + img[i + 1, j + 1] * fx * fy
+        )
+    return True
+
+
+@numba.njit(cache=True, inline="always")
+def _median_sorting(buf, c):
+    """Median of ``buf[:c]`` (c >= 1, no nan), sorting it in place: the value numba's
+    ``np.median`` gives (the mean of the two central values, halved sum)."""
+    _insertion_sort(buf, c)
+    h = c >> 1
+    if c & 1 == 0:
+        return (buf[h - 1] + buf[h]) / 2
+    return buf[h]
+
+
+@numba.njit(cache=True)
+def ray_edges(img, xc, yc, r_lo, r_hi, n_rays, step, ring, sign=1.0, centroid=False):
     """Edge radius of each particle along ``n_rays`` rays, with sub-pixel precision.
 
     Along each ray from the centre the image (particles bright) is sampled every ``step``
@@ -53,6 +124,10 @@ def ray_edges(img, xc, yc, r_lo, r_hi, n_rays, step, ring, sign=1.0):
     (parabola-refined). With ``ring`` true the kernel also reports where the intensity
     rises again after the dark rim that follows the drop (the outer edge of a rim).
     ``sign`` -1 reads the image negated (particles dark), without a negated copy.
+    With ``centroid`` true the edge is the centroid of the drop (the slope's excess over
+    half its steepest, over the run of samples where it is steeper than that half) instead
+    of the steepest point: the first moment of a blurred step's derivative is the step's
+    position whatever the blur, while the steepest point of a ramp wanders with the noise.
 
     Returns
     -------
@@ -77,21 +152,13 @@ def ray_edges(img, xc, yc, r_lo, r_hi, n_rays, step, ring, sign=1.0):
             max_samples = m
     prof = np.empty(max_samples)
     der = np.empty(max_samples)
+    cos_t, sin_t = _ray_directions(n_rays)
     for p in range(n):
         m = int((r_hi[p] - r_lo[p]) / step) + 3
         for k in range(n_rays):
-            theta = 2.0 * math.pi * k / n_rays
-            c = math.cos(theta)
-            s = math.sin(theta)
-            ok = True
-            for t in range(m):
-                rad = r_lo[p] + (t - 1) * step
-                v = _bilinear(img, xc[p] + rad * c, yc[p] + rad * s)
-                if math.isnan(v):
-                    ok = False
-                    break
-                prof[t] = sign * v
-            if not ok:
+            if not _sample_ray(
+                img, xc[p], yc[p], r_lo[p], -1, step, cos_t[k], sin_t[k], sign, prof, m
+            ):
                 continue
             # central differences; der[t] is the slope at sample t
             best = 0.0
@@ -104,7 +171,23 @@ def ray_edges(img, xc, yc, r_lo, r_hi, n_rays, step, ring, sign=1.0):
             if ib < 2 or ib > m - 3:
                 continue
             off = _vertex_offset(der[ib - 1], der[ib], der[ib + 1])
-            edge[p, k] = r_lo[p] + (ib - 1 + off) * step
+            pos = ib + off
+            if centroid:
+                half = 0.5 * best
+                a = ib
+                while a > 1 and der[a - 1] < half:
+                    a -= 1
+                b = ib
+                while b < m - 2 and der[b + 1] < half:
+                    b += 1
+                if b - a >= 2:
+                    sw = 0.0
+                    st = 0.0
+                    for t in range(a, b + 1):
+                        sw += half - der[t]
+                        st += (half - der[t]) * t
+                    pos = st / sw
+            edge[p, k] = r_lo[p] + (pos - 1) * step
             strength[p, k] = -best
             if ring:
                 # the rim minimum after the drop, then the steepest rise after it
@@ -212,18 +295,19 @@ def fit_circles(xc, yc, edge, n_iter, clip):
     py = np.empty(n_rays)
     use = np.empty(n_rays, dtype=np.bool_)
     res = np.empty(n_rays)
+    dev = np.empty(n_rays)
+    cos_t, sin_t = _ray_directions(n_rays)
     for p in range(n):
         for k in range(n_rays):
             e = edge[p, k]
-            theta = 2.0 * math.pi * k / n_rays
             if math.isnan(e):
                 use[k] = False
                 px[k] = 0.0
                 py[k] = 0.0
             else:
                 use[k] = True
-                px[k] = e * math.cos(theta)
-                py[k] = e * math.sin(theta)
+                px[k] = e * cos_t[k]
+                py[k] = e * sin_t[k]
         cx, cy, r = _kasa(px, py, use, n_rays)
         if math.isnan(r):
             continue
@@ -233,8 +317,10 @@ def fit_circles(xc, yc, edge, n_iter, clip):
                 if not math.isnan(edge[p, k]):
                     res[cnt] = abs(math.sqrt((px[k] - cx) ** 2 + (py[k] - cy) ** 2) - r)
                     cnt += 1
-            med = np.median(res[:cnt])
-            mad = np.median(np.abs(res[:cnt] - med))
+            med = _median_sorting(res, cnt)
+            for q in range(cnt):
+                dev[q] = abs(res[q] - med)
+            mad = _median_sorting(dev, cnt)
             tol = max(clip, med + 3.0 * 1.4826 * mad)
             for k in range(n_rays):
                 if math.isnan(edge[p, k]):
@@ -377,6 +463,7 @@ def edge_widths(img, xc, yc, edge, step, reach, sign=1.0):
     """
     n, n_rays = edge.shape
     out = np.full((n, n_rays), np.nan)
+    cos_t, sin_t = _ray_directions(n_rays)
     for p in range(n):
         m = int(reach[p] / step)
         if m < 2:
@@ -386,18 +473,8 @@ def edge_widths(img, xc, yc, edge, step, reach, sign=1.0):
             e = edge[p, k]
             if math.isnan(e):
                 continue
-            theta = 2.0 * math.pi * k / n_rays
-            c = math.cos(theta)
-            s = math.sin(theta)
-            ok = True
-            for t in range(2 * m + 3):
-                rad = e + (t - m - 1) * step
-                v = _bilinear(img, xc[p] + rad * c, yc[p] + rad * s)
-                if math.isnan(v):
-                    ok = False
-                    break
-                prof[t] = sign * v
-            if not ok:
+            c, s = cos_t[k], sin_t[k]
+            if not _sample_ray(img, xc[p], yc[p], e, -m - 1, step, c, s, sign, prof, 2 * m + 3):
                 continue
             # derivative at the edge (sample m + 1) and its half-maximum crossings
             d0 = (prof[m + 2] - prof[m]) / (2.0 * step)
@@ -421,3 +498,191 @@ def edge_widths(img, xc, yc, edge, step, reach, sign=1.0):
             if left >= 0.0 and right >= 0.0:
                 out[p, k] = (right - left) * step
     return out
+
+
+@numba.njit(cache=True)
+def layer_maxima(layer, threshold, sign):
+    """Rows and columns of the strict-threshold local extrema of one response layer.
+
+    A pixel (not on the border) is kept if ``sign * layer`` there exceeds ``threshold``
+    and is at least each of its 8 neighbours (``sign`` -1: minima of ``layer`` below
+    ``-threshold``); the same set, in the same row-major order, as ``cv2.dilate`` (or
+    ``cv2.erode``) with a 3×3 kernel, a comparison and ``np.nonzero``, with the threshold
+    tested first so that the neighbours are read only where it passes.
+
+    Returns
+    -------
+    ii, jj : int64 (K,)
+    """
+    h, w = layer.shape
+    cap = 1024
+    ii = np.empty(cap, np.int64)
+    jj = np.empty(cap, np.int64)
+    n = 0
+    for i in range(1, h - 1):
+        for j in range(1, w - 1):
+            v = layer[i, j]
+            if sign > 0:
+                if not v > threshold:
+                    continue
+                if (
+                    v >= layer[i - 1, j - 1]
+                    and v >= layer[i - 1, j]
+                    and v >= layer[i - 1, j + 1]
+                    and v >= layer[i, j - 1]
+                    and v >= layer[i, j + 1]
+                    and v >= layer[i + 1, j - 1]
+                    and v >= layer[i + 1, j]
+                    and v >= layer[i + 1, j + 1]
+                ):
+                    pass
+                else:
+                    continue
+            else:
+                if not v < -threshold:
+                    continue
+                if (
+                    v <= layer[i - 1, j - 1]
+                    and v <= layer[i - 1, j]
+                    and v <= layer[i - 1, j + 1]
+                    and v <= layer[i, j - 1]
+                    and v <= layer[i, j + 1]
+                    and v <= layer[i + 1, j - 1]
+                    and v <= layer[i + 1, j]
+                    and v <= layer[i + 1, j + 1]
+                ):
+                    pass
+                else:
+                    continue
+            if n == cap:
+                cap *= 2
+                ii2 = np.empty(cap, np.int64)
+                jj2 = np.empty(cap, np.int64)
+                ii2[:n] = ii[:n]
+                jj2[:n] = jj[:n]
+                ii = ii2
+                jj = jj2
+            ii[n] = i
+            jj[n] = j
+            n += 1
+    return ii[:n].copy(), jj[:n].copy()
+
+
+@numba.njit(cache=True)
+def row_nanmedian(a):
+    """Median of the non-nan values of each row of ``a`` (nan for an all-nan row).
+
+    The value of ``np.nanmedian(a, axis=1)`` for float64 rows shorter than 600 (numpy's
+    masked-sort path: the two central values of the sorted finite entries, summed and
+    halved), without its masked-array overhead.
+    """
+    n, m = a.shape
+    out = np.empty(n)
+    buf = np.empty(m)
+    for p in range(n):
+        c = 0
+        for k in range(m):
+            v = a[p, k]
+            if not math.isnan(v):
+                buf[c] = v
+                c += 1
+        if c == 0:
+            out[p] = np.nan
+            continue
+        _insertion_sort(buf, c)
+        h = c // 2
+        lo = buf[h] if c % 2 == 1 else buf[h - 1]
+        out[p] = (lo + buf[h]) / 2.0
+    return out
+
+
+@numba.njit(cache=True, inline="always")
+def _insertion_sort(buf, c):
+    """Sort ``buf[:c]`` (no nan) in place: for the short rows (rays) of these kernels it
+    is faster than a general sort, and allocates nothing."""
+    for a in range(1, c):
+        v = buf[a]
+        b = a - 1
+        while b >= 0 and buf[b] > v:
+            buf[b + 1] = buf[b]
+            b -= 1
+        buf[b + 1] = v
+
+
+@numba.njit(cache=True)
+def greedy_no_clash(order, owner, other, n):
+    """Greedy selection: in ``order``, each item is kept unless one it clashes with was
+    kept before it. The clashes are the pairs ``(owner[q], other[q])``, grouped by owner
+    (ascending, as :func:`numpy.repeat` of per-item neighbour lists gives them).
+
+    Returns
+    -------
+    keep : bool (n,)
+    """
+    start = np.full(n + 1, 0, np.int64)
+    for q in range(owner.shape[0]):
+        start[owner[q] + 1] += 1
+    for i in range(n):
+        start[i + 1] += start[i]
+    keep = np.zeros(n, np.bool_)
+    for t in range(order.shape[0]):
+        i = order[t]
+        clash = False
+        for q in range(start[i], start[i + 1]):
+            if keep[other[q]]:
+                clash = True
+                break
+        keep[i] = not clash
+    return keep
+
+
+@numba.njit(cache=True)
+def _select_bits(bits, k):
+    """The k-th smallest (0-based) of ``bits`` (uint32), by a radix select: a histogram of
+    the high 16 bits finds the bucket that holds it, one of the low 16 bits within that
+    bucket the value."""
+    hist = np.zeros(65536, np.int64)
+    for q in range(bits.shape[0]):
+        hist[bits[q] >> 16] += 1
+    acc = 0
+    hi = 0
+    for b in range(65536):
+        if acc + hist[b] > k:
+            hi = b
+            break
+        acc += hist[b]
+    rest = k - acc
+    hist[:] = 0
+    for q in range(bits.shape[0]):
+        v = bits[q]
+        if (v >> 16) == hi:
+            hist[v & 0xFFFF] += 1
+    acc = 0
+    for b in range(65536):
+        if acc + hist[b] > rest:
+            return np.uint32((hi << 16) | b)
+        acc += hist[b]
+    return np.uint32(0)  # not reached for 0 <= k < len(bits)
+
+
+@numba.njit(cache=True)
+def median_nonnegative(values):
+    """``np.median`` of a 1-D float32 array of values >= 0 (nan if any is nan): for such
+    floats the order of their bit patterns is their numeric order, so the two central
+    values are found by a radix select in a few passes instead of a partition. The
+    float32 mean of the two central values for an even count, as NumPy computes it."""
+    n = values.shape[0]
+    if n == 0:
+        return np.float32(np.nan)
+    for q in range(n):
+        if math.isnan(values[q]):
+            return np.float32(np.nan)
+    bits = values.view(np.uint32)
+    h = n // 2
+    b = _select_bits(bits, h)
+    vb = np.array([b]).view(np.float32)[0]
+    if n % 2 == 1:
+        return vb
+    a = _select_bits(bits, h - 1)
+    va = np.array([a]).view(np.float32)[0]
+    return (va + vb) / np.float32(2.0)

@@ -3,12 +3,13 @@
 1. Candidates: maxima of the scale-normalised LoG at every scale of a scale space over the
    radius range (:func:`clogkit.vision.scale_space.scale_space_candidates`), bright and
    dark blobs alike; each carries its own first radius.
-2. Each candidate is refined in both orientations of the channel (edge = steepest drop
-   outward, or steepest rise) on its own pyramid level by the shared ray edges and robust
-   circle fit, and given its evidence (:func:`clogkit.vision.evidence.refine_at_scale`).
+2. Each candidate is refined in both orientations of the channel (edge = the centroid of
+   the drop outward, or of the rise) on its own pyramid level by the shared ray edges and
+   robust circle fit, and given its evidence (:func:`clogkit.vision.evidence.refine_at_scale`).
 3. A circle is a particle candidate if its evidence passes three tests, each with a
-   reason: ``seen`` ≥ ``MIN_SEEN`` (most of the rim is an edge on the circle, above the
-   local noise), ``rms`` ≤ ``MAX_RMS`` (circular), ``snr`` ≥ ``MIN_SNR``.
+   reason: the rays seen on the circle are significant (:func:`rim_significant`: more of
+   the rim is an edge on the circle, above the local noise, than chance would put there),
+   ``rms`` ≤ ``MAX_RMS`` (circular), ``snr`` ≥ ``MIN_SNR``.
 4. Circles compete as particles of a monolayer do: a circle enclosing two or more
    passing circles that fill much of it is a cluster outline (dropped); a circle inside a
    larger passing one is that particle's core, fringe or highlight (dropped: a
@@ -21,10 +22,13 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from clogkit.vision.detect import N_RAYS
 from clogkit.vision.evidence import Pyramid, refine_at_scale, region_contrast
 from clogkit.vision.scale_space import noise_level, scale_space_candidates
 
-MIN_SEEN = 0.6
+#: Rim significance (:func:`rim_significant`): the rays seen on a circle must be less
+#: probable than 10^-3 if each ray's edge fell anywhere in its search span.
+MIN_RIM_LOG10P = 3.0
 MAX_RMS = 0.06
 MIN_SNR = 6.0
 #: Floor of the circularity test, px (0: none; a floor of 0.4 px let small texture
@@ -85,18 +89,48 @@ def circles(
             # circular: residual within MAX_RMS of the radius, or within the sub-pixel
             # precision of an edge (MIN_RMS_PX) for small particles
             round_ = ev["rms"] * ev["r"] <= np.maximum(MAX_RMS * ev["r"], MIN_RMS_PX)
-            ok = (ev["seen"] >= MIN_SEEN) & round_ & (ev["snr"] >= MIN_SNR)
+            ok = rim_significant(ev) & round_ & (ev["snr"] >= MIN_SNR)
             ok &= ev["moved"] < 0.5
             ok &= (ev["r"] >= r_range[0]) & (ev["r"] <= r_range[1])
             ok &= (ev["x"] >= -0.5) & (ev["x"] <= w - 0.5)
             ok &= (ev["y"] >= -0.5) & (ev["y"] <= h - 0.5)
         df = pd.DataFrame(
-            {k: ev[k][ok] for k in ("x", "y", "r", "seen", "snr", "contrast", "rms")}
+            {k: ev[k][ok] for k in ("x", "y", "r", "seen", "snr", "contrast", "rms", "chance")}
         )
         df["sign"] = sign
         parts.append(df)
     df = pd.concat(parts, ignore_index=True)
     return _merge_same(df)
+
+
+def rim_significant(ev, n_rays: int = N_RAYS) -> np.ndarray:
+    """Whether the rays seen on each circle are more than chance would put there.
+
+    A ray whose edge fell anywhere in the search span would be "on" the circle with
+    probability ``chance`` (the tolerance band over the span); ``seen`` × ``n_rays`` rays
+    on it is significant if the binomial tail probability of that many or more is below
+    10^-``MIN_RIM_LOG10P``. The tolerance is at least 0.08 r and the span 0.45 r
+    (``chance`` ≥ 0.36), so a sharp rim needs 21 rays of 32 (0.66) and a small or blurred
+    one, whose tolerance band fills more of its span, more (26 at ``chance`` 0.5): a fixed
+    least ``seen`` let small texture circles through at chance level and held back
+    blurred rims that are far above it.
+
+    Parameters
+    ----------
+    ev : dict of arrays
+        ``seen`` and ``chance`` of each circle (:func:`~clogkit.vision.evidence.refine_at_scale`).
+
+    Returns
+    -------
+    ndarray of bool
+    """
+    from scipy.stats import binom
+
+    k = np.round(np.nan_to_num(ev["seen"]) * n_rays)
+    p0 = np.clip(np.nan_to_num(ev["chance"], nan=1.0), 1e-6, 1.0)
+    with np.errstate(divide="ignore"):
+        lp = -binom.logsf(k - 1, n_rays, p0) / np.log(10.0)
+    return lp >= MIN_RIM_LOG10P
 
 
 def _merge_same(df):
@@ -111,20 +145,35 @@ def _merge_same(df):
     xy = df[["x", "y"]].to_numpy()
     r = df["r"].to_numpy()
     keep = np.ones(len(df), bool)
-    for i, j in cKDTree(xy).query_pairs(0.1 * r.max()):
-        a, b = min(i, j), max(i, j)
-        if (
-            keep[a]
-            and keep[b]
-            and np.hypot(*(xy[a] - xy[b])) < 0.1 * min(r[a], r[b])
-            and abs(r[a] - r[b]) < 0.1 * min(r[a], r[b])
-        ):
-            keep[b] = False
+    # the pairs in the order the tree gives them (the greedy pass below depends on it);
+    # the geometric test at once for all of them, the greedy pass only over those passing
+    pairs = np.array(list(cKDTree(xy).query_pairs(0.1 * r.max())), dtype=np.intp)
+    if len(pairs):
+        a, b = pairs.min(axis=1), pairs.max(axis=1)
+        rmin = 0.1 * np.minimum(r[a], r[b])
+        same = (np.hypot(xy[a, 0] - xy[b, 0], xy[a, 1] - xy[b, 1]) < rmin) & (
+            np.abs(r[a] - r[b]) < rmin
+        )
+        for ai, bi in zip(a[same].tolist(), b[same].tolist()):
+            if keep[ai] and keep[bi]:
+                keep[bi] = False
     return df[keep].reset_index(drop=True)
+
+
+def _neighbours(tree, xy, radius):
+    """Each point's neighbours within its ``radius`` (flattened: owner index, neighbour
+    index), in the tree's order for each point."""
+    lists = tree.query_ball_point(xy, radius, return_sorted=False)
+    counts = np.fromiter((len(v) for v in lists), np.intp, len(lists))
+    owner = np.repeat(np.arange(len(lists)), counts)
+    nbr = np.fromiter((j for v in lists for j in v), np.intp, int(counts.sum()))
+    return owner, nbr
 
 
 def compete(df: pd.DataFrame) -> pd.DataFrame:
     from scipy.spatial import cKDTree
+
+    from clogkit.vision.kernels import greedy_no_clash
 
     if len(df) < 2:
         return df.reset_index(drop=True)
@@ -134,12 +183,11 @@ def compete(df: pd.DataFrame) -> pd.DataFrame:
     tree = cKDTree(xy)
     n = len(df)
     inside = [[] for _ in range(n)]  # circles enclosed by i
-    for i in range(n):
-        for j in tree.query_ball_point(xy[i], r[i]):
-            if j != i and r[i] >= NEST_RATIO * r[j]:
-                d = np.hypot(*(xy[i] - xy[j]))
-                if d + r[j] <= r[i] * 1.05:
-                    inside[i].append(j)
+    oi, oj = _neighbours(tree, xy, r)
+    d = np.hypot(xy[oi, 0] - xy[oj, 0], xy[oi, 1] - xy[oj, 1])
+    enc = (oj != oi) & (r[oi] >= NEST_RATIO * r[oj]) & (d + r[oj] <= r[oi] * 1.05)
+    for i, j in zip(oi[enc].tolist(), oj[enc].tolist()):
+        inside[i].append(j)
     alive = np.ones(n, bool)
     # clusters: enclosing several non-overlapping circles that fill much of it
     for i in np.argsort(-r):
@@ -158,18 +206,13 @@ def compete(df: pd.DataFrame) -> pd.DataFrame:
         if alive[i]:
             for j in inside[i]:
                 alive[j] = False
-    order = [i for i in np.argsort(-ev, kind="stable") if alive[i]]
-    keep = np.zeros(n, bool)
-    rmax = r.max()
-    for i in order:
-        clash = False
-        for j in tree.query_ball_point(xy[i], r[i] + rmax):
-            if keep[j]:
-                overlap = r[i] + r[j] - np.hypot(*(xy[i] - xy[j]))
-                if overlap > MAX_OVERLAP * min(r[i], r[j]):
-                    clash = True
-                    break
-        keep[i] = not clash
+    order = np.array([i for i in np.argsort(-ev, kind="stable") if alive[i]], dtype=np.intp)
+    # of two that overlap by more than MAX_OVERLAP of the smaller radius, the first in
+    # order (more evidence) stays
+    oi, oj = _neighbours(tree, xy, r + r.max())
+    overlap = r[oi] + r[oj] - np.hypot(xy[oi, 0] - xy[oj, 0], xy[oi, 1] - xy[oj, 1])
+    clash = overlap > MAX_OVERLAP * np.minimum(r[oi], r[oj])
+    keep = greedy_no_clash(order, oi[clash], oj[clash], n)
     return df[keep].reset_index(drop=True)
 
 
@@ -177,7 +220,8 @@ def compete(df: pd.DataFrame) -> pd.DataFrame:
 # the look's two entry points (see clogkit.vision.looks)
 # ---------------------------------------------------------------------------------------
 def polish(pyr: Pyramid, df: pd.DataFrame) -> pd.DataFrame:
-    """Each particle refined once more from its own circle (span 0.85-1.15 r, two passes).
+    """Each particle refined once more from its own circle (span 0.85-1.15 r, then the
+    narrow passes of :func:`~clogkit.vision.evidence.refine_at_scale`).
 
     Near-duplicate candidates of one particle converge to circles a few per cent apart;
     which of them wins depends on which candidates a frame happens to produce (a crop,
@@ -190,9 +234,9 @@ def polish(pyr: Pyramid, df: pd.DataFrame) -> pd.DataFrame:
         pyr, df["x"].to_numpy(), df["y"].to_numpy(), df["r"].to_numpy(), span=(0.85, 1.15)
     )
     with np.errstate(invalid="ignore"):
-        ok = np.isfinite(ev["r"]) & (ev["seen"] >= MIN_SEEN) & (ev["moved"] < 0.1)
+        ok = np.isfinite(ev["r"]) & rim_significant(ev) & (ev["moved"] < 0.1)
     out = df.copy()
-    for k in ("x", "y", "r", "seen", "snr", "contrast", "rms"):
+    for k in ("x", "y", "r", "seen", "snr", "contrast", "rms", "chance"):
         out[k] = np.where(ok, ev[k], out[k].to_numpy())
     return out
 
