@@ -47,6 +47,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+# the one scorer of detections against this package's truth (see scoring.py)
+from clogkit.artificial.scoring import fully_in_view, score_detections, summary_line  # noqa: F401
 from clogkit.errors import ParameterError, renamed_keywords
 from clogkit.hopper import Hopper, PixelFrame
 from clogkit.tables import MATERIALS
