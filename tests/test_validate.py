@@ -4,8 +4,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from clogkit.artificial import score_detections
 from clogkit.errors import ParameterError
-from clogkit.validate import cases, detection_scores, summarise, validate
+from clogkit.validate import SCORE_REACH, _frame_scores, cases, summarise, validate
 
 
 def _row(**over):
@@ -54,22 +55,37 @@ def test_summary_applies_every_target():
     assert "d" in failed
 
 
-def test_detection_scores_on_known_points():
+def test_frame_scores_pool_the_one_scorer_over_frames():
+    """validate scores each frame with score_detections (reach SCORE_REACH, in_view
+    particles) and weights the frames by their true and scored counts."""
     truth = pd.DataFrame(
         {
-            "x": [10.0, 40.0, 70.0],
-            "y": [10.0, 10.0, 10.0],
-            "r": [8.0] * 3,
-            "in_view": [True, True, False],
+            "frame": [0, 0, 0, 1, 1],
+            "x": [10.0, 40.0, 70.0, 10.0, 40.0],
+            "y": [10.0] * 5,
+            "r": [8.0] * 5,
+            "in_view": [True, True, False, True, True],
         }
     )
     found = pd.DataFrame(
-        {"x": [10.5, 40.0, 100.0], "y": [10.0, 10.0, 50.0], "edge": [False, False, False]}
+        {
+            "frame": [0, 0, 1, 1],
+            # frame 1: one particle missed, its neighbour found twice (one is false)
+            "x": [10.5, 40.0, 40.0, 42.0],
+            "y": [10.0] * 4,
+            "r": [8.0] * 4,
+            "edge": [False] * 4,
+        }
     )
-    s = detection_scores(found, truth, 16.0)
-    assert s["recall"] == 1.0
-    assert s["precision"] == pytest.approx(2 / 3)
-    assert s["centre_error"] == pytest.approx(0.25 / 16.0)
+    s = _frame_scores(found, truth, {"n_frames": 2}, score_frames=3)
+    assert s["recall"] == pytest.approx((2 * 1.0 + 2 * 0.5) / 4)
+    assert s["precision"] == pytest.approx((2 * 1.0 + 2 * 0.5) / 4)
+    assert s["centre_error"] == pytest.approx(np.median([0.25 / 16, 0.0]))
+    # a detection 0.4 d off still pairs at validate's reach, not at the detector's 0.25 d
+    off = found[found["frame"] == 0].assign(x=lambda f: f["x"] + 0.4 * 16)
+    first = truth[truth["frame"] == 0]
+    assert score_detections(off, first, reach=SCORE_REACH)["recall"] == 1
+    assert score_detections(off, first, reach=0.25)["recall"] == 0
 
 
 def test_cases_and_bad_material():

@@ -154,55 +154,9 @@ def cases(*, runs: int | None = None, materials=MATERIALS, quick: bool = False):
     return out
 
 
-def detection_scores(found: pd.DataFrame, truth: pd.DataFrame, d: float) -> dict:
-    """Recall, precision and median centre error (in d) of one frame's detections.
-
-    ``truth`` has ``x, y, r, in_view``; recall counts the particles fully in view,
-    precision the detections not flagged ``edge`` whose centre lies within 0.5 d of any
-    true particle (visible or cut by the frame).
-    """
-    from scipy.spatial import cKDTree
-
-    view = truth[truth["in_view"].to_numpy(dtype=bool)]
-    if len(view) == 0 and len(found) == 0:
-        return {
-            "n_true": 0,
-            "n_found": 0,
-            "recall": np.nan,
-            "precision": np.nan,
-            "centre_error": np.nan,
-        }
-    if len(found) == 0:
-        return {
-            "n_true": len(view),
-            "n_found": 0,
-            "recall": 0.0,
-            "precision": np.nan,
-            "centre_error": np.nan,
-        }
-    fxy = found[["x", "y"]].to_numpy(dtype=float)
-    # one-to-one matching: each true particle to its nearest detection within 0.5 d
-    dist, _ = cKDTree(fxy).query(
-        view[["x", "y"]].to_numpy(dtype=float), distance_upper_bound=0.5 * d
-    )
-    matched = np.isfinite(dist)
-    unflagged = found
-    if "edge" in found.columns:
-        unflagged = found[~found["edge"].to_numpy(dtype=bool)]
-    if len(truth) and len(unflagged):
-        d2, _ = cKDTree(truth[["x", "y"]].to_numpy(dtype=float)).query(
-            unflagged[["x", "y"]].to_numpy(dtype=float), distance_upper_bound=0.5 * d
-        )
-        precision = float(np.isfinite(d2).mean())
-    else:
-        precision = np.nan if len(unflagged) == 0 else 0.0
-    return {
-        "n_true": len(view),
-        "n_found": len(unflagged),
-        "recall": float(matched.mean()) if len(view) else np.nan,
-        "precision": precision,
-        "centre_error": float(np.median(dist[matched]) / d) if matched.any() else np.nan,
-    }
+#: Largest centre distance of a detection paired with a true particle, in true diameters
+#: (looser than the detector's 0.25 d targets: validate judges the analysis end to end).
+SCORE_REACH = 0.5
 
 
 def _simulate_and_render(case, folder: Path, *, frames: int):
@@ -284,22 +238,30 @@ def _measured(rows) -> dict:
 
 def _frame_scores(found: pd.DataFrame, truth: pd.DataFrame, t, score_frames: int) -> dict:
     """Recall, precision and median centre error over ``score_frames`` evenly spaced
-    frames of a trial (each frame's scores weighted by its true and found counts)."""
+    frames of a trial (each frame's scores weighted by its true and found counts).
+
+    Each frame is scored by :func:`clogkit.artificial.score_detections` within
+    :data:`SCORE_REACH`, the particles flagged ``in_view`` in ``truth`` counting.
+    """
+    from clogkit.artificial.scoring import score_detections
+
     n_frames = int(t["n_frames"])
     picks = np.unique(np.linspace(0, n_frames - 1, score_frames).round().astype(int))
     scores = []
     for f in picks:
-        sc = detection_scores(found[found["frame"] == f], truth[truth["frame"] == f], t["d"])
-        if sc["n_true"] > 0:
+        sc = score_detections(
+            found[found["frame"] == f], truth[truth["frame"] == f], reach=SCORE_REACH
+        )
+        if sc["n_truth"] > 0:
             scores.append(sc)
     if not scores:
         return {"recall": np.nan, "precision": np.nan, "centre_error": np.nan}
-    total = sum(sc["n_true"] for sc in scores)
+    total = sum(sc["n_truth"] for sc in scores)
     prec = [sc for sc in scores if np.isfinite(sc["precision"])]
     n_f = sum(sc["n_found"] for sc in prec)
     errors = [sc["centre_error"] for sc in scores if np.isfinite(sc["centre_error"])]
     return {
-        "recall": float(sum(sc["recall"] * sc["n_true"] for sc in scores) / total),
+        "recall": float(sum(sc["recall"] * sc["n_truth"] for sc in scores) / total),
         "precision": (
             float(sum(sc["precision"] * sc["n_found"] for sc in prec) / n_f) if n_f else np.nan
         ),
@@ -600,6 +562,7 @@ __all__ = [
     "PLATE_EXTRA",
     "PLATE_QUICK",
     "QUICK_CASES",
+    "SCORE_REACH",
     "TARGETS",
     "WORLDS",
     "RenderCase",
@@ -607,7 +570,6 @@ __all__ = [
     "cases",
     "compare_plate_trial",
     "compare_trial",
-    "detection_scores",
     "format_table",
     "summarise",
     "validate",
