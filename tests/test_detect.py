@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from clogkit.artificial import scatter_frame, synthetic_frame
+from clogkit.artificial import scatter_frame, score_detections, synthetic_frame
 from clogkit.errors import ParameterError
 from clogkit.vision.detect import Detector, locate, size_summary
 from clogkit.vision.hopper_fit import HopperFit, WallLine, chamber_flags
@@ -21,21 +21,10 @@ def _true_fit(sf):
     )
 
 
-def _score(found, truth, d):
-    t = truth[["x", "y"]].to_numpy()
-    f = found[["x", "y"]].to_numpy()
-    dist, _ = cKDTree(f).query(t, distance_upper_bound=0.25 * d)
-    matched = np.isfinite(dist)
-    inview = truth["in_view"].to_numpy()
-    d2, _ = cKDTree(t).query(f, distance_upper_bound=0.25 * d)
-    unflagged = ~found["edge"].to_numpy()
-    return {
-        "recall": matched[inview].mean(),
-        "precision": np.isfinite(d2)[unflagged].mean(),
-        "centre_error": np.median(dist[matched & inview]) / d,
-        "d_ratio": 2 * found["r"][unflagged].mean() / (2 * truth["r"][inview].mean()),
-        "count_ratio": unflagged.sum() / inview.sum(),
-    }
+def _score(found, truth):
+    """The one scorer (reach 0.25 d, truth's in_view particles), plus the count ratio."""
+    s = score_detections(found, truth, reach=0.25)
+    return {**s, "count_ratio": s["n_found"] / s["n_truth"]}
 
 
 @pytest.mark.parametrize("look", ["emulsion", "hydrogel"])
@@ -49,11 +38,11 @@ def test_dense_pile_meets_targets(look, noise, blur, seed):
     # the pipeline drops detections inside the wall material (not particles)
     in_material, _, _ = chamber_flags(found, _true_fit(sf))
     found = found[~in_material]
-    s = _score(found, sf.truth, 24.0)
+    s = _score(found, sf.truth)
     assert s["recall"] >= 0.99
     assert s["precision"] >= 0.99
     assert s["centre_error"] <= 0.05
-    assert abs(s["d_ratio"] - 1) <= 0.02
+    assert abs(s["d_error"]) <= 0.02
     assert abs(s["count_ratio"] - 1) <= 0.01
 
 
@@ -62,8 +51,9 @@ def test_isolated_particles_sized_as_disks():
     found = locate(image, look="disk")
     # plain disk look sees the inner edge of the rim: consistent, just smaller
     assert len(found) == len(truth)
-    dist, _ = cKDTree(found[["x", "y"]].to_numpy()).query(truth[["x", "y"]].to_numpy())
-    assert np.median(dist) < 0.05 * 30
+    s = score_detections(found, truth, shape=image.shape[:2])
+    assert s["recall"] == 1.0
+    assert s["centre_error"] < 0.05
 
 
 @pytest.mark.parametrize("variant", ["grey", "inverted", "colour"])
@@ -139,13 +129,13 @@ def _painted_beads(seed):
 def test_bead_look_on_rendered_hydrogel(seed):
     image, truth = _painted_beads(seed)
     found = Detector(look="bead")(image)
-    s = _score(found, truth, 16.0)
+    s = _score(found, truth)
     assert Detector(look="bead").calibrate(image).polarity == "dark"
     # measured 0.92-1.00 (targets 0.99 not yet met on this look: see video_analysis.md)
     assert s["recall"] >= 0.9
     assert s["precision"] >= 0.9
     assert s["centre_error"] <= 0.05
-    assert abs(s["d_ratio"] - 1) <= 0.05
+    assert abs(s["d_error"]) <= 0.05
 
 
 @pytest.mark.parametrize(("spacing", "limit"), [(30.0, 0.01), (16.0, 0.01), (14.0, 0.025)])
