@@ -34,6 +34,7 @@ def test_exact_numbers_on_a_tiny_known_set():
     assert s["r_mad"] == pytest.approx(0.05)
     assert s["missed"]["x"].tolist() == [100.0]
     assert s["false"]["y"].tolist() == [35.0]
+    assert s["pairs"].to_dict("list") == {"truth": [0, 1], "found": [0, 1]}
     # reach is in truth diameters: at 1 d (16 px) the stray detection, 15 px from the
     # first particle, could pair with it, but that one is taken by a nearer detection
     wide = score_detections(found, truth, reach=1.0, shape=SHAPE)
@@ -86,8 +87,9 @@ def test_the_assignment_is_one_to_one_and_pairs_as_many_as_it_can():
     # the one between them to A (6 px, within 0.5 d = 8 px) and the other to B
     truth = _truth([20.0, 30.0])
     found = pd.DataFrame({"x": [26.0, 33.0], "y": [20.0, 20.0], "r": [8.0, 8.0]})
-    s = score_detections(found, truth, reach=0.5, shape=SHAPE)
+    s = score_detections(found.set_index(pd.Index([7, 9])), truth, reach=0.5, shape=SHAPE)
     assert s["recall"] == 1.0 and s["precision"] == 1.0
+    assert s["pairs"].to_dict("list") == {"truth": [0, 1], "found": [7, 9]}  # index labels
     assert s["centre_error"] == pytest.approx(np.median([6 / 16, 3 / 16]))
 
 
@@ -96,7 +98,7 @@ def test_nothing_found_and_bad_reach():
     empty = pd.DataFrame({"x": [], "y": [], "r": []})
     s = score_detections(empty, truth, shape=SHAPE)
     assert s["recall"] == 0.0 and math.isnan(s["precision"]) and s["n_found"] == 0
-    assert math.isnan(s["centre_error"])
+    assert math.isnan(s["centre_error"]) and len(s["pairs"]) == 0
     for bad in (0.0, -1.0, float("nan")):
         with pytest.raises(ParameterError, match="reach"):
             score_detections(empty, truth, reach=bad, shape=SHAPE)

@@ -85,6 +85,9 @@ def score_detections(
             median over pairs of ``|r_found / r_true - 1|``.
         ``false``, ``missed``
             DataFrames: the unpaired scored detections and the unpaired counted truth.
+        ``pairs``
+            DataFrame ``truth, found``: the index labels of each counted truth particle
+            and its detection (to follow identities, e.g. of tracks, through the pairs).
 
         The three errors are NaN when nothing was paired.
     """
@@ -131,6 +134,12 @@ def score_detections(
         out["r_mad"] = float(np.median(np.abs(rr / tt[:, 2] - 1.0)))
     out["false"] = found[scored_f & (fi < 0)] if len(found) else found
     out["missed"] = truth[counted & (ti < 0)]
+    out["pairs"] = pd.DataFrame(
+        {
+            "truth": truth.index[matched_t],
+            "found": found.index[ti[matched_t]] if n_matched else found.index[:0],
+        }
+    )
     return out
 
 
