@@ -192,3 +192,68 @@ def test_the_library_builds_no_command_lines():
         if "cli" not in path.relative_to(SRC).parts and "click" in _imports(path)
     ]
     assert not offenders, f"library modules importing click: {offenders}"
+
+
+#: The one detection scorer, and the one other module allowed an assignment solver: the
+#: tracker links detections of consecutive frames to each other, not to any truth.
+SCORER = "src/clogkit/artificial/scoring.py"
+MATCHING_ALLOWED = {SCORER, "src/clogkit/vision/track.py"}
+#: Scorers written before the one scorer, each to be switched to it (issue #19); an entry
+#: whose file no longer matches fails below, so the list cannot go stale.
+MATCHING_PENDING = {"benchmarks/bench_detection.py": "accuracy() pairs by gated KD-tree queries"}
+ROOT = SRC.parents[1]
+#: Solvers that pair two point sets.
+ASSIGNMENT_CALLS = ("linear_sum_assignment", "min_weight_full_bipartite_matching", "cdist")
+
+
+def _matching_calls(path: Path) -> list[str]:
+    """Calls that pair one point set with another: an assignment solver, a pairwise
+    distance matrix, or a nearest-neighbour query cut at a distance."""
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    found = []
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.Call):
+            continue
+        name = node.func.attr if isinstance(node.func, ast.Attribute) else None
+        name = name or getattr(node.func, "id", None)
+        if name in ASSIGNMENT_CALLS:
+            found.append(f"line {node.lineno}: {name}")
+        elif name == "query" and any(k.arg == "distance_upper_bound" for k in node.keywords):
+            found.append(f"line {node.lineno}: query(distance_upper_bound=...)")
+    return found
+
+
+def _python_files() -> list[Path]:
+    return sorted(p for top in ("src", "tests", "benchmarks") for p in (ROOT / top).rglob("*.py"))
+
+
+def test_detections_are_scored_in_one_place():
+    """No module but clogkit.artificial.scoring pairs detections with truth."""
+    seen = {str(p.relative_to(ROOT)): _matching_calls(p) for p in _python_files()}
+    assert seen[SCORER], "the scorer's own pairing is no longer seen: the check is blind"
+    others = {
+        path: calls
+        for path, calls in seen.items()
+        if calls and path not in MATCHING_ALLOWED and path not in MATCHING_PENDING
+    }
+    assert not others, f"a second detection matcher (use score_detections): {others}"
+    stale = sorted(p for p in MATCHING_PENDING if p in seen and not seen[p])
+    assert not stale, f"switched to score_detections: drop {stale} from MATCHING_PENDING"
+
+
+def test_the_matching_check_sees_each_way_of_pairing(tmp_path):
+    probe = tmp_path / "probe.py"
+    probe.write_text(
+        "from scipy.optimize import linear_sum_assignment\n"
+        "from scipy.spatial import cKDTree, distance\n"
+        "def score(found, truth, d):\n"
+        "    linear_sum_assignment(distance.cdist(truth, found))\n"
+        "    return cKDTree(found).query(truth, distance_upper_bound=0.25 * d)\n"
+        "def fine(points):\n"
+        "    return cKDTree(points).query(points, k=2)\n"
+    )
+    assert sorted(_matching_calls(probe)) == [
+        "line 4: cdist",
+        "line 4: linear_sum_assignment",
+        "line 5: query(distance_upper_bound=...)",
+    ]
