@@ -5,6 +5,9 @@
 * The command-line layer holds no physics: the model's distinctive defaults (the clog
   criterion, the arch and relaxation speeds, the wall angle) are written only in
   :mod:`clogkit.sim.model`.
+* One word per concept: the particle material (emulsion, hydrogel) is ``material``, never
+  ``look`` (the detector's look) or ``style``; image sizes are ``shape=(H, W)``; noise is
+  ``noise`` and blur ``blur`` (no ``noise_sd``, ``blur_sigma``).
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from pathlib import Path
 import pytest
 
 from clogkit.sim.model import SimParams
+from clogkit.tables import MATERIALS
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "clogkit"
 
@@ -94,3 +98,162 @@ def test_the_constant_check_sees_a_copy(tmp_path):
     probe = tmp_path / "probe.py"
     probe.write_text('"""Uses 1e-10 in prose only."""\nFACTOR = 1e-10\n')
     assert _code_numbers(probe) == [(2, 1e-10)]
+
+
+#: Names that once meant a concept that now has one other name (see the module doc).
+RETIRED_NAMES = ("noise_sd", "blur_sigma")
+
+
+def _naming_faults(path: Path) -> list[str]:
+    """``look=`` / ``style=`` carrying a material, and retired parameter names."""
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    faults = []
+
+    def is_material(node) -> bool:
+        return isinstance(node, ast.Constant) and node.value in MATERIALS
+
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call):
+            callee = node.func.attr if isinstance(node.func, ast.Attribute) else node.func
+            if getattr(callee, "id", callee) == "renamed_keywords":
+                continue  # the one place an old name is written: its deprecated alias
+            for kw in node.keywords:
+                if kw.arg == "style" or (kw.arg == "look" and is_material(kw.value)):
+                    faults.append(f"line {node.lineno}: {kw.arg}= (use material=)")
+        elif isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            args = node.args
+            positional = args.posonlyargs + args.args
+            pairs = list(zip(positional[len(positional) - len(args.defaults) :], args.defaults))
+            pairs += [(a, d) for a, d in zip(args.kwonlyargs, args.kw_defaults) if d is not None]
+            for arg, default in pairs:
+                if arg.arg in ("look", "style") and is_material(default):
+                    faults.append(f"line {node.lineno}: parameter {arg.arg}={default.value!r}")
+            for arg in positional + args.kwonlyargs:
+                if arg.arg in RETIRED_NAMES:
+                    faults.append(f"line {node.lineno}: parameter {arg.arg}")
+        elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+            if node.target.id in RETIRED_NAMES or (
+                node.target.id in ("look", "style") and is_material(node.value)
+            ):
+                faults.append(f"line {node.lineno}: field {node.target.id}")
+    return faults
+
+
+@pytest.mark.parametrize("path", sorted(SRC.rglob("*.py")), ids=lambda p: str(p.relative_to(SRC)))
+def test_the_material_has_one_name(path):
+    faults = _naming_faults(path)
+    assert not faults, f"{path.relative_to(SRC)}: {faults}"
+
+
+def test_the_naming_check_sees_each_old_name(tmp_path):
+    probe = tmp_path / "probe.py"
+    probe.write_text(
+        "from dataclasses import dataclass\n"
+        "def f(x, look='hydrogel'):\n    return draw(x, style='emulsion', look='emulsion')\n"
+        "def g(*, noise_sd=3.0):\n    return noise_sd\n"
+        "@dataclass\nclass O:\n    style: str = 'emulsion'\n    blur_sigma: float = 1.0\n"
+        "def ok(look='ring'):\n    return detect(look='auto')\n"
+        "f = renamed_keywords(style='material')(f)\n"
+    )
+    assert len(_naming_faults(probe)) == 6
+
+
+def test_no_detector_setting_shares_a_name_with_a_detect_function():
+    """A settings field and a function of vision/detect.py with one name read as one thing."""
+    from clogkit.vision.detect import DetectorSettings
+
+    tree = ast.parse((SRC / "vision" / "detect.py").read_text(encoding="utf-8"))
+    functions = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
+    assert functions >= {"interior_mean", "calibrate", "locate"}
+    shared = sorted(functions & {f.name for f in fields(DetectorSettings)})
+    assert not shared, f"DetectorSettings fields named like functions: {shared}"
+
+
+@pytest.mark.parametrize("name", ["sweep.py", "adaptive.py"])
+def test_sweep_specs_take_the_model_defaults(name):
+    """SweepSpec / AdaptiveSpec default f0 and n from SimParams, not a copy of them."""
+    from clogkit.sim.adaptive import AdaptiveSpec
+    from clogkit.sim.sweep import SweepSpec
+
+    n_default = next(f.default for f in fields(SimParams) if f.name == "n")
+    copies = [line for line, value in _code_numbers(SRC / "sim" / name) if value == n_default]
+    assert not copies, f"sim/{name} restates SimParams' n = {n_default} at lines {copies}"
+    for spec in (SweepSpec, AdaptiveSpec):
+        defaults = {f.name: f.default for f in fields(spec)}
+        model = {f.name: f.default for f in fields(SimParams)}
+        assert (defaults["f0"], defaults["n"]) == (model["f0"], model["n"])
+
+
+def test_the_library_builds_no_command_lines():
+    """Text for a command (flags, click, sys.argv) lives in cli/, not in the library."""
+    offenders = [
+        str(path.relative_to(SRC))
+        for path in sorted(SRC.rglob("*.py"))
+        if "cli" not in path.relative_to(SRC).parts and "click" in _imports(path)
+    ]
+    assert not offenders, f"library modules importing click: {offenders}"
+
+
+#: The one detection scorer, and the one other module allowed an assignment solver: the
+#: tracker links detections of consecutive frames to each other, not to any truth.
+SCORER = "src/clogkit/artificial/scoring.py"
+MATCHING_ALLOWED = {SCORER, "src/clogkit/vision/track.py"}
+#: Scorers written before the one scorer, each to be switched to it (issue #19); an entry
+#: whose file no longer matches fails below, so the list cannot go stale.
+MATCHING_PENDING = {"benchmarks/bench_detection.py": "accuracy() pairs by gated KD-tree queries"}
+ROOT = SRC.parents[1]
+#: Solvers that pair two point sets.
+ASSIGNMENT_CALLS = ("linear_sum_assignment", "min_weight_full_bipartite_matching", "cdist")
+
+
+def _matching_calls(path: Path) -> list[str]:
+    """Calls that pair one point set with another: an assignment solver, a pairwise
+    distance matrix, or a nearest-neighbour query cut at a distance."""
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    found = []
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.Call):
+            continue
+        name = node.func.attr if isinstance(node.func, ast.Attribute) else None
+        name = name or getattr(node.func, "id", None)
+        if name in ASSIGNMENT_CALLS:
+            found.append(f"line {node.lineno}: {name}")
+        elif name == "query" and any(k.arg == "distance_upper_bound" for k in node.keywords):
+            found.append(f"line {node.lineno}: query(distance_upper_bound=...)")
+    return found
+
+
+def _python_files() -> list[Path]:
+    return sorted(p for top in ("src", "tests", "benchmarks") for p in (ROOT / top).rglob("*.py"))
+
+
+def test_detections_are_scored_in_one_place():
+    """No module but clogkit.artificial.scoring pairs detections with truth."""
+    seen = {str(p.relative_to(ROOT)): _matching_calls(p) for p in _python_files()}
+    assert seen[SCORER], "the scorer's own pairing is no longer seen: the check is blind"
+    others = {
+        path: calls
+        for path, calls in seen.items()
+        if calls and path not in MATCHING_ALLOWED and path not in MATCHING_PENDING
+    }
+    assert not others, f"a second detection matcher (use score_detections): {others}"
+    stale = sorted(p for p in MATCHING_PENDING if p in seen and not seen[p])
+    assert not stale, f"switched to score_detections: drop {stale} from MATCHING_PENDING"
+
+
+def test_the_matching_check_sees_each_way_of_pairing(tmp_path):
+    probe = tmp_path / "probe.py"
+    probe.write_text(
+        "from scipy.optimize import linear_sum_assignment\n"
+        "from scipy.spatial import cKDTree, distance\n"
+        "def score(found, truth, d):\n"
+        "    linear_sum_assignment(distance.cdist(truth, found))\n"
+        "    return cKDTree(found).query(truth, distance_upper_bound=0.25 * d)\n"
+        "def fine(points):\n"
+        "    return cKDTree(points).query(points, k=2)\n"
+    )
+    assert sorted(_matching_calls(probe)) == [
+        "line 4: cdist",
+        "line 4: linear_sum_assignment",
+        "line 5: query(distance_upper_bound=...)",
+    ]

@@ -4,14 +4,15 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from clogkit.artificial import score_detections
 from clogkit.errors import ParameterError
-from clogkit.validate import cases, detection_scores, summarise, validate
+from clogkit.validate import SCORE_REACH, _frame_scores, cases, summarise, validate
 
 
 def _row(**over):
     row = {
         "trial": "t",
-        "style": "emulsion",
+        "material": "emulsion",
         "outcome_true": "clogged",
         "arch_true": 1,
         "n_true": 100,
@@ -54,29 +55,48 @@ def test_summary_applies_every_target():
     assert "d" in failed
 
 
-def test_detection_scores_on_known_points():
+def test_frame_scores_pool_the_one_scorer_over_frames():
+    """validate scores each frame with score_detections (reach SCORE_REACH, in_view
+    particles) and weights the frames by their true and scored counts."""
     truth = pd.DataFrame(
         {
-            "x": [10.0, 40.0, 70.0],
-            "y": [10.0, 10.0, 10.0],
-            "r": [8.0] * 3,
-            "in_view": [True, True, False],
+            "frame": [0, 0, 0, 1, 1],
+            "x": [10.0, 40.0, 70.0, 10.0, 40.0],
+            "y": [10.0] * 5,
+            "r": [8.0] * 5,
+            "in_view": [True, True, False, True, True],
         }
     )
     found = pd.DataFrame(
-        {"x": [10.5, 40.0, 100.0], "y": [10.0, 10.0, 50.0], "edge": [False, False, False]}
+        {
+            "frame": [0, 0, 1, 1],
+            # frame 1: one particle missed, its neighbour found twice (one is false)
+            "x": [10.5, 40.0, 40.0, 42.0],
+            "y": [10.0] * 4,
+            "r": [8.0] * 4,
+            "edge": [False] * 4,
+        }
     )
-    s = detection_scores(found, truth, 16.0)
-    assert s["recall"] == 1.0
-    assert s["precision"] == pytest.approx(2 / 3)
-    assert s["centre_error"] == pytest.approx(0.25 / 16.0)
+    s = _frame_scores(found, truth, {"n_frames": 2}, score_frames=3)
+    assert s["recall"] == pytest.approx((2 * 1.0 + 2 * 0.5) / 4)
+    assert s["precision"] == pytest.approx((2 * 1.0 + 2 * 0.5) / 4)
+    assert s["centre_error"] == pytest.approx(np.median([0.25 / 16, 0.0]))
+    # a detection 0.4 d off still pairs at validate's reach, not at the detector's 0.25 d
+    off = found[found["frame"] == 0].assign(x=lambda f: f["x"] + 0.4 * 16)
+    first = truth[truth["frame"] == 0]
+    assert score_detections(off, first, reach=SCORE_REACH)["recall"] == 1
+    assert score_detections(off, first, reach=0.25)["recall"] == 0
 
 
-def test_cases_and_bad_style():
+def test_cases_and_bad_material():
     assert len(cases(quick=True)) == 4
-    assert len(cases(runs=6, styles=("hydrogel",))) == 6
-    with pytest.raises(ParameterError):
-        cases(styles=("paint",))
+    assert len(cases(runs=6, materials=("hydrogel",))) == 6
+    with pytest.raises(ParameterError, match="material must be"):
+        cases(materials=("paint",))
+    with pytest.warns(DeprecationWarning, match="styles is the old name of materials"):
+        assert cases(styles=("hydrogel",), quick=True) == cases(
+            materials=("hydrogel",), quick=True
+        )
 
 
 def test_quick_validation_passes():
@@ -98,7 +118,7 @@ def test_broken_radius_makes_validation_fail(monkeypatch):
         return found.assign(r=found["r"] * 1.2)
 
     monkeypatch.setattr(detect.Detector, "__call__", too_big)
-    report = validate(quick=True, runs=1, styles=("emulsion",))
+    report = validate(quick=True, runs=1, materials=("emulsion",))
     assert not report.passed
     assert "d" in report.failed
 
@@ -109,10 +129,11 @@ def test_colour_look_not_fooled_by_an_almost_empty_chamber(tmp_path):
     # of "rings") and, its contact ratio being lower, was chosen over the bead look.
     from clogkit.io.video import open_video
     from clogkit.sim.render import truth_detections
-    from clogkit.validate import _simulate_and_render
+    from clogkit.validate import RenderCase, _simulate_and_render
     from clogkit.vision.analyze import _colour_detector
 
-    _, video, truth = _simulate_and_render(("hydrogel", 0.1, 2.0, 120, 10), tmp_path, frames=4)
+    case = RenderCase("hydrogel", 0.1, 2.0, 120, 10)
+    _, video, truth = _simulate_and_render(case, tmp_path, frames=4)
     with open_video(video) as frames:
         first = np.asarray(frames[0])
     detector = _colour_detector(first, None)

@@ -18,15 +18,16 @@ from __future__ import annotations
 
 import math
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import astuple, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from clogkit.errors import ParameterError
+from clogkit.errors import ParameterError, renamed_keywords
+from clogkit.tables import MATERIALS
 
-#: (style, g/F0, w/d, droplets, seed) of the quick validation (both looks and outcomes).
+#: (material, g/F0, w/d, droplets, seed) of the quick validation (both materials and outcomes).
 QUICK_CASES = (
     ("emulsion", 0.1, 0.6, 100, 3),
     ("emulsion", 0.1, 2.0, 100, 4),
@@ -34,7 +35,7 @@ QUICK_CASES = (
     ("hydrogel", 0.01, 3.0, 100, 2),
 )
 #: Extra cases of the full validation: arches of one at g/F0 = 0.1 near the clogging
-#: centre, several-particle arches at g/F0 = 0.01, more seeds of each look.
+#: centre, several-particle arches at g/F0 = 0.01, more seeds of each material.
 FULL_EXTRA = (
     ("emulsion", 0.1, 0.8, 120, 5),
     ("hydrogel", 0.1, 0.6, 120, 6),
@@ -116,13 +117,30 @@ class ValidationReport:
         }
 
 
-def cases(*, runs: int | None = None, styles=("emulsion", "hydrogel"), quick: bool = False):
-    """The trial cases to validate: ``[(style, g, w_over_d, n, seed), ...]``."""
-    for s in styles:
-        if s not in ("emulsion", "hydrogel"):
-            raise ParameterError(f"style must be emulsion or hydrogel, got {s!r}")
+@dataclass(frozen=True)
+class RenderCase:
+    """One trial of the render world: a simulated run, rendered in ``material``."""
+
+    material: str
+    g: float
+    w_over_d: float
+    n: int
+    seed: int
+
+    @property
+    def name(self) -> str:
+        """The video's file stem, also the trial-name prefix."""
+        return f"{self.material}_g{self.g:g}_w{self.w_over_d:g}_n{self.n}_s{self.seed}"
+
+
+@renamed_keywords(styles="materials")
+def cases(*, runs: int | None = None, materials=MATERIALS, quick: bool = False):
+    """The trial cases to validate: a list of :class:`RenderCase`."""
+    for s in materials:
+        if s not in MATERIALS:
+            raise ParameterError(f"material must be emulsion or hydrogel, got {s!r}")
     pool = list(QUICK_CASES) + ([] if quick else list(FULL_EXTRA))
-    pool = [c for c in pool if c[0] in styles]
+    pool = [RenderCase(*c) for c in pool if c[0] in materials]
     if runs is None:
         return pool
     if runs < 1:
@@ -130,61 +148,15 @@ def cases(*, runs: int | None = None, styles=("emulsion", "hydrogel"), quick: bo
     out = []
     k = 0
     while len(out) < runs:
-        style, g, wd, n, seed = pool[k % len(pool)]
-        out.append((style, g, wd, n, seed + 100 * (k // len(pool))))
+        case = pool[k % len(pool)]
+        out.append(replace(case, seed=case.seed + 100 * (k // len(pool))))
         k += 1
     return out
 
 
-def detection_scores(found: pd.DataFrame, truth: pd.DataFrame, d: float) -> dict:
-    """Recall, precision and median centre error (in d) of one frame's detections.
-
-    ``truth`` has ``x, y, r, in_view``; recall counts the particles fully in view,
-    precision the detections not flagged ``edge`` whose centre lies within 0.5 d of any
-    true particle (visible or cut by the frame).
-    """
-    from scipy.spatial import cKDTree
-
-    view = truth[truth["in_view"].to_numpy(dtype=bool)]
-    if len(view) == 0 and len(found) == 0:
-        return {
-            "n_true": 0,
-            "n_found": 0,
-            "recall": np.nan,
-            "precision": np.nan,
-            "centre_error": np.nan,
-        }
-    if len(found) == 0:
-        return {
-            "n_true": len(view),
-            "n_found": 0,
-            "recall": 0.0,
-            "precision": np.nan,
-            "centre_error": np.nan,
-        }
-    fxy = found[["x", "y"]].to_numpy(dtype=float)
-    # one-to-one matching: each true particle to its nearest detection within 0.5 d
-    dist, _ = cKDTree(fxy).query(
-        view[["x", "y"]].to_numpy(dtype=float), distance_upper_bound=0.5 * d
-    )
-    matched = np.isfinite(dist)
-    unflagged = found
-    if "edge" in found.columns:
-        unflagged = found[~found["edge"].to_numpy(dtype=bool)]
-    if len(truth) and len(unflagged):
-        d2, _ = cKDTree(truth[["x", "y"]].to_numpy(dtype=float)).query(
-            unflagged[["x", "y"]].to_numpy(dtype=float), distance_upper_bound=0.5 * d
-        )
-        precision = float(np.isfinite(d2).mean())
-    else:
-        precision = np.nan if len(unflagged) == 0 else 0.0
-    return {
-        "n_true": len(view),
-        "n_found": len(unflagged),
-        "recall": float(matched.mean()) if len(view) else np.nan,
-        "precision": precision,
-        "centre_error": float(np.median(dist[matched]) / d) if matched.any() else np.nan,
-    }
+#: Largest centre distance of a detection paired with a true particle, in true diameters
+#: (looser than the detector's 0.25 d targets: validate judges the analysis end to end).
+SCORE_REACH = 0.5
 
 
 def _simulate_and_render(case, folder: Path, *, frames: int):
@@ -192,13 +164,23 @@ def _simulate_and_render(case, folder: Path, *, frames: int):
     from clogkit.sim.render import RenderOptions, render_run
     from clogkit.sim.run import run_simulation
 
-    style, g, wd, n, seed = case
-    params = SimParams(g=g, w_over_d=wd, n=n, seed=seed, trajectory_every=20, stop="arch")
+    params = SimParams(
+        g=case.g,
+        w_over_d=case.w_over_d,
+        n=case.n,
+        seed=case.seed,
+        trajectory_every=20,
+        stop="arch",
+    )
     run = run_simulation(params)
-    name = f"{style}_g{g:g}_w{wd:g}_n{n}_s{seed}"
+    name = case.name
     video = folder / f"{name}.avi"
     options = RenderOptions(
-        style=style, px_per_d=PX_PER_D, seed=seed, max_frames=frames, tail_frames=TAIL_FRAMES
+        material=case.material,
+        px_per_d=PX_PER_D,
+        seed=case.seed,
+        max_frames=frames,
+        tail_frames=TAIL_FRAMES,
     )
     truth = render_run(run, video, options)
     return name, video, truth
@@ -211,7 +193,7 @@ def compare_trial(truth: dict, result, rows: list[dict], *, score_frames=3) -> d
     t = truth["trial"]
     row = {
         "trial": Path(t["source"]).stem,
-        "style": t["material"],
+        "material": t["material"],
         "outcome_true": t["outcome"],
         "arch_true": int(t["arch_size"]) if t["clogged"] else 0,
         "n_true": int(t["n_initial"]),
@@ -256,22 +238,30 @@ def _measured(rows) -> dict:
 
 def _frame_scores(found: pd.DataFrame, truth: pd.DataFrame, t, score_frames: int) -> dict:
     """Recall, precision and median centre error over ``score_frames`` evenly spaced
-    frames of a trial (each frame's scores weighted by its true and found counts)."""
+    frames of a trial (each frame's scores weighted by its true and found counts).
+
+    Each frame is scored by :func:`clogkit.artificial.score_detections` within
+    :data:`SCORE_REACH`, the particles flagged ``in_view`` in ``truth`` counting.
+    """
+    from clogkit.artificial.scoring import score_detections
+
     n_frames = int(t["n_frames"])
     picks = np.unique(np.linspace(0, n_frames - 1, score_frames).round().astype(int))
     scores = []
     for f in picks:
-        sc = detection_scores(found[found["frame"] == f], truth[truth["frame"] == f], t["d"])
-        if sc["n_true"] > 0:
+        sc = score_detections(
+            found[found["frame"] == f], truth[truth["frame"] == f], reach=SCORE_REACH
+        )
+        if sc["n_truth"] > 0:
             scores.append(sc)
     if not scores:
         return {"recall": np.nan, "precision": np.nan, "centre_error": np.nan}
-    total = sum(sc["n_true"] for sc in scores)
+    total = sum(sc["n_truth"] for sc in scores)
     prec = [sc for sc in scores if np.isfinite(sc["precision"])]
     n_f = sum(sc["n_found"] for sc in prec)
     errors = [sc["centre_error"] for sc in scores if np.isfinite(sc["centre_error"])]
     return {
-        "recall": float(sum(sc["recall"] * sc["n_true"] for sc in scores) / total),
+        "recall": float(sum(sc["recall"] * sc["n_truth"] for sc in scores) / total),
         "precision": (
             float(sum(sc["precision"] * sc["n_found"] for sc in prec) / n_f) if n_f else np.nan
         ),
@@ -310,7 +300,7 @@ def compare_plate_trial(name, truth, particles, result, rows, *, score_frames=3)
     t = truth["trial"]
     row = {
         "trial": name,
-        "style": t["material"],
+        "material": t["material"],
         "outcome_true": t["outcome"],
         "arch_true": int(t["arch_size"]) if t["clogged"] else 0,
         "n_true": int(t["n_initial"]),
@@ -382,10 +372,11 @@ def summarise(table: pd.DataFrame) -> tuple[dict, list[str]]:
     return summary, failed
 
 
+@renamed_keywords(styles="materials")
 def validate(
     *,
     runs: int | None = None,
-    styles=("emulsion", "hydrogel"),
+    materials=MATERIALS,
     quick: bool = False,
     out_dir=None,
     seed: int = 0,
@@ -399,8 +390,8 @@ def validate(
     runs : int, optional
         Number of trials (default: 4 with ``quick``, 12 otherwise); cases repeat with new
         seeds when more are asked for than listed.
-    styles : tuple of str
-        Looks to render (``"emulsion"``, ``"hydrogel"``).
+    materials : tuple of str
+        Materials to render (``"emulsion"``, ``"hydrogel"``).
     quick : bool
         The 4-trial, short-video validation (under a minute).
     out_dir : path, optional
@@ -410,7 +401,7 @@ def validate(
     progress : callable, optional
         Called as ``progress(done, total, name)`` after each trial.
     world : {"render", "plates"}
-        ``"render"``: :mod:`clogkit.sim.render`'s videos (``styles``, ``runs`` apply);
+        ``"render"``: :mod:`clogkit.sim.render`'s videos (``materials``, ``runs`` apply);
         ``"plates"``: the second world, :mod:`clogkit.artificial.hopper_world` (wall
         plates of several thicknesses and end shapes, FFV1/MJPG/H.264, tilt; the
         :data:`PLATE_QUICK` cases, plus :data:`PLATE_EXTRA` unless ``quick``).
@@ -428,8 +419,8 @@ def validate(
     if world == "plates":
         return _validate_plates(quick=quick, out_dir=out_dir, seed=seed, progress=progress)
     todo = [
-        (s, g, wd, n, sd + seed)
-        for s, g, wd, n, sd in cases(runs=runs, styles=tuple(styles), quick=quick)
+        replace(c, seed=c.seed + seed)
+        for c in cases(runs=runs, materials=tuple(materials), quick=quick)
     ]
     frames = 30 if quick else 40
     tmp = None
@@ -454,7 +445,7 @@ def validate(
             except ClogkitError as exc:
                 note = " ".join(str(exc).split())
             row = compare_trial(truth, result, trial_rows_)
-            row["g_over_f0"] = case[1]
+            row["g_over_f0"] = case.g
             row["note"] = note
             rows.append(row)
             if progress is not None:
@@ -468,7 +459,7 @@ def validate(
                 table,
                 folder / "validation.csv",
                 parameters={
-                    "cases": [list(c) for c in todo],
+                    "cases": [list(astuple(c)) for c in todo],
                     "quick": quick,
                     "seed": seed,
                     "summary": summary,
@@ -571,13 +562,14 @@ __all__ = [
     "PLATE_EXTRA",
     "PLATE_QUICK",
     "QUICK_CASES",
+    "SCORE_REACH",
     "TARGETS",
     "WORLDS",
+    "RenderCase",
     "ValidationReport",
     "cases",
     "compare_plate_trial",
     "compare_trial",
-    "detection_scores",
     "format_table",
     "summarise",
     "validate",

@@ -55,12 +55,12 @@ from clogkit import tables
 from clogkit.errors import FitError, InputError, ParameterError
 from clogkit.io.atomic import (
     atomic_write_json,
-    atomic_write_text,
     provenance,
     remove_stale_partials,
     to_jsonable,
 )
-from clogkit.sim.sweep import RUN_KEY, TRIALS_FILE, run_one, run_seed
+from clogkit.sim.model import sim_default
+from clogkit.sim.sweep import RUN_KEY, TRIALS_FILE, SweepTask, run_one
 
 #: The adaptive sweep's record: its spec, provenance and every batch planned.
 ADAPTIVE_FILE = "adaptive.json"
@@ -92,8 +92,8 @@ class AdaptiveSpec:
     grid: tuple[float, ...]
     start: float
     batch: int = 4
-    f0: float = 1.0
-    n: int = 800
+    f0: float = sim_default("f0")
+    n: int = sim_default("n")
     seed: int = 0
     sim: dict = field(default_factory=dict)
     level: float = 0.95
@@ -143,18 +143,17 @@ class AdaptiveSpec:
             level=float(d["level"]),
         )
 
-    def task(self, w_over_d: float, run: int) -> dict:
+    def task(self, w_over_d: float, run: int) -> SweepTask:
         """The task of run ``run`` at ``w_over_d``: what :func:`run_one` takes."""
-        w = round(float(w_over_d), _DECIMALS)
-        return {
-            "g": self.g,
-            "f0": self.f0,
-            "w_over_d": w,
-            "run": int(run),
-            "n": self.n,
-            "seed": run_seed(self.seed, self.g, self.f0, w, int(run)),
-            "sim": dict(self.sim),
-        }
+        return SweepTask.of(
+            g=self.g,
+            f0=self.f0,
+            w_over_d=round(float(w_over_d), _DECIMALS),
+            run=run,
+            n=self.n,
+            seed=self.seed,
+            sim=self.sim,
+        )
 
 
 # -- design ---------------------------------------------------------------------------
@@ -268,7 +267,7 @@ def _bracket(spec: AdaptiveSpec, n: np.ndarray, k: np.ndarray, reason: str) -> l
         # the grid's end is reached and already tried: say why the sweep cannot go on
         raise FitError(
             f"{reason}; the grid ends at w/d {grid[0]:g} .. {grid[-1]:g}: "
-            "extend --w-over-d to bracket the centre"
+            "extend the grid (w_over_d=START:STOP:STEP) to bracket the centre"
         )
     return [point] * spec.batch
 
@@ -362,15 +361,15 @@ class ReplayRunner:
             key = (round(float(row["w_over_d"]), _DECIMALS), int(row["run"]))
             self.rows[key] = row
 
-    def __call__(self, task: dict) -> dict:
-        key = (round(float(task["w_over_d"]), _DECIMALS), int(task["run"]))
+    def __call__(self, task: SweepTask) -> dict:
+        key = (round(float(task.w_over_d), _DECIMALS), int(task.run))
         if key not in self.rows:
-            raise KeyError(f"run {task['run']} at w/d = {task['w_over_d']:g} was not recorded")
+            raise KeyError(f"run {task.run} at w/d = {task.w_over_d:g} was not recorded")
         row = dict(self.rows[key])
-        if "seed" in row and int(row["seed"]) != int(task["seed"]):
+        if "seed" in row and int(row["seed"]) != int(task.seed):
             raise ValueError(f"the recorded run {key} has another seed: not the same run")
-        if "n_initial" in row and int(row["n_initial"]) != int(task["n"]):
-            raise ValueError(f"the recorded run {key} has N = {row['n_initial']}, not {task['n']}")
+        if "n_initial" in row and int(row["n_initial"]) != int(task.n):
+            raise ValueError(f"the recorded run {key} has N = {row['n_initial']}, not {task.n}")
         return row
 
 
@@ -380,7 +379,7 @@ def _read_record(out_dir: Path, spec: AdaptiveSpec) -> dict | None:
         if (out_dir / TRIALS_FILE).exists():
             raise ParameterError(
                 f"{out_dir} holds a trials table but no {ADAPTIVE_FILE}: not an adaptive "
-                "sweep folder; use a new --out folder"
+                "sweep folder; use a new folder (out_dir=DIR)"
             )
         return None
     try:
@@ -396,7 +395,7 @@ def _read_record(out_dir: Path, spec: AdaptiveSpec) -> dict | None:
         )
         raise ParameterError(
             f"{out_dir} already holds an adaptive sweep with other parameters ({differ}); "
-            "use a new --out folder or rerun with the same parameters"
+            "use a new folder (out_dir=DIR) or rerun with the same parameters"
         )
     return record
 
@@ -425,25 +424,16 @@ def _check_protocol(rows: pd.DataFrame, spec: AdaptiveSpec) -> None:
     from the spec (its default is capped by a stability bound); a changed derivation
     would mix two protocols in one sweep without a word.
     """
-    from clogkit.sim.model import SimParams
-
     if not len(rows) or "dt" not in rows.columns:
         return
     for row in rows.head(4).itertuples(index=False):
-        task = spec.task(row.w_over_d, row.run)
-        params = SimParams(
-            g=task["g"],
-            f0=task["f0"],
-            w_over_d=task["w_over_d"],
-            n=task["n"],
-            seed=task["seed"],
-            **task["sim"],
-        )
+        params = spec.task(row.w_over_d, row.run).params()
         if not np.isclose(params.time_step, float(row.dt), rtol=1e-12, atol=0.0):
             raise ParameterError(
                 f"the recorded run {row.run} at w/d = {row.w_over_d:g} used dt = {row.dt:g}, "
                 f"the simulator now gives {params.time_step:g}: not the same protocol; "
-                f"rerun with --dt {row.dt:g} (if that is the paper's) or use a new --out"
+                f"rerun with dt={row.dt:g} (if that is the paper's) or use a new folder "
+                "(out_dir=DIR)"
             )
 
 
@@ -578,7 +568,7 @@ def _loop(
         for task, row, error in run_tasks(runner, tasks, workers=workers, scheduler=scheduler):
             if error is not None:
                 failed.append(
-                    f"w/d={task['w_over_d']:g} run={task['run']} seed={task['seed']}: "
+                    f"w/d={task.w_over_d:g} run={task.run} seed={task.seed}: "
                     f"{type(error).__name__}: {error}"
                 )
                 continue
@@ -607,71 +597,3 @@ __all__ = [
     "run_adaptive",
     "run_information",
 ]
-
-
-def adaptive_command(
-    g_values,
-    widths,
-    runs,
-    seed,
-    out_dir,
-    workers,
-    scheduler,
-    sim,
-    *,
-    target_ci,
-    batch,
-    start,
-    adaptive,
-    f0=None,
-    n=None,
-):
-    """``clogkit sweep --adaptive``: check the options, run, print the outcome (CLI layer)."""
-    import shlex
-    import sys
-
-    import click
-
-    from clogkit.errors import ClogkitError
-
-    if not adaptive:
-        raise ParameterError("--target-ci is an option of an adaptive sweep: add --adaptive")
-    if target_ci is None:
-        raise ParameterError("--adaptive needs --target-ci (the centre's CI half-width to reach)")
-    if len(g_values) != 1:
-        raise ParameterError(f"an adaptive sweep is at one --g, got {len(g_values)}")
-    grid = sorted(widths)
-    spec = AdaptiveSpec(
-        g=g_values[0],
-        grid=tuple(grid),
-        start=0.5 * (grid[0] + grid[-1]) if start is None else start,
-        batch=batch,
-        seed=seed,
-        sim={k: v for k, v in sim.items() if v is not None},
-        **{k: v for k, v in {"f0": f0, "n": n}.items() if v is not None},
-    )
-    command_line = "clogkit " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-    report = run_adaptive(
-        spec,
-        out_dir,
-        target_ci=target_ci,
-        max_runs=runs,
-        workers=workers,
-        scheduler=scheduler,
-        command=command_line,
-        log=lambda text: click.echo(text, err=True),
-    )
-    centre = (
-        f"a = {report.a:.4g} [{report.a_lo:.4g}, {report.a_hi:.4g}], b = {report.b:.3g}"
-        if math.isfinite(report.a)
-        else "no fit yet"
-    )
-    click.echo(
-        f"adaptive sweep: {report.runs} runs in {report.batches} batches "
-        f"({report.completed} now, {report.wall_s:.1f} s); {centre}; stopped: {report.stopped}; "
-        f"table: {out_dir}/trials.csv",
-        err=True,
-    )
-    if report.failed:
-        atomic_write_text(Path(out_dir) / "errors.log", "\n".join(report.failed) + "\n")
-        raise ClogkitError(f"{len(report.failed)} run(s) failed; see {out_dir}/errors.log")
