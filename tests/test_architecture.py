@@ -257,3 +257,23 @@ def test_the_matching_check_sees_each_way_of_pairing(tmp_path):
         "line 4: linear_sum_assignment",
         "line 5: query(distance_upper_bound=...)",
     ]
+
+
+def test_work_items_that_cross_process_boundaries_are_frozen_dataclasses():
+    """A sweep run, a validation case and an analysed source reach their workers as
+    typed, immutable records, not positional tuples or dicts."""
+    import dataclasses
+    import pickle
+
+    from clogkit.sim.sweep import SweepTask
+    from clogkit.validate import RenderCase
+    from clogkit.vision.analyze import SourceTask, analyze_source
+
+    for cls in (SweepTask, RenderCase, SourceTask):
+        assert dataclasses.is_dataclass(cls), cls
+        assert cls.__dataclass_params__.frozen, cls
+    task = SourceTask("a.avi", "out", "a", {"material": "emulsion"})
+    assert pickle.loads(pickle.dumps(task)) == task
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        task.prefix = "b"
+    assert analyze_source.__annotations__["task"] in ("SourceTask", SourceTask)

@@ -780,17 +780,37 @@ def analyze_video(frames, source: Path, *, options: AnalyzeOptions, trial_prefix
     return frame_list, result, rows
 
 
-def analyze_source(item: tuple) -> list[dict]:
-    """Analyse one source and write its per-trial outputs; returns its trial rows.
+@dataclass(frozen=True)
+class SourceTask:
+    """One source of a batch: what a worker receives and runs (:func:`analyze_source`).
 
-    ``item`` is ``(source_path, out_dir, trial_prefix, options_dict)`` (plain values, so
-    the function can run on Dask workers).
+    Plain values only (paths as strings, options as a dict), so a task pickles to a Dask
+    worker unchanged.
+
+    Parameters
+    ----------
+    source : str
+        Path of the video, stack or image folder.
+    out_dir : str
+        Folder of the batch's outputs (the source's go to ``out_dir/prefix``).
+    prefix : str
+        The source's unique name (:func:`unique_prefixes`), also its trials' prefix.
+    options : dict
+        :meth:`AnalyzeOptions.to_dict` of the options for this source.
     """
+
+    source: str
+    out_dir: str
+    prefix: str
+    options: dict
+
+
+def analyze_source(task: SourceTask) -> list[dict]:
+    """Analyse one source and write its per-trial outputs; returns its trial rows."""
     from clogkit.io.video import open_video
 
-    source, out_dir, prefix, opts = item
-    options = AnalyzeOptions(**opts)
-    source = Path(source)
+    options = AnalyzeOptions(**task.options)
+    source, out_dir, prefix = Path(task.source), task.out_dir, task.prefix
     with open_video(source) as frames:
         frame_list, result, rows = analyze_video(
             frames, source, options=options, trial_prefix=prefix
@@ -889,7 +909,7 @@ def run_batch(
     for src, prefix in zip(sources, prefixes):
         opts = replace(options, metadata={**options.metadata, **metadata_for(metadata, src)})
         opts = with_folder_config(opts, src)
-        items.append((str(src), str(out_dir), prefix, opts.to_dict()))
+        items.append(SourceTask(str(src), str(out_dir), prefix, opts.to_dict()))
     failed = 0
     with Progress(len(items), desc="analyze", unit="file", enabled=progress) as bar:
         for item, rows, error in run_tasks(
@@ -897,7 +917,7 @@ def run_batch(
         ):
             failed += error is not None
             bar.update(1, failed=failed)
-            yield Path(item[0]), rows, error
+            yield Path(item.source), rows, error
 
 
 def analyze_paths(
