@@ -34,7 +34,13 @@ def make_frames(n_frames: int, seed: int = 0):
     from clogkit.artificial import draw_frame, synthetic_frame, truth_table
 
     sf = synthetic_frame(
-        (1024, 1024), look="emulsion", diameter=29.0, seed=seed, noise=0.03, blur=1.2, fill=0.97
+        (1024, 1024),
+        material="emulsion",
+        diameter=29.0,
+        seed=seed,
+        noise=0.03,
+        blur=1.2,
+        fill=0.97,
     )
     rng = np.random.default_rng(seed)
     truth = sf.truth.reset_index(drop=True)
@@ -49,7 +55,7 @@ def make_frames(n_frames: int, seed: int = 0):
                 y,
                 truth["r"].to_numpy(),
                 (1024, 1024),
-                look="emulsion",
+                material="emulsion",
                 hopper=sf.hopper,
                 pixel_frame=sf.pixel_frame,
                 noise=0.03,

@@ -28,11 +28,17 @@ def _score(found, truth):
     return {**s, "count_ratio": s["n_found"] / s["n_truth"]}
 
 
-@pytest.mark.parametrize("look", ["emulsion", "hydrogel"])
+@pytest.mark.parametrize("material", ["emulsion", "hydrogel"])
 @pytest.mark.parametrize(("noise", "blur", "seed"), [(0.02, 0.8, 1), (0.04, 1.5, 2)])
-def test_dense_pile_meets_targets(look, noise, blur, seed):
+def test_dense_pile_meets_targets(material, noise, blur, seed):
     sf = synthetic_frame(
-        (512, 512), look=look, diameter=24.0, noise=noise, blur=blur, illumination=0.15, seed=seed
+        (512, 512),
+        material=material,
+        diameter=24.0,
+        noise=noise,
+        blur=blur,
+        illumination=0.15,
+        seed=seed,
     )
     assert len(sf.truth) > 200  # dense: several hundred touching particles
     found = Detector(look="ring")(sf.image)
@@ -48,7 +54,7 @@ def test_dense_pile_meets_targets(look, noise, blur, seed):
 
 
 def test_isolated_particles_sized_as_disks():
-    image, truth = scatter_frame((256, 256), look="emulsion", diameter=30.0, n=15, seed=3)
+    image, truth = scatter_frame((256, 256), material="emulsion", diameter=30.0, n=15, seed=3)
     found = locate(image, look="disk")
     # plain disk look sees the inner edge of the rim: consistent, just smaller
     assert len(found) == len(truth)
@@ -79,7 +85,7 @@ def test_polarity_auto_follows_inversion(coins):
 
 
 def test_frame_edge_particles_flagged():
-    sf = synthetic_frame((256, 256), look="hydrogel", diameter=24.0, seed=4)
+    sf = synthetic_frame((256, 256), material="hydrogel", diameter=24.0, seed=4)
     crop = sf.image[:, 40:]
     found = Detector(look="ring")(crop)
     cut = found[(found["x"] - found["r"] < 0)]
@@ -106,7 +112,7 @@ def _painted_beads(seed):
 
     from clogkit.sim.render_kernels import paint_hydrogel
 
-    sf = synthetic_frame((320, 320), look="emulsion", diameter=16.0, seed=seed)
+    sf = synthetic_frame((320, 320), material="emulsion", diameter=16.0, seed=seed)
     t = sf.truth
     canvas = np.empty((320, 320, 3), np.float32)
     canvas[:] = (228.0, 230.0, 222.0)

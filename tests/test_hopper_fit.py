@@ -16,7 +16,7 @@ D = 30.0  # particle diameter of a 1024² frame with ~800 particles (the w/d tol
 
 
 @pytest.mark.parametrize(
-    ("look", "flow", "w", "left", "right"),
+    ("material", "flow", "w", "left", "right"),
     [
         ("emulsion", "up", 30.0, 34.0, 34.0),
         ("hydrogel", "down", 45.0, 32.0, 35.0),
@@ -24,7 +24,7 @@ D = 30.0  # particle diameter of a 1024² frame with ~800 particles (the w/d tol
         ("emulsion", "down", 25.0, 33.0, 33.0),
     ],
 )
-def test_walls_exit_and_flow_of_empty_hopper(look, flow, w, left, right):
+def test_walls_exit_and_flow_of_empty_hopper(material, flow, w, left, right):
     hopper, frame = make_hopper(
         (512, 512), exit_width=w, wall_angle_deg=left, right_wall_angle_deg=right, flow=flow
     )
@@ -33,7 +33,7 @@ def test_walls_exit_and_flow_of_empty_hopper(look, flow, w, left, right):
         np.array([-99.0]),
         np.array([3.0]),
         (512, 512),
-        look=look,
+        material=material,
         hopper=hopper,
         pixel_frame=frame,
         noise=0.03,
@@ -54,7 +54,7 @@ def test_short_walls_of_a_wide_exit_in_a_small_frame():
     # levels and flipped with sub-pixel moves of the line ("no straight wall edge").
     sv = synthetic_video(
         (256, 256),
-        look="emulsion",
+        material="emulsion",
         outcomes=("drained",),
         diameter=20.0,
         n=20,
@@ -76,7 +76,7 @@ def test_flow_override():
         np.array([-99.0]),
         np.array([3.0]),
         (384, 384),
-        look="hydrogel",
+        material="hydrogel",
         hopper=hopper,
         pixel_frame=frame,
     )
@@ -87,7 +87,7 @@ def test_flow_override():
 def test_static_image_of_draining_video_gives_w_over_d():
     sv = synthetic_video(
         (384, 384),
-        look="hydrogel",
+        material="hydrogel",
         outcomes=("drained",),
         diameter=D,
         n=50,
@@ -108,21 +108,21 @@ def test_no_hopper_raises():
         fit_hopper(img)
 
 
-@pytest.mark.parametrize(("style", "exit_row"), [("emulsion", 48.0), ("hydrogel", 300.5)])
-def test_exit_on_and_between_pixel_rows(style, exit_row):
+@pytest.mark.parametrize(("material", "exit_row"), [("emulsion", 48.0), ("hydrogel", 300.5)])
+def test_exit_on_and_between_pixel_rows(material, exit_row):
     """The renderer's anti-aliased walls: w to 0.1 px wherever the exit line falls."""
     import pandas as pd
 
     from clogkit.hopper import Hopper, PixelFrame
-    from clogkit.sim.render import RenderOptions, render_frames
+    from clogkit.sim.render import RenderOptions, View, render_frames
 
     hopper = Hopper(exit_width=2.0, wall_angle_deg=34.0, funnel_height=4.0, box_height=2.0)
-    flow = "up" if style == "emulsion" else "down"
+    flow = "up" if material == "emulsion" else "down"
     frame = PixelFrame(origin_px=(200.3, exit_row), px_per_unit=16.0, flow=flow)
     empty = pd.DataFrame({c: pd.Series(dtype=float) for c in ("t", "particle", "x", "y", "r")})
-    options = RenderOptions(style=style, seed=1)
+    options = RenderOptions(material=material, seed=1)
     image, _ = next(
-        render_frames(empty, hopper, options, view=(frame, (400, 352)), times=np.array([0.0]))
+        render_frames(empty, hopper, options, view=View(frame, (352, 400)), times=np.array([0.0]))
     )
     fit = fit_hopper(image)
     assert abs(fit.exit_width - 32.0) < 0.1
@@ -161,7 +161,7 @@ def test_exit_clear_frames_picks_frames_without_particles_at_the_corners():
         np.array([-99.0]),
         np.array([3.0]),
         (256, 256),
-        look="emulsion",
+        material="emulsion",
         hopper=hopper,
         pixel_frame=frame,
         noise=0.02,

@@ -430,11 +430,6 @@ def interior_mean(smooth: np.ndarray, x, y, r) -> np.ndarray:
     return total / len(offsets)
 
 
-#: The old name of :func:`interior_mean`, which clashed with the settings field
-#: :attr:`DetectorSettings.interior_level`; kept while ``vision/looks/`` import it.
-interior_level = interior_mean
-
-
 def _unique_points(pts: np.ndarray, radius: float) -> np.ndarray:
     """Mask keeping the first of every group of points closer than ``radius``."""
     from scipy.spatial import cKDTree

@@ -21,7 +21,7 @@ from clogkit.vision.detect import (
     _smooth_for_rays,
     _unique_points,
     candidates,
-    interior_level,
+    interior_mean,
     refine,
     to_channel_from_raw,
 )
@@ -70,7 +70,7 @@ def _core_probe(
         # a real edge drops by a sizeable part of the image's range per px (the channel
         # is normalised to its 1-99 % range); noise in flat regions does not
         ok &= ref["contrast"] >= MIN_CORE_CONTRAST
-    ref["interior"] = interior_level(smooth, ref["x"], ref["y"], np.where(ok, r, 0.0))
+    ref["interior"] = interior_mean(smooth, ref["x"], ref["y"], np.where(ok, r, 0.0))
     ref["peak"] = cand["peak"].to_numpy()
     return cand, ref, ok
 

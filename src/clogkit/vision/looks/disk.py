@@ -25,7 +25,7 @@ from clogkit.vision.detect import (
     _unique_points,
     _validate,
     candidates,
-    interior_level,
+    interior_mean,
     refine,
     to_channel_from_raw,
 )
@@ -53,7 +53,7 @@ def _detect_channel(
         channel.shape,
         rms_frac=0.06 if ring else 0.12,
     )
-    ref["interior"] = interior_level(smooth, ref["x"], ref["y"], ref["r"])
+    ref["interior"] = interior_mean(smooth, ref["x"], ref["y"], ref["r"])
     if settings.interior_tol > 0:
         ok &= np.abs(ref["interior"] - settings.interior_level) <= settings.interior_tol
     if return_all:
