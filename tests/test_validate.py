@@ -170,7 +170,13 @@ def test_plate_world_row_compares_with_the_world_truth():
         }
     }
     particles = pd.DataFrame(
-        {"frame": [0, 1, 2], "x": [10.0, 10.0, 10.0], "y": [5.0, 5.0, 5.0], "in_view": True}
+        {
+            "frame": [0, 1, 2],
+            "x": [10.0, 10.0, 10.0],
+            "y": [5.0, 5.0, 5.0],
+            "r": 8.0,  # the world's truth has each particle's radius (d = 16)
+            "in_view": True,
+        }
     )
 
     class Result:
