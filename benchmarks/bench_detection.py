@@ -13,7 +13,7 @@ A second part (issue #13) times single-image detection on a synthetic (clearly l
 a darker, unevenly lit background, noise, blur): megapixels per second (one core) of
 clogkit's ``auto`` look (no hint, and with the true diameter range) and of OpenCV's
 ``HoughCircles`` given the true radius range, with both accuracies from
-:func:`clogkit.vision.scoring.match_detections`.
+:func:`clogkit.artificial.score_detections`.
 
 Run: ``python benchmarks/bench_detection.py [--frames 12] [--skip-video] [--skip-large]``
 """
@@ -27,7 +27,6 @@ import warnings
 
 import numpy as np
 import pandas as pd
-from scipy.spatial import cKDTree
 
 
 def make_frames(n_frames: int, seed: int = 0):
@@ -81,37 +80,32 @@ def make_frames(n_frames: int, seed: int = 0):
 
 
 def accuracy(found: pd.DataFrame, truth: pd.DataFrame, d: float) -> dict:
+    """Mean recall and precision over the frames, median centre error (in d), and, for
+    tracked detections, how often a true particle keeps its track from frame to frame:
+    each frame scored by :func:`clogkit.artificial.score_detections` (reach 0.25 d, the
+    truth's ``in_view`` particles; ``d`` is kept for the callers)."""
+    from clogkit.artificial import score_detections
+
     rec, prec, cerr, links = [], [], [], []
     for f, t in truth.groupby("frame"):
         g = found[found["frame"] == f]
-        tv = t[t["in_view"]]
+        s = score_detections(g, t, reach=0.25)
+        rec.append(s["recall"])
         if len(g) == 0:
-            rec.append(0.0)
             continue
-        tree = cKDTree(g[["x", "y"]].to_numpy())
-        dist, idx = tree.query(tv[["x", "y"]].to_numpy(), distance_upper_bound=0.25 * d)
-        ok = np.isfinite(dist)
-        rec.append(ok.mean())
-        cerr.append(np.median(dist[ok]) / d)
-        d2, _ = cKDTree(t[["x", "y"]].to_numpy()).query(
-            g[["x", "y"]].to_numpy(), distance_upper_bound=0.25 * d
-        )
-        inside = (
-            (g["x"] > 1.5 * d)
-            & (g["x"] < 1024 - 1.5 * d)
-            & (g["y"] > 1.5 * d)
-            & (g["y"] < 1024 - 1.5 * d)
-        ).to_numpy()
-        prec.append(np.isfinite(d2)[inside].mean())
-        if "particle" in g.columns:
-            m = pd.DataFrame(
-                {
-                    "true_id": tv["true_id"].to_numpy()[ok],
-                    "particle": g["particle"].to_numpy()[idx[ok]],
-                    "frame": f,
-                }
+        prec.append(s["precision"])
+        cerr.append(s["centre_error"])
+        if "particle" in g.columns and len(s["pairs"]):
+            pairs = s["pairs"]
+            links.append(
+                pd.DataFrame(
+                    {
+                        "true_id": t.loc[pairs["truth"], "true_id"].to_numpy(),
+                        "particle": g.loc[pairs["found"], "particle"].to_numpy(),
+                        "frame": f,
+                    }
+                )
             )
-            links.append(m)
     out = {
         "recall": float(np.mean(rec)),
         "precision": float(np.mean(prec)),
@@ -207,8 +201,8 @@ def large_frame(seed: int = 0, shape=(3744, 5616), d_range=(150.0, 250.0)):
 def run_large():
     import cv2
 
+    from clogkit.artificial import score_detections, summary_line
     from clogkit.vision.detect import locate
-    from clogkit.vision.scoring import match_detections, summary_line
 
     img, truth = large_frame()
     mp = img.size / 1e6
@@ -224,7 +218,7 @@ def run_large():
         t0, c0 = time.perf_counter(), time.process_time()
         found = locate(img, **kwargs)
         dt, cpu = time.perf_counter() - t0, time.process_time() - c0
-        rows.append((name, dt, cpu, match_detections(found, truth, img.shape)))
+        rows.append((name, dt, cpu, score_detections(found, truth, shape=img.shape)))
     t0, c0 = time.perf_counter(), time.process_time()
     circles = cv2.HoughCircles(
         img,
@@ -246,7 +240,9 @@ def run_large():
         | (hough.x + hough.r > w - 1)
         | (hough.y + hough.r > h - 1)
     )
-    rows.append(("cv2.HoughCircles, r 75-125", dt, cpu, match_detections(hough, truth, img.shape)))
+    rows.append(
+        ("cv2.HoughCircles, r 75-125", dt, cpu, score_detections(hough, truth, shape=img.shape))
+    )
     # wall-clock and CPU time of this one process (one thread): on a shared machine the
     # CPU time is the per-core cost
     for name, dt, cpu, sc in rows:

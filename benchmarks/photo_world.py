@@ -2,7 +2,7 @@
 
 Not a timing: each case is one synthetic photograph with exact truth, detected with
 ``clogkit.vision.detect.locate(image)`` (no hint) and scored by
-:func:`clogkit.vision.scoring.match_detections` (particles whose whole disk is in the
+:func:`clogkit.artificial.score_detections` (particles whose whole disk is in the
 frame count; centre error as a fraction of d, d error of the matched mean).
 
     python benchmarks/photo_world.py            # every case, a Markdown table
@@ -14,9 +14,8 @@ from __future__ import annotations
 import sys
 import time
 
-from clogkit.artificial import photos
+from clogkit.artificial import fully_in_view, photos, score_detections
 from clogkit.vision.detect import locate
-from clogkit.vision.scoring import fully_in_view, match_detections
 
 #: name -> (generator, keyword arguments). All synthetic.
 CASES = {
@@ -57,7 +56,7 @@ def score(name: str) -> dict:
     gen, kw = CASES[name]
     p = gen(**kw)
     found = locate(p.image)
-    s = match_detections(found, p.truth, p.image.shape[:2])
+    s = score_detections(found, p.truth, shape=p.image.shape[:2])
     inview = p.truth[fully_in_view(p.truth, p.image.shape[:2])]
     n_kind = inview["kind"].value_counts()
     missed = s["missed"]["kind"].value_counts()

@@ -200,7 +200,7 @@ SCORER = "src/clogkit/artificial/scoring.py"
 MATCHING_ALLOWED = {SCORER, "src/clogkit/vision/track.py"}
 #: Scorers written before the one scorer, each to be switched to it (issue #19); an entry
 #: whose file no longer matches fails below, so the list cannot go stale.
-MATCHING_PENDING = {"benchmarks/bench_detection.py": "accuracy() pairs by gated KD-tree queries"}
+MATCHING_PENDING: dict[str, str] = {}
 ROOT = SRC.parents[1]
 #: Solvers that pair two point sets.
 ASSIGNMENT_CALLS = ("linear_sum_assignment", "min_weight_full_bipartite_matching", "cdist")

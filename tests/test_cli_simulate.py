@@ -71,7 +71,7 @@ def test_out_writes_every_file_and_the_run_loads_back(tmp_path, capsys):
     [
         (["--g", "0", "--w-over-d", "1"], "g"),
         (["--g", "-1", "--w-over-d", "1"], "g"),
-        (["--g", "0.1", "--w-over-d", "0"], "w_over_d"),
+        (["--g", "0.1", "--w-over-d", "0"], "--w-over-d"),
         (["--g", "0.1", "--w-over-d", "1", "--n", "0"], "n"),
         (["--g", "0.1", "--w-over-d", "1", "--angle", "90"], "wall_angle"),
         (["--g", "0.1", "--w-over-d", "1", "--angle", "-5"], "wall_angle"),
@@ -90,7 +90,7 @@ def test_bad_parameters_are_one_line_errors(args, word, capsys):
     ("args", "words"),
     [
         (["--dt", "100", "--w-over-d", "1"], ("dt = 100", "stability bound", "use dt <=")),
-        (["--w-over-d", "1e9", "--n", "5"], ("w_over_d = 1e+09", "cells", "GiB")),
+        (["--w-over-d", "1e9", "--n", "5"], ("--w-over-d = 1e+09", "cells", "GiB")),
     ],
 )
 def test_unstable_or_absurd_runs_answer_at_once_with_one_line(tmp_path, args, words):

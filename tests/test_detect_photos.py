@@ -133,11 +133,11 @@ def test_bad_parameters_are_refused_by_name(call, name):
 # the auto look on each look
 # ---------------------------------------------------------------------------------------
 def _score(gen, **kw):
+    from clogkit.artificial import score_detections
     from clogkit.vision.detect import locate
-    from clogkit.vision.scoring import match_detections
 
     p = gen(SHAPE, seed=1, **kw)
-    s = match_detections(locate(p.image), p.truth, SHAPE)
+    s = score_detections(locate(p.image), p.truth, shape=SHAPE)
     assert s["n_truth"] > 60
     return s
 

@@ -3,7 +3,7 @@
 The photographs may not be copied into this repository (licences: see each SOURCE.txt),
 so these tests read them from ``../shared/realdata`` and skip, saying so, when it is
 absent. Every case runs the default detector (``look="auto"``) with no per-image options,
-and is scored by :func:`clogkit.vision.scoring.match_detections` (particles fully in view).
+and is scored by :func:`clogkit.artificial.score_detections` (particles fully in view).
 
 The issue's targets (#13) are recall and precision >= 0.97, median centre error
 <= 0.05 d, mean d within 2 % where the truth radii are exact. Where they are not reached
@@ -19,8 +19,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from clogkit.artificial import score_detections, summary_line
 from clogkit.vision.detect import locate
-from clogkit.vision.scoring import match_detections, summary_line
 
 REALDATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "realdata"
 
@@ -48,7 +48,7 @@ def _case(folder: str, image: str, truth: str = "truth.csv"):
 def _scores(folder, image, truth="truth.csv"):
     img, t = _case(folder, image, truth)
     found = locate(img)
-    s = match_detections(found, t, img.shape[:2])
+    s = score_detections(found, t, shape=img.shape[:2])
     print(summary_line(f"{folder}/{image}", s))
     return s, found, img, t
 

@@ -102,15 +102,3 @@ def test_nothing_found_and_bad_reach():
     for bad in (0.0, -1.0, float("nan")):
         with pytest.raises(ParameterError, match="reach"):
             score_detections(empty, truth, reach=bad, shape=SHAPE)
-
-
-def test_the_old_import_path_gives_the_same_numbers():
-    from clogkit.vision.scoring import match_detections
-
-    truth = _truth([20.0, 60.0])
-    found = pd.DataFrame({"x": [21.0, 90.0], "y": [20.0, 20.0], "r": [8.0, 8.0]})
-    old = match_detections(found, truth, SHAPE)
-    new = score_detections(found, truth, shape=SHAPE)
-    assert {k: old[k] for k in ("recall", "precision", "centre_error")} == {
-        k: new[k] for k in ("recall", "precision", "centre_error")
-    }
