@@ -427,3 +427,20 @@ def test_bead_look_on_textured_plates_needs_the_chamber_mask(bead_plate_video):
     n, d, precision = results["whole frame"]
     assert abs(d / d_true - 1) > 0.2
     assert precision < 0.8
+
+
+def test_h264_video_of_one_seed_is_the_same_bytes(tmp_path):
+    """Every random thing takes a seed: the same frames written twice as H.264 give the
+    same file (one encoder thread), as FFV1 and MJPG already do."""
+    import hashlib
+
+    from clogkit.artificial.hopper_world import write_frames
+
+    rng = np.random.default_rng(3)
+    frames = [(rng.random((96, 128)) * 255).astype(np.uint8) for _ in range(12)]
+    spec = WorldSpec(codec="H264", quality=20, seed=1)
+    digests = {
+        hashlib.sha256(write_frames(tmp_path / f"v{k}.mp4", frames, spec).read_bytes()).hexdigest()
+        for k in range(3)
+    }
+    assert len(digests) == 1

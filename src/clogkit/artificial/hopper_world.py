@@ -616,7 +616,9 @@ def write_frames(path: str | os.PathLike, frames: list[np.ndarray], spec: WorldS
             stream = container.add_stream("libx264", rate=int(round(spec.fps)))
             stream.width, stream.height = frames[0].shape[1], frames[0].shape[0]
             stream.pix_fmt = "yuv420p"
-            stream.options = {"crf": str(int(spec.quality)), "preset": "veryfast"}
+            # one encoder thread: the same seed gives the same bytes (x264's frame threads
+            # were seen to give different videos of the same frames on a loaded machine)
+            stream.options = {"crf": str(int(spec.quality)), "preset": "veryfast", "threads": "1"}
             for f in frames:
                 rgb = f if f.ndim == 3 else np.repeat(f[..., None], 3, axis=2)
                 packet = stream.encode(av.VideoFrame.from_ndarray(rgb, format="rgb24"))
