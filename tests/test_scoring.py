@@ -102,3 +102,13 @@ def test_nothing_found_and_bad_reach():
     for bad in (0.0, -1.0, float("nan")):
         with pytest.raises(ParameterError, match="reach"):
             score_detections(empty, truth, reach=bad, shape=SHAPE)
+
+
+def test_detections_in_a_frame_without_truth_are_all_false():
+    """A frame whose truth is empty (every particle has left): the detections are false
+    positives and recall is undefined, not an IndexError."""
+    truth = pd.DataFrame({"x": [], "y": [], "r": [], "in_view": pd.Series([], dtype=bool)})
+    found = pd.DataFrame({"x": [10.0, 30.0], "y": [10.0, 10.0], "r": [5.0, 5.0]})
+    s = score_detections(found, truth)
+    assert s["n_truth"] == 0 and s["n_found"] == 2 and s["precision"] == 0.0
+    assert np.isnan(s["recall"])

@@ -111,7 +111,12 @@ def score_detections(
         ti[rows[ok]] = cols[ok]
         fi[cols[ok]] = rows[ok]
     matched_t = (ti >= 0) & counted
-    scored_f = ~edge & ~((fi >= 0) & ~counted[np.maximum(fi, 0)])
+    # a detection paired with a particle that is not counted (cut by the edge) is not
+    # scored; with no truth at all, no detection is paired
+    paired_uncounted = np.zeros(len(f), bool)
+    paired = fi >= 0
+    paired_uncounted[paired] = ~counted[fi[paired]]
+    scored_f = ~edge & ~paired_uncounted
     n_truth = int(counted.sum())
     n_found = int(scored_f.sum())
     n_matched = int(matched_t.sum())
