@@ -122,10 +122,15 @@ def test_empty_hopper_stills_give_few_particles():
     from clogkit.errors import ParameterError
 
     n, mp = 0, 0.0
-    stills = (("droplet", 16, 11), ("droplet", 24, 12), ("bead", 16, 15), ("bead", 24, 12))
-    for look, px_per_d, seed in stills:
+    stills = (
+        ("emulsion", 16, 11),
+        ("emulsion", 24, 12),
+        ("hydrogel", 16, 15),
+        ("hydrogel", 24, 12),
+    )
+    for material, px_per_d, seed in stills:
         img, _ = empty_hopper_image(
-            WorldSpec(look=look, px_per_d=px_per_d, seed=seed, codec="MJPG")
+            WorldSpec(material=material, px_per_d=px_per_d, seed=seed, codec="MJPG")
         )
         mp += img.shape[0] * img.shape[1] / 1e6
         try:

@@ -33,23 +33,25 @@ def _fit_errors(spec, **kw):
 
 
 @pytest.mark.parametrize(
-    ("look", "thickness", "end", "flow", "tilt"),
+    ("material", "thickness", "end", "flow", "tilt"),
     [
-        ("droplet", 2.5, "square", "down", 0.0),
-        ("bead", 2.5, "square", "up", 0.7),
-        ("droplet", 8.0, "square", "up", -0.5),
-        ("bead", 30.0, "square", "down", 1.0),
-        ("droplet", 30.0, "horizontal", "down", 0.0),
-        ("droplet", 30.0, "horizontal", "up", 0.7),
+        ("emulsion", 2.5, "square", "down", 0.0),
+        ("hydrogel", 2.5, "square", "up", 0.7),
+        ("emulsion", 8.0, "square", "up", -0.5),
+        ("hydrogel", 30.0, "square", "down", 1.0),
+        ("emulsion", 30.0, "horizontal", "down", 0.0),
+        ("emulsion", 30.0, "horizontal", "up", 0.7),
     ],
 )
-def test_plate_walls_exit_and_angles(look, thickness, end, flow, tilt):
+def test_plate_walls_exit_and_angles(material, thickness, end, flow, tilt):
     spec = WorldSpec(
-        look=look,
+        material=material,
         flow=flow,
         tilt_deg=tilt,
         px_per_d=24.0,
-        wall=WallStyle(thickness=thickness, end=end, level=0.35 if look == "droplet" else 0.6),
+        wall=WallStyle(
+            thickness=thickness, end=end, level=0.35 if material == "emulsion" else 0.6
+        ),
         seed=1,
     )
     fit, truth, dw = _fit_errors(spec, w_over_d=1.2, angle_deg=40.0)
@@ -98,7 +100,7 @@ def test_exit_tips_of_every_end_shape(end, thickness):
     """Each tip where the wall's inner edge ends: w/d within 0.03 and each tip within
     0.5 px, on every end shape, thin lines and plates (d = 16 px, an empty still)."""
     spec = WorldSpec(
-        look="droplet",
+        material="emulsion",
         flow="down" if thickness > 5 else "up",
         px_per_d=16.0,
         wall=WallStyle(thickness=thickness, end=end, level=0.35),
@@ -120,7 +122,7 @@ def test_exit_tips_of_every_end_shape(end, thickness):
 def test_w_err_covers_glare_and_shadow(end, glare, shadow, flow):
     """Light along the wall face moves the tips; w_err (fit + model check) says so."""
     spec = WorldSpec(
-        look="bead",
+        material="hydrogel",
         flow=flow,
         px_per_d=16.0,
         wall=WallStyle(thickness=8.0, end=end, level=0.6, glare=glare, shadow=shadow),
@@ -135,7 +137,7 @@ def test_w_err_covers_glare_and_shadow(end, glare, shadow, flow):
 def test_camera_tilt_is_the_funnel_axis_tilt(flow, tilt):
     """A symmetric hopper seen by a tilted camera: the walls' bisector gives the tilt."""
     spec = WorldSpec(
-        look="droplet",
+        material="emulsion",
         flow=flow,
         tilt_deg=tilt,
         wall=WallStyle(thickness=8.0, end="horizontal"),
@@ -155,7 +157,7 @@ def test_every_end_shape_keeps_the_angles():
     for end in ("square", "horizontal", "bevelled", "rounded"):
         for glare, shadow in ((0.3, 0.0), (0.0, 0.25)):
             spec = WorldSpec(
-                look="bead",
+                material="hydrogel",
                 wall=WallStyle(thickness=20.0, end=end, level=0.6, glare=glare, shadow=shadow),
                 seed=3,
             )
@@ -195,7 +197,7 @@ def test_ffv1_and_h264_copies_agree(square_run, tmp_path):
     rows = {}
     for codec, name in (("FFV1", "t.avi"), ("H264", "t.mp4")):
         spec = WorldSpec(
-            look="droplet",
+            material="emulsion",
             flow="down",
             wall=WallStyle(thickness=3.0, end="square", level=0.25),
             codec=codec,
@@ -217,7 +219,7 @@ def test_hopper_file_round_trip(square_run, tmp_path, capsys):
     """clogkit hopper on the empty view -> hopper.toml -> clogkit analyze --hopper."""
     from clogkit.io.video import write_image
 
-    spec = WorldSpec(look="droplet", wall=WallStyle(thickness=3.0, end="square"), seed=6)
+    spec = WorldSpec(material="emulsion", wall=WallStyle(thickness=3.0, end="square"), seed=6)
     video = render_trial(square_run, spec, tmp_path / "trial.avi")
     write_image(tmp_path / "empty.png", video.empty_frame)
     assert (
@@ -265,7 +267,7 @@ def test_hopper_file_round_trip(square_run, tmp_path, capsys):
 def test_folder_config_sets_hopper_frames_and_columns(square_run, tmp_path, capsys):
     from clogkit.io.video import write_image
 
-    spec = WorldSpec(look="droplet", wall=WallStyle(thickness=3.0, end="square"), seed=7)
+    spec = WorldSpec(material="emulsion", wall=WallStyle(thickness=3.0, end="square"), seed=7)
     folder = tmp_path / "videos"
     folder.mkdir()
     video = render_trial(square_run, spec, folder / "run1.avi")
@@ -356,11 +358,11 @@ def test_real_disc_video_is_tracked_and_has_no_hopper(tmp_path, capsys):
 # ---------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def bead_plate_video(tmp_path_factory):
-    """validate's bead_bevelled8_H264_up_w1.6_s16, shortened (FFV1, 10 frames): beads on
+    """validate's hydrogel_bevelled8_H264_up_w1.6_s16, shortened (FFV1, 10 frames): beads on
     textured 8 px plates whose box walls (side walls, lid) are in view."""
     run = simulate_trial(1.6, n=70, g=0.1, angle_deg=34.0, seed=16)
     spec = WorldSpec(
-        look="bead",
+        material="hydrogel",
         flow="up",
         wall=WallStyle(thickness=8.0, end="bevelled", level=0.6, shadow=0.2),
         frames_moving=6,

@@ -60,23 +60,23 @@ TARGETS = {
     "centre_error": ("median centre error <= 0.05 d", 0.05),
 }
 
-#: The second world (:mod:`clogkit.artificial.hopper_world`): (look, flow, plate
+#: The second world (:mod:`clogkit.artificial.hopper_world`): (material, flow, plate
 #: thickness px, end shape, codec, camera tilt deg, w/d, wall angle deg, g/F0, seed).
 PLATE_QUICK = (
-    ("droplet", "up", 3.0, "square", "FFV1", 0.0, 0.8, 34.0, 0.1, 11),
-    ("bead", "down", 12.0, "horizontal", "MJPG", 0.5, 2.0, 40.0, 0.1, 12),
-    ("droplet", "down", 20.0, "bevelled", "H264", -0.7, 1.2, 34.0, 0.1, 13),
-    ("bead", "up", 30.0, "rounded", "FFV1", 1.0, 3.0, 45.0, 0.1, 14),
+    ("emulsion", "up", 3.0, "square", "FFV1", 0.0, 0.8, 34.0, 0.1, 11),
+    ("hydrogel", "down", 12.0, "horizontal", "MJPG", 0.5, 2.0, 40.0, 0.1, 12),
+    ("emulsion", "down", 20.0, "bevelled", "H264", -0.7, 1.2, 34.0, 0.1, 13),
+    ("hydrogel", "up", 30.0, "rounded", "FFV1", 1.0, 3.0, 45.0, 0.1, 14),
 )
 PLATE_EXTRA = (
-    ("droplet", "down", 2.5, "square", "MJPG", 0.3, 0.6, 30.0, 0.1, 15),
-    ("bead", "up", 8.0, "bevelled", "H264", 0.0, 1.6, 34.0, 0.1, 16),
-    ("droplet", "up", 40.0, "horizontal", "FFV1", -1.0, 2.5, 50.0, 0.1, 17),
-    ("bead", "down", 16.0, "rounded", "MJPG", 0.8, 1.0, 34.0, 0.1, 18),
-    ("droplet", "down", 10.0, "square", "H264", 0.0, 1.3, 60.0, 0.1, 19),
-    ("bead", "down", 24.0, "horizontal", "FFV1", -0.4, 0.8, 34.0, 0.1, 20),
-    ("droplet", "up", 6.0, "rounded", "MJPG", 0.6, 2.0, 40.0, 0.1, 21),
-    ("bead", "up", 14.0, "square", "H264", -0.9, 3.0, 34.0, 0.1, 22),
+    ("emulsion", "down", 2.5, "square", "MJPG", 0.3, 0.6, 30.0, 0.1, 15),
+    ("hydrogel", "up", 8.0, "bevelled", "H264", 0.0, 1.6, 34.0, 0.1, 16),
+    ("emulsion", "up", 40.0, "horizontal", "FFV1", -1.0, 2.5, 50.0, 0.1, 17),
+    ("hydrogel", "down", 16.0, "rounded", "MJPG", 0.8, 1.0, 34.0, 0.1, 18),
+    ("emulsion", "down", 10.0, "square", "H264", 0.0, 1.3, 60.0, 0.1, 19),
+    ("hydrogel", "down", 24.0, "horizontal", "FFV1", -0.4, 0.8, 34.0, 0.1, 20),
+    ("emulsion", "up", 6.0, "rounded", "MJPG", 0.6, 2.0, 40.0, 0.1, 21),
+    ("hydrogel", "up", 14.0, "square", "H264", -0.9, 3.0, 34.0, 0.1, 22),
 )
 WORLDS = ("render", "plates")
 
@@ -273,10 +273,10 @@ def _plate_case(case, folder: Path, *, seed: int):
     """Simulate and draw one second-world trial; ``(name, video path, truth)``."""
     from clogkit.artificial.hopper_world import WallStyle, WorldSpec, render_trial, simulate_trial
 
-    look, flow, thick, end, codec, tilt, wd, angle, g, sd = case
+    material, flow, thick, end, codec, tilt, wd, angle, g, sd = case
     run = simulate_trial(wd, n=70, g=g, angle_deg=angle, seed=sd + seed)
     spec = WorldSpec(
-        look=look,
+        material=material,
         flow=flow,
         tilt_deg=tilt,
         codec=codec,
@@ -284,13 +284,13 @@ def _plate_case(case, folder: Path, *, seed: int):
         wall=WallStyle(
             thickness=thick,
             end=end,
-            level=0.35 if look == "droplet" else 0.6,
+            level=0.35 if material == "emulsion" else 0.6,
             glare=0.25 if sd % 3 == 0 else 0.0,
             shadow=0.2 if sd % 3 == 1 else 0.0,
         ),
         seed=sd + seed,
     )
-    name = f"{look}_{end}{thick:g}_{codec}_{flow}_w{wd:g}_s{sd + seed}"
+    name = f"{material}_{end}{thick:g}_{codec}_{flow}_w{wd:g}_s{sd + seed}"
     video = render_trial(run, spec, folder / (name + (".mp4" if codec == "H264" else ".avi")))
     return name, video.path, video.truth, video.particles
 

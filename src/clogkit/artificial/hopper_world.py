@@ -48,9 +48,9 @@ import pandas as pd
 
 from clogkit.errors import ParameterError
 from clogkit.hopper import Hopper
+from clogkit.tables import MATERIALS
 
 WALL_ENDS = ("square", "horizontal", "bevelled", "rounded")
-LOOKS = ("droplet", "bead")
 CODECS = ("FFV1", "MJPG", "H264", "PNG")
 
 #: A plate this thin or thinner is drawn as a line with the open view on both sides.
@@ -106,15 +106,16 @@ class WorldSpec:
 
     Parameters
     ----------
-    look : {"droplet", "bead"}
-        Grey back-lit droplets or colour beads.
+    material : {"emulsion", "hydrogel"}
+        Emulsion droplets (grey, back-lit: lensing core, dark refracting band) or hydrogel
+        beads (colour, Beer-Lambert absorption, dark edge, highlight).
     flow : {"down", "up"}
         Direction of the flow in the image.
     wall : WallStyle
     px_per_d : float
         Pixels per mean particle diameter.
-    size : (int, int), optional
-        Frame ``(width, height)``, px; default: the chamber plus margins. The exit is
+    shape : (int, int), optional
+        Frame ``(height, width)``, px; default: the chamber plus margins. The exit is
         centred horizontally, ``margin_d`` diameters (times 2) inside the downstream edge.
     tilt_deg : float
         Camera rotation (counter-clockwise in the image), |tilt| <= 1.
@@ -135,11 +136,11 @@ class WorldSpec:
     seed : int
     """
 
-    look: str = "droplet"
+    material: str = "emulsion"
     flow: str = "down"
     wall: WallStyle = field(default_factory=WallStyle)
     px_per_d: float = 16.0
-    size: tuple[int, int] | None = None
+    shape: tuple[int, int] | None = None
     tilt_deg: float = 0.0
     lighting: float = 0.15
     flicker: float = 0.005
@@ -154,8 +155,10 @@ class WorldSpec:
     seed: int = 0
 
     def __post_init__(self):
-        if self.look not in LOOKS:
-            raise ParameterError(f"look must be one of {', '.join(LOOKS)}, got {self.look!r}")
+        if self.material not in MATERIALS:
+            raise ParameterError(
+                f"material must be one of {', '.join(MATERIALS)}, got {self.material!r}"
+            )
         if self.flow not in ("down", "up"):
             raise ParameterError(f"flow must be 'down' or 'up', got {self.flow!r}")
         if abs(self.tilt_deg) > 1.0:
@@ -371,7 +374,7 @@ def _bead_transmission(rho: np.ndarray, dx: np.ndarray, dy: np.ndarray) -> np.nd
     return np.where((rho < 1.0)[..., None], out, 1.0)
 
 
-def _draw_particles(light, xs, ys, rs, look):
+def _draw_particles(light, xs, ys, rs, material):
     """Multiply the light field by each particle's transmission (painter's order)."""
     height, width = light.shape[:2]
     for x, y, r in zip(xs, ys, rs):
@@ -386,7 +389,7 @@ def _draw_particles(light, xs, ys, rs, look):
         # sample the profile at the pixel's own radius (anti-aliased at the boundary)
         rho = dist / r
         patch = light[y0c:y1c, x0c:x1c]
-        if look == "droplet":
+        if material == "emulsion":
             inner = _droplet_transmission(np.minimum(rho, 0.999))
             outside = _droplet_transmission(np.maximum(rho, 1.0))
             trans = inner * cover + outside * (1 - cover)
@@ -408,11 +411,11 @@ def make_view(hopper: Hopper, spec: WorldSpec, *, content_top: float, radius: fl
     t = spec.wall.thickness / scale
     x_half = max(abs(float(left)), abs(float(right))) + t + margin
     below = 2.0 * margin
-    if spec.size is None:
+    if spec.shape is None:
         width = 2 * math.ceil(2 * x_half * scale / 2)
         height = 2 * math.ceil((top + below) * scale / 2)
     else:
-        width, height = (int(v) for v in spec.size)
+        height, width = (int(v) for v in spec.shape)
     # the exit near the downstream edge, horizontally centred; off pixel centres
     ex = width / 2.0 + 0.37
     ey = height - below * scale + 0.21 if spec.flow == "down" else below * scale + 0.21
@@ -456,7 +459,7 @@ def make_scene(hopper: Hopper, spec: WorldSpec, *, content_top: float, radius: f
     )
     grain = _smooth_noise((height, width), 0.8, rng)
     streak = _smooth_noise((height, width), 1.5, rng, along=along)
-    look = spec.wall.level * (1.0 + spec.wall.texture * (0.6 * grain + 0.8 * streak))
+    plate = spec.wall.level * (1.0 + spec.wall.texture * (0.6 * grain + 0.8 * streak))
     # lighting: gradient and vignette over the frame (the plates are back-lit too)
     x = (np.arange(width) - width / 2) / max(width, height)
     y = (np.arange(height) - height / 2) / max(width, height)
@@ -484,18 +487,18 @@ def make_scene(hopper: Hopper, spec: WorldSpec, *, content_top: float, radius: f
             on_wall = (s > 0) & (s < np.linalg.norm(b - a))
             if spec.wall.glare:
                 band = np.exp(-(((o - 1.2) / 1.0) ** 2)) * (o > 0) * on_wall
-                look = look + spec.wall.glare * band.astype(np.float32)
+                plate = plate + spec.wall.glare * band.astype(np.float32)
             if spec.wall.shadow:
                 sh = np.exp(np.minimum(o, 0.0) / spec.wall.shadow_px) * (o <= 0) * on_wall
                 light *= (1.0 - spec.wall.shadow * sh).astype(np.float32)
-    if spec.look == "droplet":
+    if spec.material == "emulsion":
         base = np.full((height, width, 1), 200.0, np.float32)
-        plate_rgb = (look * field_)[..., None] * 200.0
+        plate_rgb = (plate * field_)[..., None] * 200.0
     else:
         colour = np.array([232.0, 226.0, 214.0], np.float32)  # warm light table
         base = np.broadcast_to(colour, (height, width, 3)).astype(np.float32)
         tint = np.array([0.80, 0.90, 1.0], np.float32)  # blue-grey acrylic
-        plate_rgb = (look * field_)[..., None] * colour * tint
+        plate_rgb = (plate * field_)[..., None] * colour * tint
     return Scene(
         view=view,
         hopper=hopper,
@@ -516,7 +519,7 @@ def render_frame(scene: Scene, particles: pd.DataFrame, rng: np.random.Generator
     if len(particles):
         xy = scene.view.to_image(particles[["x", "y"]].to_numpy(float))
         r = particles["r"].to_numpy(float) * scene.view.scale
-        _draw_particles(img, xy[:, 0], xy[:, 1], r, spec.look)
+        _draw_particles(img, xy[:, 0], xy[:, 1], r, spec.material)
     c = scene.plate_cover[..., None]
     img = img * (1 - c) + scene.plate_look * c
     img *= 1.0 + spec.flicker * float(rng.standard_normal())
@@ -527,7 +530,7 @@ def render_frame(scene: Scene, particles: pd.DataFrame, rng: np.random.Generator
     if spec.noise > 0:
         img = img + rng.normal(0.0, spec.noise, img.shape).astype(np.float32)
     out = np.clip(np.rint(img), 0, 255).astype(np.uint8)
-    return out[..., 0] if spec.look == "droplet" else out
+    return out[..., 0] if spec.material == "emulsion" else out
 
 
 def _frame_samples(trajectory: pd.DataFrame, hopper: Hopper, spec: WorldSpec):
@@ -721,8 +724,8 @@ def render_trial(run, spec: WorldSpec, path: str | os.PathLike | None = None) ->
         "flow": spec.flow,
         "tilt_deg": spec.tilt_deg,
         "n_frames": len(frames),
-        "size": list(view.size),
-        "material": "emulsion" if spec.look == "droplet" else "hydrogel",
+        "shape": [int(view.size[1]), int(view.size[0])],
+        "material": spec.material,
     }
     truth = {"trial": trial, "world": spec.to_dict()}
     # the same view with the hopper empty (for the calibration path, clogkit hopper)
@@ -782,7 +785,6 @@ def empty_hopper_image(
 
 __all__ = [
     "CODECS",
-    "LOOKS",
     "WALL_ENDS",
     "Scene",
     "View",
