@@ -1585,10 +1585,7 @@ def fit_box_walls(
                 best = (ln, hc, c)
         if best is not None:
             ln, hc, c = best
-            n = np.array([-ln.uy, ln.ux])
-            if np.dot(exit_c - c, n) < 0:
-                n = -n
-            walls.append((ln, (float(n[0]), float(n[1]))))
+            walls.append((ln, _normal_towards(ln, exit_c - c)))
             corners.append(hc)
     # the lid: upstream of the funnel (and box corners), spanning the chamber
     lid = None
@@ -1614,11 +1611,16 @@ def fit_box_walls(
             lid = (ln, hl[1], 0.5 * (pl + pr))
     if lid is not None:
         ln, _, mid = lid
-        n = np.array([-ln.uy, ln.ux])
-        if np.dot(exit_c - mid, n) < 0:
-            n = -n
-        walls.append((ln, (float(n[0]), float(n[1]))))
+        walls.append((ln, _normal_towards(ln, exit_c - mid)))
     return tuple(walls)
+
+
+def _normal_towards(ln, direction) -> tuple[float, float]:
+    """Unit normal of the line ``ln`` on the side that ``direction`` points to."""
+    n = np.array([-ln.uy, ln.ux])
+    if np.dot(direction, n) < 0:
+        n = -n
+    return float(n[0]), float(n[1])
 
 
 def wall_side_distances(points_px, fit: HopperFit) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -18,6 +18,12 @@ def _bilinear(img, x, y):
     h, w = img.shape
     if x < 0.0 or y < 0.0 or x > w - 1.0 or y > h - 1.0:
         return np.nan
+    return _bilinear_inside(img, x, y, h, w)
+
+
+@numba.njit(cache=True, inline="always")
+def _bilinear_inside(img, x, y, h, w):
+    """Bilinear value at ``(x, y)``, known to lie in the ``h`` × ``w`` image."""
     j = int(x)
     i = int(y)
     if j >= w - 1:
@@ -85,22 +91,7 @@ def _sample_ray(img, x0, y0, r0, t0, step, c, s, sign, prof, m):
         return True
     for t in range(m):
         rad = r0 + (t + t0) * step
-        x = x0 + rad * c
-        y = y0 + rad * s
-        j = int(x)
-        i = int(y)
-        if j >= w - 1:
-            j = w - 2
-        if i >= h - 1:
-            i = h - 2
-        fx = x - j
-        fy = y - i
-        prof[t] = sign * (
-            img[i, j] * (1 - fx) * (1 - fy)
-            + img[i, j + 1] * fx * (1 - fy)
-            + img[i + 1, j] * (1 - fx) * fy
-            + img[i + 1, j + 1] * fx * fy
-        )
+        prof[t] = sign * _bilinear_inside(img, x0 + rad * c, y0 + rad * s, h, w)
     return True
 
 
