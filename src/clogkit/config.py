@@ -117,7 +117,7 @@ def read_hopper_file(path: str | os.PathLike, *, frame_size: tuple[int, int] | N
     data = _toml(path)
     table = data.get("hopper")
     if not isinstance(table, dict):
-        raise InputError(path, "needs a [hopper] table (see clogkit hopper --help)")
+        raise InputError(path, "needs a [hopper] table (as the clogkit hopper command writes)")
     left = _point(path, table, "left_tip")
     right = _point(path, table, "right_tip")
     a_left = _number(path, table, "left_angle_deg", 0.0, 90.0)

@@ -265,8 +265,7 @@ def _check_row(row: pd.Series, values: dict, where: str) -> None:
     if now("outcome") == "clogged" and not pd.isna(left) and left == 0:
         raise InputError(
             where,
-            "a clog holds particles but n_remaining is 0; correct n_remaining too "
-            "(--set n_remaining=N)",
+            "a clog holds particles but n_remaining is 0; correct n_remaining too",
         )
 
 

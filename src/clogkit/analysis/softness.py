@@ -231,7 +231,7 @@ def with_delta_over_d(
     if kind == "simulation":
         raise TableError(
             f"{name}: no g_over_f0 or delta_over_d column, so the softness of these "
-            "simulations is unknown (fit the P_clog table with --by g_over_f0)"
+            "simulations is unknown (fit the P_clog table with by=g_over_f0)"
         )
     if kind == "experiment":
         raise TableError(

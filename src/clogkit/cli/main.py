@@ -25,7 +25,7 @@ import warnings
 import click
 
 from clogkit._version import __version__
-from clogkit.errors import ClogkitError, ClogkitWarning, ParameterError
+from clogkit.errors import ClogkitError, ClogkitWarning
 
 #: Subcommand modules under ``clogkit.cli``, each defining ``command``.
 SUBCOMMANDS = [
@@ -189,7 +189,8 @@ def _main(args: list[str]) -> int:
 #: the CLI shows each as the command's flag (``--scale``, ``--by COL``) where it has one.
 FLAG_PARAMETERS = (
     *("scale", "at_n", "roi", "diameter", "top", "frames", "by", "sample_dir"),
-    *("dt", "out_dir", "w_over_d"),
+    *("dt", "out_dir", "w_over_d", "spring_constant", "sensitivity", "step"),
+    *("strain_convention", "allow_auxetic"),
 )
 
 
@@ -208,19 +209,27 @@ def _invoked(args: list[str]) -> click.Command:
 def as_flag(message: str, command: click.Command) -> str:
     """A library message naming parameters (:data:`FLAG_PARAMETERS`), with each name as
     the command's flag: a first word ``"at_n must be ..."`` → ``"--at-n must be ..."``,
-    and the keyword form ``"(by=series)"`` → ``"(--by series)"`` anywhere.
+    the keyword form ``"(by=series)"`` → ``"(--by series)"`` anywhere, and a switch
+    ``"allow_auxetic=True"`` → ``"--allow-auxetic"``.
 
     A name stays as it is where ``command`` has no such parameter."""
-    flags = {}
+    flags, switches = {}, set()
     for p in command.params:
         long = [o for o in getattr(p, "opts", ()) if o.startswith("--")]
         # a parameter is known by its Python name and by its flag's words
         for name in [p.name] + [o[2:].replace("-", "_") for o in long]:
             if name in FLAG_PARAMETERS and long:
                 flags.setdefault(name, long[0])
+                if getattr(p, "is_flag", False):
+                    switches.add(name)
     word = message.split(" ", 1)[0]
     if word in flags:
         message = flags[word] + message[len(word) :]
+    message = re.sub(
+        r"\b([a-z][a-z0-9_]*)=True\b",
+        lambda m: flags[m[1]] if m[1] in switches else m[0],
+        message,
+    )
     return re.sub(
         r"\b([a-z][a-z0-9_]*)=(?=\S)",
         lambda m: flags[m[1]] + " " if m[1] in flags else m[0],
@@ -256,9 +265,7 @@ def _run(args: list[str]) -> int:
     except ClogkitError as exc:
         if debug:
             raise
-        message = _one_line(str(exc))
-        if isinstance(exc, ParameterError):
-            message = as_flag(message, _invoked(args))
+        message = as_flag(_one_line(str(exc)), _invoked(args))
         click.echo(f"clogkit: error: {message}", err=True)
         return EXIT_USER_ERROR
     except KeyboardInterrupt:

@@ -233,7 +233,7 @@ def read_afm(
         raise InputError(
             path,
             f"{kind}the file does not record the {wanted}; give them "
-            "(--spring-constant N/m, --sensitivity m/V)",
+            "(spring_constant=K in N/m, sensitivity=S in m/V)",
         ) from None
     except (KeyboardInterrupt, SystemExit, MemoryError):
         raise

@@ -541,7 +541,7 @@ def read_rheometer(
             raise InputError(
                 path,
                 f"{len(usable)} steps have the columns needed ({names}); choose one "
-                "by name or index (--step)",
+                "by name or index (step=NAME_OR_INDEX)",
             )
         chosen = usable or tables
     else:

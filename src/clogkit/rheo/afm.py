@@ -103,7 +103,7 @@ def _approach(
         raise InputError(
             source,
             f"{label}: the file does not record the cantilever spring constant; give it "
-            "(--spring-constant N/m)",
+            "(spring_constant=K, in N/m)",
         )
     approach = curve[curve["segment"] == 0]
     if approach.empty:

@@ -230,7 +230,7 @@ def strain_convention(
             f"choose from {', '.join(STRAIN_CONVENTIONS)}"
         )
     if convention != "auto":
-        return convention, "as asked (--strain-convention)"
+        return convention, f"as asked (strain_convention={convention})"
     for name in names:
         words = name.lower().replace("_", " ").replace("(", " ").replace(")", " ").split()
         hit = next((w for w in MAGNITUDE_WORDS if w in words), None)
@@ -305,7 +305,7 @@ def check_poisson_range(fit: PoissonFit, *, allow_auxetic: bool = False) -> Pois
         raise FitError(
             f"{prefix}{value} is negative (auxetic) with {read}; hydrogels and droplets "
             "are not auxetic, so the strain convention is likely wrong: give "
-            "--strain-convention signed|magnitudes, or --allow-auxetic if the material "
+            "strain_convention=signed|magnitudes, or allow_auxetic=True if the material "
             "really is auxetic"
         )
     return fit
