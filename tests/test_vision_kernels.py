@@ -11,7 +11,10 @@ import pytest
 
 from clogkit.vision.kernels import (
     _bilinear,
+    _kasa,
+    drop_later_of_pairs,
     edge_widths,
+    fit_circles,
     greedy_no_clash,
     layer_maxima,
     ray_edges,
@@ -50,7 +53,8 @@ def test_layer_maxima_is_the_morphological_extrema(seed, sign):
 @pytest.mark.parametrize("seed", range(8))
 def test_row_nanmedian_is_numpy_nanmedian(seed):
     rng = np.random.default_rng(seed)
-    a = rng.normal(size=(int(rng.integers(0, 30)), int(rng.integers(1, 40))))
+    # rows up to the sorting network's 32 values and longer ones (selection)
+    a = rng.normal(size=(int(rng.integers(0, 30)), int(rng.integers(1, 140))))
     a[rng.random(a.shape) < rng.random()] = np.nan
     if seed % 2:
         a = np.round(a, 1)  # ties
@@ -231,3 +235,146 @@ def test_colour_projection_converts_only_its_sample(dtype):
         v = np.linalg.eigh(centred.T @ centred / (len(centred) - 1))[1][:, -1]
         v = (-v if v.sum() < 0 else v) / np.linalg.norm(v)
         assert colour_projection(im) == tuple(float(c) for c in v)
+
+
+def _fit_circles_reference(xc, yc, edge, n_iter, clip):
+    """The robust circle fit with NumPy's median for the residuals' median and MAD (the
+    kernel sorts them by a sorting network), the Kåsa fit and the arithmetic as the
+    kernel's."""
+    import math
+
+    n, n_rays = edge.shape
+    out = np.full((n, 3), np.nan)
+    inl = np.zeros(n, np.int64)
+    theta = [2.0 * math.pi * k / n_rays for k in range(n_rays)]
+    for p in range(n):
+        has = np.isfinite(edge[p])
+        px = np.array([e * math.cos(t) if h else 0.0 for e, t, h in zip(edge[p], theta, has)])
+        py = np.array([e * math.sin(t) if h else 0.0 for e, t, h in zip(edge[p], theta, has)])
+        use = has.copy()
+        cx, cy, r = _kasa.py_func(px, py, use, n_rays)
+        if math.isnan(r):
+            continue
+
+        def dist(cx, cy, r, px=px, py=py):
+            return np.array(
+                [
+                    abs(math.sqrt((a - cx) * (a - cx) + (b - cy) * (b - cy)) - r)
+                    for a, b in zip(px, py)
+                ]
+            )
+
+        for _ in range(n_iter):
+            d = dist(cx, cy, r)
+            med = float(np.median(d[has]))
+            mad = float(np.median(np.abs(d[has] - med)))
+            use = has & (d <= max(clip, med + 3.0 * 1.4826 * mad))
+            c2 = _kasa.py_func(px, py, use, n_rays)
+            if math.isnan(c2[2]):
+                break
+            cx, cy, r = c2
+        out[p] = xc[p] + cx, yc[p] + cy, r
+        inl[p] = int(use.sum())
+    return out, inl
+
+
+@pytest.mark.parametrize("n_rays", [12, 32, 40])
+def test_fit_circles_is_the_numpy_median_fit(n_rays):
+    """Noisy rim points with outliers and missing rays: the kernel's circles and inlier
+    counts are the reference's exactly (up to 32 rays by the sorting network, more by
+    insertion)."""
+    rng = np.random.default_rng(n_rays)
+    n = 60
+    r = rng.uniform(5.0, 20.0, n)
+    edge = r[:, None] + rng.normal(0, 0.3, (n, n_rays))
+    edge[:, 0] += 1.0  # shifts the centre: residuals differ ray by ray
+    out = rng.random((n, n_rays)) < 0.15
+    edge[out] += rng.uniform(-4.0, 6.0, out.sum())  # rays that ran into a neighbour
+    edge[rng.random((n, n_rays)) < 0.2] = np.nan
+    edge[:3, 2:] = np.nan  # fewer than 3 rays: no fit
+    edge[5] = np.round(edge[5], 0)  # ties
+    xc, yc = rng.uniform(0, 100, n), rng.uniform(0, 100, n)
+    fx, fy, fr, inl, _ = fit_circles(xc, yc, edge, 3, 0.6)
+    ref, ref_inl = _fit_circles_reference(xc, yc, edge, 3, 0.6)
+    assert np.isnan(fr[:3]).all() and np.isfinite(fr[3:]).all()
+    np.testing.assert_array_equal(np.column_stack([fx, fy, fr]), ref)
+    np.testing.assert_array_equal(inl, ref_inl)
+
+
+def _edge_widths_reference(img, xc, yc, edge, step, reach, sign):
+    """FWHM of each ray's drop from its whole profile (every sample of the reach, bounds
+    checked; the kernel samples only as far as the half-maximum crossings)."""
+    import math
+
+    n, n_rays = edge.shape
+    out = np.full((n, n_rays), np.nan)
+    for p in range(n):
+        m = int(reach[p] / step)
+        if m < 2:
+            continue
+        for k in range(n_rays):
+            e = edge[p, k]
+            if math.isnan(e):
+                continue
+            theta = 2.0 * math.pi * k / n_rays
+            c, s = math.cos(theta), math.sin(theta)
+            prof = []
+            for t in range(2 * m + 3):
+                rad = e + (t - m - 1) * step
+                prof.append(sign * _bilinear.py_func(img, xc[p] + rad * c, yc[p] + rad * s))
+            if np.isnan(prof).any():
+                continue
+
+            def der(t, prof=prof):
+                return (prof[t + 1] - prof[t - 1]) / (2.0 * step)
+
+            half = 0.5 * der(m + 1)
+            if der(m + 1) >= 0.0:
+                continue
+            left = next((t for t in range(m, 0, -1) if der(t) > half), None)
+            right = next((t for t in range(m + 2, 2 * m + 2) if der(t) > half), None)
+            if left is None or right is None:
+                continue
+            dl, dn = der(left), (prof[left + 2] - prof[left]) / (2.0 * step)
+            lo = left + (half - dl) / (dn - dl) if dn != dl else float(left)
+            dr, dp = der(right), (prof[right] - prof[right - 2]) / (2.0 * step)
+            hi = right - (half - dr) / (dp - dr) if dp != dr else float(right)
+            out[p, k] = (hi - lo) * step
+    return out
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_edge_widths_are_the_whole_profile_fwhm(sign):
+    """Blurred disks of several widths, rays inside and across the border: the kernel's
+    widths are those of the reference that samples each ray's whole reach."""
+    rng = np.random.default_rng(7)
+    img = np.zeros((90, 120), np.float32)
+    n = 30
+    xc, yc = rng.uniform(-5, 125, n), rng.uniform(-5, 95, n)
+    r = rng.uniform(6, 14, n)
+    yy, xx = np.mgrid[0:90, 0:120]
+    for x, y, rr in zip(xc, yc, r):
+        img[np.hypot(xx - x, yy - y) < rr] = 1.0
+    img = cv2.GaussianBlur(img, (0, 0), 1.5) + rng.normal(0, 0.02, img.shape).astype(np.float32)
+    img = np.ascontiguousarray(sign * img, np.float32)
+    edge = r[:, None] + rng.normal(0, 0.5, (n, 16))
+    edge[rng.random(edge.shape) < 0.1] = np.nan
+    reach = 0.4 * r
+    reach[0] = 0.5  # fewer than 2 samples: nan
+    width = edge_widths(img, xc, yc, edge, 0.5, reach, sign)
+    ref = _edge_widths_reference(img, xc, yc, edge, 0.5, reach, sign)
+    assert np.isfinite(ref).sum() > 100 and np.isnan(ref[np.isfinite(edge)]).any()
+    np.testing.assert_array_equal(width, ref)
+
+
+def test_drop_later_of_pairs_is_the_greedy_loop():
+    rng = np.random.default_rng(2)
+    n = 50
+    pairs = rng.integers(0, n, (300, 2))
+    a, b = pairs.min(axis=1), pairs.max(axis=1)
+    keep = np.ones(n, bool)
+    for ai, bi in zip(a.tolist(), b.tolist()):
+        if keep[ai] and keep[bi]:
+            keep[bi] = False
+    assert 0 < keep.sum() < n
+    np.testing.assert_array_equal(drop_later_of_pairs(a, b, n), keep)

@@ -90,16 +90,71 @@ def _sample_ray(img, x0, y0, r0, t0, step, c, s, sign, prof, m):
             prof[t] = sign * v
         return True
     for t in range(m):
-        rad = r0 + (t + t0) * step
-        prof[t] = sign * _bilinear_inside(img, x0 + rad * c, y0 + rad * s, h, w)
+        prof[t] = sign * _ray_sample(img, x0, y0, r0, t + t0, step, c, s, h, w)
     return True
 
 
 @numba.njit(cache=True, inline="always")
+def _ray_sample(img, x0, y0, r0, q, step, c, s, h, w):
+    """Bilinear value at distance ``r0 + q step`` (``q`` an int) along the ray from
+    ``(x0, y0)`` in direction ``(c, s)``, known to lie in the ``h`` × ``w`` image."""
+    rad = r0 + q * step
+    return _bilinear_inside(img, x0 + rad * c, y0 + rad * s, h, w)
+
+
+def _batcher_pairs(n: int) -> np.ndarray:
+    """Comparators ``(i, j)``, ``i < j``, of Batcher's odd-even merge sort of ``n`` (a power
+    of two) values: exchanging ``v[i], v[j]`` where ``v[j] < v[i]``, in this order, sorts
+    any ``n`` values."""
+    pairs = []
+    p = 1
+    while p < n:
+        k = p
+        while k >= 1:
+            for j in range(k % p, n - k, 2 * k):
+                for i in range(min(k, n - j - k)):
+                    if (i + j) // (2 * p) == (i + j + k) // (2 * p):
+                        pairs.append((i + j, i + j + k))
+            k //= 2
+        p *= 2
+    return np.array(pairs, dtype=np.int64).reshape(-1, 2)
+
+
+#: Size of the sorting network of :func:`_sort_small` (the rays of a particle: N_RAYS).
+_NET_SIZE = 32
+_NET_I = np.ascontiguousarray(_batcher_pairs(_NET_SIZE)[:, 0])
+_NET_J = np.ascontiguousarray(_batcher_pairs(_NET_SIZE)[:, 1])
+
+
+@numba.njit(cache=True, inline="always")
+def _sort_small(buf, c):
+    """Sort ``buf[:c]`` (no nan) in place; ``buf`` holds at least ``_NET_SIZE`` values
+    when ``c <= _NET_SIZE``, and ``buf[c:_NET_SIZE]`` is overwritten (with inf).
+
+    Up to ``_NET_SIZE`` values by a fixed sorting network (no data-dependent branches:
+    the rays' residuals come in no order, and an insertion sort of them spends most of
+    its time on mispredicted branches), longer rows by insertion. The sorted values are
+    those of any sort."""
+    if c > _NET_SIZE:
+        _insertion_sort(buf, c)
+        return
+    for q in range(c, _NET_SIZE):
+        buf[q] = np.inf
+    for q in range(_NET_I.shape[0]):
+        i = _NET_I[q]
+        j = _NET_J[q]
+        a = buf[i]
+        b = buf[j]
+        buf[i] = a if a < b else b
+        buf[j] = b if a < b else a
+
+
+@numba.njit(cache=True, inline="always")
 def _median_sorting(buf, c):
-    """Median of ``buf[:c]`` (c >= 1, no nan), sorting it in place: the value numba's
-    ``np.median`` gives (the mean of the two central values, halved sum)."""
-    _insertion_sort(buf, c)
+    """Median of ``buf[:c]`` (c >= 1, no nan), sorting it in place (:func:`_sort_small`:
+    ``buf`` holds at least ``_NET_SIZE`` values): the value numba's ``np.median`` gives
+    (the mean of the two central values, halved sum)."""
+    _sort_small(buf, c)
     h = c >> 1
     if c & 1 == 0:
         return (buf[h - 1] + buf[h]) / 2
@@ -285,8 +340,10 @@ def fit_circles(xc, yc, edge, n_iter, clip):
     px = np.empty(n_rays)
     py = np.empty(n_rays)
     use = np.empty(n_rays, dtype=np.bool_)
-    res = np.empty(n_rays)
-    dev = np.empty(n_rays)
+    has = np.empty(n_rays, dtype=np.bool_)  # the ray has an edge
+    dist = np.empty(n_rays)  # |distance of the edge point from the circle|
+    res = np.empty(max(n_rays, _NET_SIZE))
+    dev = np.empty(max(n_rays, _NET_SIZE))
     cos_t, sin_t = _ray_directions(n_rays)
     for p in range(n):
         for k in range(n_rays):
@@ -299,14 +356,16 @@ def fit_circles(xc, yc, edge, n_iter, clip):
                 use[k] = True
                 px[k] = e * cos_t[k]
                 py[k] = e * sin_t[k]
+            has[k] = use[k]
         cx, cy, r = _kasa(px, py, use, n_rays)
         if math.isnan(r):
             continue
         for _it in range(n_iter):
             cnt = 0
             for k in range(n_rays):
-                if not math.isnan(edge[p, k]):
-                    res[cnt] = abs(math.sqrt((px[k] - cx) ** 2 + (py[k] - cy) ** 2) - r)
+                if has[k]:
+                    dist[k] = abs(math.sqrt((px[k] - cx) ** 2 + (py[k] - cy) ** 2) - r)
+                    res[cnt] = dist[k]
                     cnt += 1
             med = _median_sorting(res, cnt)
             for q in range(cnt):
@@ -314,10 +373,7 @@ def fit_circles(xc, yc, edge, n_iter, clip):
             mad = _median_sorting(dev, cnt)
             tol = max(clip, med + 3.0 * 1.4826 * mad)
             for k in range(n_rays):
-                if math.isnan(edge[p, k]):
-                    use[k] = False
-                else:
-                    use[k] = abs(math.sqrt((px[k] - cx) ** 2 + (py[k] - cy) ** 2) - r) <= tol
+                use[k] = has[k] and dist[k] <= tol
             cx2, cy2, r2 = _kasa(px, py, use, n_rays)
             if math.isnan(r2):
                 break
@@ -453,19 +509,42 @@ def edge_widths(img, xc, yc, edge, step, reach, sign=1.0):
     the reach. ``sign`` -1 reads the image negated.
     """
     n, n_rays = edge.shape
+    h, w = img.shape
     out = np.full((n, n_rays), np.nan)
     cos_t, sin_t = _ray_directions(n_rays)
+    m_max = 0
+    for p in range(n):
+        m_max = max(m_max, int(reach[p] / step))
+    prof = np.empty(2 * m_max + 3)
     for p in range(n):
         m = int(reach[p] / step)
         if m < 2:
             continue
-        prof = np.empty(2 * m + 3)
+        x0 = xc[p]
+        y0 = yc[p]
         for k in range(n_rays):
             e = edge[p, k]
             if math.isnan(e):
                 continue
             c, s = cos_t[k], sin_t[k]
-            if not _sample_ray(img, xc[p], yc[p], e, -m - 1, step, c, s, sign, prof, 2 * m + 3):
+            # sample t (< 2 m + 3) lies at e + (t - m - 1) step: a ray that leaves the image
+            # is skipped (as _sample_ray tests it); one inside it is sampled only as far
+            # as the scans below reach (each sample the value _sample_ray gives it)
+            ra = e + (-m - 1) * step
+            rb = e + (m + 1) * step
+            inside = (
+                min(x0 + ra * c, x0 + rb * c) >= 0.0
+                and min(y0 + ra * s, y0 + rb * s) >= 0.0
+                and max(x0 + ra * c, x0 + rb * c) <= w - 1.0
+                and max(y0 + ra * s, y0 + rb * s) <= h - 1.0
+            )
+            if inside:
+                for t in range(m, m + 3):
+                    prof[t] = sign * _ray_sample(img, x0, y0, e, t - m - 1, step, c, s, h, w)
+                lo, hi = m, m + 2
+            elif _sample_ray(img, x0, y0, e, -m - 1, step, c, s, sign, prof, 2 * m + 3):
+                lo, hi = 0, 2 * m + 2
+            else:
                 continue
             # derivative at the edge (sample m + 1) and its half-maximum crossings
             d0 = (prof[m + 2] - prof[m]) / (2.0 * step)
@@ -474,19 +553,27 @@ def edge_widths(img, xc, yc, edge, step, reach, sign=1.0):
             half = 0.5 * d0
             left = -1.0
             for t in range(m, 0, -1):
+                if t - 1 < lo:
+                    lo = t - 1
+                    prof[lo] = sign * _ray_sample(img, x0, y0, e, lo - m - 1, step, c, s, h, w)
                 d = (prof[t + 1] - prof[t - 1]) / (2.0 * step)
                 if d > half:
                     dn = (prof[t + 2] - prof[t]) / (2.0 * step)
                     left = t + (half - d) / (dn - d) if dn != d else float(t)
                     break
+            if left < 0.0:
+                continue
             right = -1.0
             for t in range(m + 2, 2 * m + 2):
+                if t + 1 > hi:
+                    hi = t + 1
+                    prof[hi] = sign * _ray_sample(img, x0, y0, e, hi - m - 1, step, c, s, h, w)
                 d = (prof[t + 1] - prof[t - 1]) / (2.0 * step)
                 if d > half:
                     dp = (prof[t] - prof[t - 2]) / (2.0 * step)
                     right = t - (half - d) / (dp - d) if dp != d else float(t)
                     break
-            if left >= 0.0 and right >= 0.0:
+            if right >= 0.0:
                 out[p, k] = (right - left) * step
     return out
 
@@ -569,7 +656,7 @@ def row_nanmedian(a):
     """
     n, m = a.shape
     out = np.empty(n)
-    buf = np.empty(m)
+    buf = np.empty(max(m, _NET_SIZE))
     for p in range(n):
         c = 0
         for k in range(m):
@@ -580,11 +667,53 @@ def row_nanmedian(a):
         if c == 0:
             out[p] = np.nan
             continue
-        _insertion_sort(buf, c)
         h = c // 2
-        lo = buf[h] if c % 2 == 1 else buf[h - 1]
-        out[p] = (lo + buf[h]) / 2.0
+        if c <= _NET_SIZE:
+            _sort_small(buf, c)
+            hi = buf[h]
+            lo = hi if c % 2 == 1 else buf[h - 1]
+        else:
+            # a long row: the central value by selection, the one below it the largest
+            # of those selected before it
+            hi = _select(buf, c, h)
+            lo = hi
+            if c % 2 == 0:
+                lo = buf[0]
+                for q in range(1, h):
+                    lo = max(lo, buf[q])
+        out[p] = (lo + hi) / 2.0
     return out
+
+
+@numba.njit(cache=True, inline="always")
+def _select(buf, c, k):
+    """The ``k``-th smallest (0-based) of ``buf[:c]`` (no nan), by Wirth's selection:
+    ``buf[:c]`` is reordered so that the values before position ``k`` are at most
+    ``buf[k]`` and those after at least it."""
+    lo = 0
+    hi = c - 1
+    while lo < hi:
+        x = buf[k]
+        i = lo
+        j = hi
+        while True:
+            while buf[i] < x:
+                i += 1
+            while x < buf[j]:
+                j -= 1
+            if i <= j:
+                t = buf[i]
+                buf[i] = buf[j]
+                buf[j] = t
+                i += 1
+                j -= 1
+            if i > j:
+                break
+        if j < k:
+            lo = i
+        if k < i:
+            hi = j
+    return buf[k]
 
 
 @numba.njit(cache=True, inline="always")
@@ -624,6 +753,22 @@ def greedy_no_clash(order, owner, other, n):
                 clash = True
                 break
         keep[i] = not clash
+    return keep
+
+
+@numba.njit(cache=True)
+def drop_later_of_pairs(first, second, n):
+    """Greedy pass over pairs of the same thing: in the pairs' order, of a pair
+    ``(first[q], second[q])`` whose items are both still kept, ``second[q]`` is dropped.
+
+    Returns
+    -------
+    keep : bool (n,)
+    """
+    keep = np.ones(n, np.bool_)
+    for q in range(first.shape[0]):
+        if keep[first[q]] and keep[second[q]]:
+            keep[second[q]] = False
     return keep
 
 

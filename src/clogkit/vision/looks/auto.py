@@ -135,7 +135,11 @@ def rim_significant(ev, n_rays: int = N_RAYS) -> np.ndarray:
 
 def _merge_same(df):
     """One row per circle found from several candidates (centres and radii within 10 %)."""
+    from itertools import chain
+
     from scipy.spatial import cKDTree
+
+    from clogkit.vision.kernels import drop_later_of_pairs
 
     if len(df) < 2:
         return df
@@ -145,18 +149,18 @@ def _merge_same(df):
     xy = df[["x", "y"]].to_numpy()
     r = df["r"].to_numpy()
     keep = np.ones(len(df), bool)
-    # the pairs in the order the tree gives them (the greedy pass below depends on it);
-    # the geometric test at once for all of them, the greedy pass only over those passing
-    pairs = np.array(list(cKDTree(xy).query_pairs(0.1 * r.max())), dtype=np.intp)
+    # the pairs in the order the tree's set gives them (the greedy pass below depends on
+    # it); the geometric test at once for all of them, the greedy pass only over those
+    # passing
+    found = cKDTree(xy).query_pairs(0.1 * r.max())
+    pairs = np.fromiter(chain.from_iterable(found), np.intp, 2 * len(found)).reshape(-1, 2)
     if len(pairs):
         a, b = pairs.min(axis=1), pairs.max(axis=1)
         rmin = 0.1 * np.minimum(r[a], r[b])
         same = (np.hypot(xy[a, 0] - xy[b, 0], xy[a, 1] - xy[b, 1]) < rmin) & (
             np.abs(r[a] - r[b]) < rmin
         )
-        for ai, bi in zip(a[same].tolist(), b[same].tolist()):
-            if keep[ai] and keep[bi]:
-                keep[bi] = False
+        keep = drop_later_of_pairs(a[same], b[same], len(df))
     return df[keep].reset_index(drop=True)
 
 
