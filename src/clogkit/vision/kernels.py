@@ -161,6 +161,32 @@ def _median_sorting(buf, c):
     return buf[h]
 
 
+@numba.njit(cache=True, inline="always")
+def _median_deviation_sorted(buf, c, med):
+    """Median of ``|buf[:c] - med|`` for sorted ``buf[:c]`` and its median ``med``: the
+    value :func:`_median_sorting` gives for those deviations, without sorting them.
+
+    The deviations of the values below position ``c // 2`` (all <= ``med``) grow
+    leftwards, those from it on (all >= ``med``) rightwards: the smallest deviations are
+    those of a merge of the two runs outward from the middle."""
+    h = c >> 1
+    i = h - 1
+    j = h
+    prev = 0.0
+    cur = 0.0
+    for _ in range(h + 1):
+        prev = cur
+        if j >= c or (i >= 0 and abs(buf[i] - med) < abs(buf[j] - med)):
+            cur = abs(buf[i] - med)
+            i -= 1
+        else:
+            cur = abs(buf[j] - med)
+            j += 1
+    if c & 1 == 0:
+        return (prev + cur) / 2
+    return cur
+
+
 @numba.njit(cache=True)
 def ray_edges(img, xc, yc, r_lo, r_hi, n_rays, step, ring, sign=1.0, centroid=False):
     """Edge radius of each particle along ``n_rays`` rays, with sub-pixel precision.
@@ -343,7 +369,6 @@ def fit_circles(xc, yc, edge, n_iter, clip):
     has = np.empty(n_rays, dtype=np.bool_)  # the ray has an edge
     dist = np.empty(n_rays)  # |distance of the edge point from the circle|
     res = np.empty(max(n_rays, _NET_SIZE))
-    dev = np.empty(max(n_rays, _NET_SIZE))
     cos_t, sin_t = _ray_directions(n_rays)
     for p in range(n):
         for k in range(n_rays):
@@ -368,9 +393,7 @@ def fit_circles(xc, yc, edge, n_iter, clip):
                     res[cnt] = dist[k]
                     cnt += 1
             med = _median_sorting(res, cnt)
-            for q in range(cnt):
-                dev[q] = abs(res[q] - med)
-            mad = _median_sorting(dev, cnt)
+            mad = _median_deviation_sorted(res, cnt, med)
             tol = max(clip, med + 3.0 * 1.4826 * mad)
             for k in range(n_rays):
                 use[k] = has[k] and dist[k] <= tol
