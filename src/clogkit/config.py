@@ -34,7 +34,7 @@ from clogkit.errors import InputError, ParameterError
 #: Name of the per-folder configuration file.
 FOLDER_CONFIG = "clogkit.toml"
 #: Options a clogkit.toml may set (everything else is a condition column).
-OPTION_KEYS = ("hopper", "frames", "flow", "material", "scale", "diameter")
+OPTION_KEYS = ("hopper", "frames", "flow", "material", "scale", "diameter", "look")
 #: Largest disagreement between a hopper file's stated exit width and its tips, px.
 WIDTH_TOLERANCE_PX = 0.5
 

@@ -113,6 +113,7 @@ TRIALS_OPTIONAL = _cols(
     ("w_err", "float", "uncertainty of w from the hopper fit, px (videos)", True),
     ("geometry", "str", "where the hopper came from: auto (fitted) | file (videos)"),
     ("axis_tilt_deg", "float", "funnel axis from the image vertical, degrees (videos)", True),
+    ("look", "str", "the detector look that found the particles (videos)"),
 )
 PCLOG = _cols(
     ("w_over_d", "float", "exit width over diameter (bin centre when binned)"),

@@ -39,6 +39,14 @@ import click
 @click.option(
     "--diameter", default=None, help="Particle diameter, px: a value or a range MIN-MAX."
 )
+@click.option(
+    "--look",
+    type=click.Choice(["material", "auto", "disk", "ring", "core", "bead"]),
+    default="material",
+    show_default=True,
+    help="Detector look. material: the material's own (grey: core; colour: bead or ring); "
+    "auto: any round particle, each on its own evidence (slower).",
+)
 @click.option("--roi", default=None, help="Detect only in x0,y0,x1,y1 (px).")
 @click.option(
     "--mask",
@@ -72,6 +80,7 @@ def command(
     flow,
     metadata_path,
     diameter,
+    look,
     roi,
     mask_path,
     hopper_path,
@@ -83,8 +92,8 @@ def command(
     """Analyse hopper videos: one row per trial in OUT/trials.csv.
 
     A clogkit.toml in a video's folder sets options for the videos in it ([defaults]
-    and one table per file: hopper, frames, flow, material, scale, diameter; other keys
-    are condition columns); options given here win. Per trial it writes
+    and one table per file: hopper, frames, flow, material, scale, diameter, look;
+    other keys are condition columns); options given here win. Per trial it writes
     detections.parquet, tracks.parquet, overlay.png and particles_left.png under
     OUT/<source>/trial_NN/. A file that fails is reported by name with the reason on
     stderr; the others complete; the exit status is then 2.
@@ -113,6 +122,7 @@ def command(
         scale=scale,
         flow=flow,
         diameter=parse_diameter(diameter),
+        look=look,
         roi=parse_roi(roi),
         mask=str(mask_path) if mask_path is not None else None,
         hopper_file=str(Path(hopper_path).resolve()) if hopper_path is not None else None,
@@ -120,15 +130,13 @@ def command(
     )
 
     from clogkit.cli.main import as_flag
-    from clogkit.errors import ParameterError
 
     this = click.get_current_context().command
 
     def report(source, result, error):
         if error is not None:
             reason = " ".join(str(error).split())
-            if isinstance(error, ParameterError):
-                reason = as_flag(reason, this)
+            reason = as_flag(reason, this)
             if str(source) not in reason:
                 reason = f"{source}: {reason}"
             click.echo(f"clogkit analyze: error: {reason}", err=True)

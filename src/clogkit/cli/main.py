@@ -190,7 +190,7 @@ def _main(args: list[str]) -> int:
 FLAG_PARAMETERS = (
     *("scale", "at_n", "roi", "diameter", "top", "frames", "by", "sample_dir"),
     *("dt", "out_dir", "w_over_d", "spring_constant", "sensitivity", "step"),
-    *("strain_convention", "allow_auxetic"),
+    *("strain_convention", "allow_auxetic", "look"),
 )
 
 

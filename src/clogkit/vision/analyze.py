@@ -59,6 +59,12 @@ class AnalyzeOptions:
     flow : {"auto", "up", "down"}
     diameter : float or (float, float), optional
         Particle diameter in px, or a (min, max) range (default: estimated).
+    look : str
+        The detector's look: ``"material"`` (default) the material's own looks (grey
+        back-lit droplets: ``core``; colour beads: ``bead`` or ``ring``, chosen from the
+        data); or a name of
+        :data:`clogkit.vision.looks.LOOKS` (``auto``: any round particle, each kept on its
+        own evidence; slower).
     roi : (int, int, int, int), optional
         Detect particles only in ``x0, y0, x1, y1`` (px; the hopper is fitted on the
         whole frame).
@@ -81,6 +87,7 @@ class AnalyzeOptions:
     scale: str | None = None
     flow: str = "auto"
     diameter: float | tuple[float, float] | None = None
+    look: str = "material"
     roi: tuple[int, int, int, int] | None = None
     mask: str | None = None
     still_seconds: float = 1.0
@@ -192,28 +199,49 @@ def _colour_detector(frame, diameter):
     return bead
 
 
-def _calibrated_detector(
-    frames, options: AnalyzeOptions, path, *, look: str = "ring", region=None
-):
+#: The looks of ``look="material"``: each material's own.
+MATERIAL_LOOKS = {"emulsion": "core", "hydrogel": "colour"}
+
+
+def check_look(look: str) -> str:
+    """``look`` if it is ``"material"`` or a detector look, else a ParameterError."""
+    from clogkit.vision.looks import LOOKS
+
+    if look != "material" and look not in LOOKS:
+        raise ParameterError(f"look must be material or one of {', '.join(LOOKS)}, got {look!r}")
+    return look
+
+
+def _calibrated_detector(frames, options: AnalyzeOptions, path, *, material: str, region=None):
+    """The detector of ``options.look`` for ``material``, calibrated on the first frame it
+    finds particles in (first, middle, last).
+
+    Where the material's own looks find no particle the error says so and names the
+    general look to try (``look=auto``): switching looks silently would give numbers of
+    a look nobody chose (on clogkit's own hopper videos the auto look sizes back-lit
+    droplets on their core, d about 30 % small).
+    """
     from clogkit.vision.detect import Detector
 
+    look = check_look(options.look)
+    chosen = MATERIAL_LOOKS[material] if look == "material" else look
     n = len(frames)
-    tries = sorted({0, n // 2, n - 1})
     last_error = None
-    for i in tries:
+    for i in sorted({0, n // 2, n - 1}):
         try:
             frame = _in_region(frames[i], region)
             if options.roi is not None:  # calibrate on what will be analysed
                 x0, y0, x1, y1 = options.roi
                 frame = frame[y0:y1, x0:x1]
-            if look == "colour":
+            if chosen == "colour":
                 return _colour_detector(frame, options.diameter)
-            det = Detector(diameter=options.diameter, look=look)
+            det = Detector(diameter=options.diameter, look=chosen)
             det.calibrate(frame)
             return det
         except ParameterError as exc:
             last_error = exc
-    raise InputError(path, f"no particles found ({last_error})")
+    hint = f"; the {material} looks found none, try look=auto" if look == "material" else ""
+    raise InputError(path, f"no particles found ({last_error}){hint}")
 
 
 @dataclass(frozen=True)
@@ -436,10 +464,11 @@ def analyze_frames(
         raise InputError(path, "no frames")
     first = np.asarray(frames[0])
     material = _material(options.material, first.ndim == 3)
-    # grey back-lit droplets: sized on the inner edge of the rim (measured on the
-    # renderer's videos: recall 0.95 and d within 1 % where the ring look found nothing);
-    # colour videos: bead or ring look, chosen from the data (_colour_detector)
-    look = "core" if material == "emulsion" else "colour"
+    # look="material": grey back-lit droplets sized on the inner edge of the rim (the
+    # core look; measured on the renderer's videos: recall 0.95 and d within 1 % where the
+    # ring look found nothing); colour videos: bead or ring look, chosen from the data
+    # (_colour_detector)
+    check_look(options.look)
     user_mask = read_mask(options.mask) if options.mask is not None else None
     # particles are only in the chamber: a first geometry (the hopper file's, or a fit to
     # the plain median of the frames, before any detection) gives the chamber region,
@@ -461,7 +490,7 @@ def analyze_frames(
         except FitError:
             first_fit = None
     region = None if first_fit is None else _chamber_region(plain_u8, first_fit, user_mask)
-    detector = _calibrated_detector(frames, options, path, look=look, region=region)
+    detector = _calibrated_detector(frames, options, path, material=material, region=region)
     detections = _detect_all(
         frames, detector, options, user_mask, region, progress=progress, path=path
     )
@@ -480,7 +509,7 @@ def analyze_frames(
         final = _chamber_region(static, fit, user_mask)
         missed = final.mask & ~(region.mask if region is not None else False)
         if region is None or missed.sum() > 0.01 * final.mask.sum():
-            detector = _calibrated_detector(frames, options, path, look=look, region=final)
+            detector = _calibrated_detector(frames, options, path, material=material, region=final)
             detections = _detect_all(
                 frames, detector, options, user_mask, final, progress=progress, path=path
             )
@@ -619,6 +648,7 @@ def trial_rows(
             "hopper_file": options.hopper_file or "",
             "frames": options.frames or "",
             "config": options.config or "",
+            "look": result.settings.look,
         }
         for key, value in options.metadata.items():
             row.setdefault(key, value)
@@ -870,6 +900,11 @@ def with_folder_config(options: AnalyzeOptions, source: Path) -> AnalyzeOptions:
 
         try:
             changes["diameter"] = parse_diameter(str(changes["diameter"]))
+        except ParameterError as exc:
+            raise InputError(path, str(exc)) from None
+    if "look" in changes:
+        try:
+            check_look(str(changes["look"]))
         except ParameterError as exc:
             raise InputError(path, str(exc)) from None
     if changes.get("flow") not in (None, "auto", "up", "down"):
