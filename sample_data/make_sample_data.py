@@ -44,7 +44,7 @@ from clogkit.sim.render import (
 )
 from clogkit.sim.run import run_simulation
 
-#: (file stem, style, g/F0, w/d, droplets, seed) of the single-trial videos.
+#: (file stem, material, g/F0, w/d, droplets, seed) of the single-trial videos.
 TRIALS = [
     ("emulsion_clogged", "emulsion", 0.1, 0.6, 150, 3),
     ("emulsion_drained", "emulsion", 0.1, 2.0, 150, 4),
@@ -72,9 +72,9 @@ def simulate(g, w_over_d, n, seed):
     return run_simulation(params)
 
 
-def options(style, seed):
+def options(material, seed):
     return RenderOptions(
-        style=style,
+        material=material,
         px_per_d=PX_PER_D,
         fps=10.0,
         seed=seed,
@@ -94,10 +94,10 @@ def drop_frame_truth(video: Path) -> dict:
 
 def single_trials(out: Path) -> list[dict]:
     rows = []
-    for stem, style, g, w_over_d, n, seed in TRIALS:
+    for stem, material, g, w_over_d, n, seed in TRIALS:
         run = simulate(g, w_over_d, n, seed)
         video = out / "videos" / f"{stem}.mp4"
-        render_run(run, video, options(style, seed))
+        render_run(run, video, options(material, seed))
         truth = drop_frame_truth(video)
         rows.append({"file": video.name, **truth["trial"]})
         print(f"{video}: {truth['trial']['outcome']}, arch {truth['trial']['arch_size']}")
@@ -108,9 +108,9 @@ def chamber_video(out: Path) -> list[dict]:
     """Three trials in one video: each fill drains or clogs, then the hopper is refilled."""
     from clogkit.io.video import write_video
 
-    stem, style, g, w_over_d, n, seeds = CHAMBER
+    stem, material, g, w_over_d, n, seeds = CHAMBER
     runs = [simulate(g, w_over_d, n, seed) for seed in seeds]
-    opts = options(style, seeds[0])
+    opts = options(material, seeds[0])
     frames, trials = [], []
     # One fixed camera for the three fills, as in the lab.
     view = view_for(runs[0].trajectory, runs[0].hopper, opts)
@@ -147,7 +147,7 @@ def chamber_video(out: Path) -> list[dict]:
     write_video(video, frames, fps=opts.fps)
     atomic_write_json(
         truth_path(video),
-        {"trials": trials, "style": style, "px_per_d": PX_PER_D, "n_frames": len(frames)},
+        {"trials": trials, "material": material, "px_per_d": PX_PER_D, "n_frames": len(frames)},
     )
     print(f"{video}: {len(trials)} trials, {len(frames)} frames")
     return trials

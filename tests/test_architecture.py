@@ -277,3 +277,69 @@ def test_work_items_that_cross_process_boundaries_are_frozen_dataclasses():
     with pytest.raises(dataclasses.FrozenInstanceError):
         task.prefix = "b"
     assert analyze_source.__annotations__["task"] in ("SourceTask", SourceTask)
+
+
+#: The one camera model of the synthetic images (issue #19), and the modules that must
+#: use it rather than blur, add noise or compress on their own. The second hopper world
+#: (artificial/hopper_world.py) keeps its own camera on purpose (issue #14).
+CAMERA = "src/clogkit/artificial/camera.py"
+CAMERA_USERS = sorted(
+    str(p.relative_to(ROOT))
+    for p in [*(SRC / "artificial").glob("*.py"), *(SRC / "sim").glob("render*.py")]
+    if p.name not in ("camera.py", "hopper_world.py")
+)
+#: Calls that are a camera's work on a whole image: optics blur, JPEG, shot noise.
+CAMERA_CALLS = ("GaussianBlur", "imencode", "imdecode", "poisson")
+#: Random draws that, sized by an array's ``.shape``, are per-pixel sensor noise.
+RANDOM_DRAWS = ("normal", "standard_normal", "uniform", "random", "poisson")
+
+
+def _camera_calls(path: Path) -> list[str]:
+    """Blur, JPEG and shot-noise calls, and random draws of an array's shape (per-pixel
+    noise), in a module."""
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    found = []
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.Call):
+            continue
+        name = node.func.attr if isinstance(node.func, ast.Attribute) else None
+        name = name or getattr(node.func, "id", None)
+        sized = [*node.args, *(k.value for k in node.keywords if k.arg in ("size", "shape"))]
+        if name in CAMERA_CALLS:
+            found.append(f"line {node.lineno}: {name}")
+        elif name in RANDOM_DRAWS and any(
+            isinstance(a, ast.Attribute) and a.attr == "shape" for a in sized
+        ):
+            found.append(f"line {node.lineno}: {name}(..., x.shape)")
+    return sorted(found, key=lambda text: int(text.split()[1].rstrip(":")))
+
+
+def test_the_synthetic_images_have_one_camera():
+    """artificial's frames and photographs and sim/render.py expose their radiance
+    through clogkit.artificial.camera; none blurs, adds noise or compresses itself."""
+    assert _camera_calls(ROOT / CAMERA), "the camera's own calls are no longer seen"
+    assert {"src/clogkit/sim/render.py", "src/clogkit/artificial/photos.py"} <= set(CAMERA_USERS)
+    copies = {p: calls for p in CAMERA_USERS if (calls := _camera_calls(ROOT / p))}
+    assert not copies, f"a second camera model (use clogkit.artificial.camera): {copies}"
+
+
+def test_the_camera_check_sees_a_planted_camera(tmp_path):
+    probe = tmp_path / "probe.py"
+    probe.write_text(
+        "import cv2\n"
+        "def finish(img, rng):\n"
+        "    img = cv2.GaussianBlur(img, (0, 0), 1.0)\n"
+        "    img = img + rng.normal(0.0, 0.01, size=img.shape)\n"
+        "    img = rng.poisson(img * 100) / 100\n"
+        "    ok, buf = cv2.imencode('.jpg', img)\n"
+        "    return cv2.imdecode(buf, 0)\n"
+        "def jitter(x, rng):\n"
+        "    return x + rng.normal(0.0, 0.1, x.size)\n"
+    )
+    assert _camera_calls(probe) == [
+        "line 3: GaussianBlur",
+        "line 4: normal(..., x.shape)",
+        "line 5: poisson",
+        "line 6: imencode",
+        "line 7: imdecode",
+    ]

@@ -291,3 +291,26 @@ def test_render_and_validate_take_material_and_the_old_style_flag(tmp_path, caps
     assert main([*args, "--out", str(tmp_path / "v.avi")]) == 2
     assert "old name of --material" in capsys.readouterr().err
     assert not (tmp_path / "v.avi").exists()
+
+
+def test_a_run_without_trajectory_is_refused_by_the_parameter_name(tmp_path):
+    from dataclasses import replace
+
+    from clogkit.errors import InputError
+
+    run = replace(fake_run(), trajectory=None)
+    with pytest.raises(InputError, match="trajectory_every") as caught:
+        render_run(run, tmp_path / "x.avi", RenderOptions())
+    assert "--" not in str(caught.value)
+
+
+def test_the_render_noise_is_a_fraction_of_the_intensity_range():
+    """Through RenderOptions.camera (clogkit.artificial.camera), noise alone adds its sd,
+    a fraction of the full range, to the frame an ideal camera makes."""
+    run = fake_run(2)
+    ideal = RenderOptions(noise=0, blur=0, illumination=0, seed=1)
+    noisy = RenderOptions(noise=0.02, blur=0, illumination=0, seed=1)
+    a = next(render_frames(run.trajectory, run.hopper, ideal))[0].astype(float)
+    b = next(render_frames(run.trajectory, run.hopper, noisy))[0].astype(float)
+    interior = (a > 5) & (a < 250)  # where clipping cannot hide the noise
+    assert np.std((b - a)[interior]) / 255 == pytest.approx(0.02, rel=0.05)

@@ -2,9 +2,11 @@
 
 In the spirit of trackpy's ``artificial`` module: draw what the lab's camera would see,
 keep the truth beside it, and let the tests (and anyone tuning the detector) compare.
-This module is independent of the simulator's renderer (:mod:`clogkit.sim.render`): the
-particle motion here is a cheap kinematic model (gravity steps plus overlap projection),
-not the bubble model, and the drawing code is its own.
+The particle motion here is a cheap kinematic model (gravity steps plus overlap
+projection), not the bubble model of the simulator's renderer (:mod:`clogkit.sim.render`),
+and the painting code is its own; the camera is shared: every synthetic image of this
+package (but :mod:`~clogkit.artificial.hopper_world`'s) and of the renderer is exposed by
+the one camera model, :mod:`clogkit.artificial.camera`.
 
 Two materials, after the paper's two experiments:
 
@@ -16,17 +18,19 @@ Two materials, after the paper's two experiments:
     colour (RGB): green translucent beads, darker at their edge, on a light background,
     acrylic hopper blocks grey-blue; flow **down** the image.
 
-Both take ``noise`` (Gaussian, in units of the full intensity range), ``blur`` (Gaussian
-sigma, px) and ``illumination`` (relative amplitude of a smooth brightness gradient and
-vignette).
+Both take the camera's ``noise`` (read noise, Gaussian, a fraction of the full intensity
+range), ``blur`` (Gaussian sigma, px) and ``illumination`` (relative amplitude of a
+linear brightness gradient, with half as much corner vignetting:
+:meth:`~clogkit.artificial.camera.Camera.from_illumination`).
 
 Modules: :mod:`~clogkit.artificial.geometry` (the hopper in the image, arches),
 :mod:`~clogkit.artificial.packing` (settled piles, overlap projection),
 :mod:`~clogkit.artificial.frames` (painting and truth of stills),
 :mod:`~clogkit.artificial.videos` (trial videos), :mod:`~clogkit.artificial.scoring`
-(detections against truth); apart, :mod:`~clogkit.artificial.photos` (still photographs
-of other labs' looks) and :mod:`~clogkit.artificial.hopper_world` (a second, independent
-hopper world). Their public names are importable from here.
+(detections against truth), whose public names are importable from here;
+:mod:`~clogkit.artificial.camera` (the camera model), :mod:`~clogkit.artificial.photos`
+(still photographs of other labs' looks) and :mod:`~clogkit.artificial.hopper_world` (a
+second, independent hopper world).
 
 Geometry: a :class:`clogkit.hopper.Hopper` in pixel lengths (exit centre at the
 hopper-frame origin, ``y`` upstream), inclined walls that run to near the image sides and

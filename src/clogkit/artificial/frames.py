@@ -3,8 +3,10 @@
 :func:`draw_frame` paints disks (image px) and the walls; :func:`truth_table` flags each
 disk (cut by the frame, cut by a wall, in view, in the hopper); :func:`synthetic_frame`
 draws a settled pile in a hopper and :func:`scatter_frame` isolated disks on a plain
-background (a calibration image). Coordinates are image pixels (x right, y down), pixel
-centres at integer coordinates, like trackpy.
+background (a calibration image). The painting gives radiance (0..1); the one camera
+model, :func:`clogkit.artificial.camera.expose`, turns it into the 8-bit frame.
+Coordinates are image pixels (x right, y down), pixel centres at integer coordinates,
+like trackpy.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from clogkit.artificial.camera import Camera, expose
 from clogkit.artificial.geometry import (
     _check_material,
     default_flow,
@@ -114,19 +117,21 @@ def draw_frame(
     hopper, pixel_frame : optional
         Walls to draw (drawn over the disks).
     noise : float
-        Standard deviation of additive Gaussian noise, fraction of the intensity range.
+        Read noise: standard deviation of additive Gaussian noise, a fraction of the
+        intensity range.
     blur : float
-        Gaussian blur sigma, px (0: none).
+        Gaussian blur of the optics, sigma in px (0: none).
     illumination : float
-        Amplitude of a smooth brightness gradient and vignette (0: even lighting).
+        Relative amplitude of uneven lighting: a linear gradient of ``illumination``
+        across the frame and a vignette losing ``illumination / 2`` at the corners
+        (:meth:`clogkit.artificial.camera.Camera.from_illumination`; 0: even lighting).
     seed : int or None
+        Seed of the noise.
 
     Returns
     -------
     ndarray, uint8: (H, W) for emulsion, (H, W, 3) for hydrogel.
     """
-    import cv2
-
     from clogkit.artificial.kernels import nearest_disk_map
 
     _check_material(material)
@@ -136,7 +141,7 @@ def draw_frame(
     r = np.ascontiguousarray(r, dtype=np.float64)
     owner, dist = nearest_disk_map(height, width, x, y, r, 1.0)
     has = owner >= 0
-    rr = np.where(has, r[np.maximum(owner, 0)], 1.0)
+    rr = np.where(has, r[np.maximum(owner, 0)], 1.0) if len(r) else np.ones(owner.shape)
     dd = np.where(has, dist, np.inf)
     cover = np.clip(rr - dd + 0.5, 0.0, 1.0)  # anti-aliased disk coverage
     rho = np.where(has, dd / rr, 2.0)
@@ -149,7 +154,6 @@ def draw_frame(
         if hopper is not None:
             mat = _wall_mask(hopper, pixel_frame, (height, width))
             img = img * (1 - mat) + p["wall"] * mat
-        img = img[..., None]
     else:
         p = _HYDROGEL
         t = np.clip((rho - p["rim_start"]) / 0.06, 0.0, 1.0)[..., None]
@@ -158,20 +162,8 @@ def draw_frame(
         if hopper is not None:
             mat = _wall_mask(hopper, pixel_frame, (height, width))[..., None]
             img = img * (1 - mat) + p["wall"] * mat
-    if illumination:
-        jj, ii = np.meshgrid(np.linspace(-0.5, 0.5, width), np.linspace(-0.5, 0.5, height))
-        field_ = 1.0 + illumination * (0.6 * jj + 0.4 * ii - 0.8 * (jj**2 + ii**2))
-        img = img * field_[..., None]
-    img = img.astype(np.float32)
-    if blur and blur > 0:
-        img = cv2.GaussianBlur(img, (0, 0), float(blur), borderType=cv2.BORDER_REFLECT)
-        if img.ndim == 2:
-            img = img[..., None]
-    if noise and noise > 0:
-        rng = np.random.default_rng(seed)
-        img = img + rng.normal(0.0, noise, img.shape).astype(np.float32)
-    out = np.clip(np.rint(img * 255.0), 0, 255).astype(np.uint8)
-    return out[..., 0] if material == "emulsion" else out
+    camera = Camera.from_illumination(illumination, blur=blur, noise=noise)
+    return expose(img, camera, np.random.default_rng(seed))
 
 
 def truth_table(x, y, r, shape, hopper, pixel_frame, *, wall_tol=0.0) -> pd.DataFrame:

@@ -3,8 +3,9 @@
 The hopper worlds (:mod:`clogkit.artificial`, :mod:`clogkit.artificial.hopper_world`)
 draw clogkit's own videos. This module draws the still photographs other labs take,
 each look from the optics that makes it, so that the default detector
-(``look="auto"``) can be measured on looks it was not built on. It shares no drawing
-code with the other renderers and imports nothing from :mod:`clogkit.vision`.
+(``look="auto"``) can be measured on looks it was not built on. It shares no painting
+code with the other renderers (only the camera, :mod:`clogkit.artificial.camera`) and
+imports nothing from :mod:`clogkit.vision`.
 
 Looks (one generator each; every one takes a ``seed`` and returns a :class:`Photo`):
 
@@ -45,13 +46,13 @@ Looks (one generator each; every one takes a ``seed`` and returns a :class:`Phot
     bright on dark); optionally coloured (each dye its own absorbance spectrum over
     R, G, B). **Truth = the bead's outline.**
 
-Every look goes through the same camera (:func:`camera`): Gaussian point-spread
-``blur``, a linear illumination ``gradient`` and ``vignetting`` (the cos**4 law,
-relative loss at the frame's corner), shot noise (``photons`` per full scale) and
-read noise, 8-bit quantisation and, with ``jpeg_quality``, JPEG compression (the 8x8
-DCT blocks of MJPG and of intra-coded H.264 frames; inter-frame artefacts are not
-modelled). Frames are 0.3-4 MP. Images are drawn at ``supersample`` times the
-resolution and area-averaged (exact pixel integration in the limit).
+Every look paints radiance and goes through clogkit's one camera model
+(:func:`clogkit.artificial.camera.expose`, :data:`PHOTO_CAMERA` plus the look's camera
+keywords): illumination ``gradient`` and ``vignetting`` (the cos**4 law, relative loss at
+the frame's corner), Gaussian point-spread ``blur``, area-averaging of the
+``supersample`` x ``supersample`` fine grid the looks are drawn on (exact pixel
+integration in the limit), shot noise (``photons`` per full scale) and read ``noise``,
+8-bit quantisation and, with ``jpeg_quality``, JPEG compression. Frames are 0.3-4 MP.
 
 Coordinates: image pixels, x right, y down, pixel centres at integers (as trackpy).
 
@@ -68,13 +69,14 @@ True
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
 import pandas as pd
 from scipy.spatial import cKDTree
 
+from clogkit.artificial.camera import Camera, expose
 from clogkit.errors import ParameterError
 
 #: Allowed frame size, pixels (0.3-4 MP, as the issue's photographs).
@@ -280,81 +282,31 @@ def radial_field(
 # ---------------------------------------------------------------------------------------
 # camera
 # ---------------------------------------------------------------------------------------
-def camera(
-    radiance: np.ndarray,
-    rng: np.random.Generator,
-    *,
-    supersample: int,
-    blur: float = 0.8,
-    gradient: float = 0.0,
-    vignetting: float = 0.0,
-    photons: float = 2000.0,
-    read_noise: float = 0.004,
-    jpeg_quality: int | None = None,
-) -> np.ndarray:
-    """Radiance (fine grid, 0..1, grey or RGB) to an 8-bit photograph.
+#: The photographs' camera (before a look's own ``camera_kw``): a macro lens of PSF sigma
+#: 0.8 px, 2000 photo-electrons at full scale, read noise 0.4 % of full scale.
+PHOTO_CAMERA = Camera(blur=0.8, photons=2000.0, noise=0.004)
 
-    Parameters
-    ----------
-    radiance : ndarray
-        (s H, s W) or (s H, s W, 3), relative radiance at the sensor.
-    blur : float
-        Gaussian point-spread sigma, image px.
-    gradient : float
-        Relative illumination change across the frame (linear, diagonal direction).
-    vignetting : float
-        Relative loss at the frame corners (cos**4 law, 0 = none).
-    photons : float
-        Photo-electrons at full scale (shot noise); ``inf`` for none.
-    read_noise : float
-        Gaussian read noise, fraction of full scale.
-    jpeg_quality : int, optional
-        JPEG quality 1-100 (OpenCV's encoder); ``None`` for none.
-    """
-    s = supersample
-    img = radiance.astype(np.float32)
-    if blur > 0:
-        img = cv2.GaussianBlur(img, (0, 0), blur * s, borderType=cv2.BORDER_REFLECT)
-    h, w = img.shape[0] // s, img.shape[1] // s
-    img = cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA)
-    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
-    light = 1.0 + gradient * ((xx / max(w - 1, 1) + yy / max(h - 1, 1)) / 2 - 0.5)
-    if vignetting > 0:
-        # cos^4 law, tan(theta) = R / f, f chosen so that the corner falls to 1 - v.
-        rr2 = ((xx - (w - 1) / 2) ** 2 + (yy - (h - 1) / 2) ** 2) / (
-            ((w - 1) / 2) ** 2 + ((h - 1) / 2) ** 2
-        )
-        k = (1 - vignetting) ** -0.5 - 1.0  # (1 + k)^-2 = 1 - v at the corner
-        light = light / (1 + k * rr2) ** 2
-    if img.ndim == 3:
-        light = light[..., None]
-    img = np.clip(img * light, 0, None)
-    if math.isfinite(photons):
-        img = rng.poisson(img * photons).astype(np.float32) / np.float32(photons)
-    img = img + rng.normal(0, read_noise, img.shape).astype(np.float32)
-    out = np.clip(np.rint(img * 255), 0, 255).astype(np.uint8)
-    if jpeg_quality is not None:
-        q = int(_check_range("jpeg_quality", jpeg_quality, 1, 100))
-        bgr = out[..., ::-1] if out.ndim == 3 else out
-        _ok, buf = cv2.imencode(".jpg", np.ascontiguousarray(bgr), [cv2.IMWRITE_JPEG_QUALITY, q])
-        dec = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
-        out = dec[..., ::-1].copy() if out.ndim == 3 else dec
-    return out
+#: The camera parameters a look takes as keywords.
+CAMERA_KEYWORDS = ("blur", "gradient", "vignetting", "photons", "noise", "jpeg_quality")
 
 
-def _camera_kw(kw: dict) -> dict:
-    allowed = {"blur", "gradient", "vignetting", "photons", "read_noise", "jpeg_quality"}
-    bad = sorted(set(kw) - allowed)
-    if bad:
-        raise ParameterError(f"{bad[0]}: not a camera parameter (one of {sorted(allowed)})")
-    for name, lo, hi in (("blur", 0, 20), ("gradient", 0, 1), ("vignetting", 0, 0.9)):
-        if name in kw:
-            _check_range(name, kw[name], lo, hi)
-    if "photons" in kw and not float(kw["photons"]) > 0:
-        raise ParameterError(f"photons: must be > 0, got {kw['photons']!r}")
+def _camera_kw(kw: dict, supersample: int) -> tuple[dict, Camera]:
+    """A look's camera keywords, checked, and the :class:`Camera` they make."""
     if "read_noise" in kw:
-        _check_range("read_noise", kw["read_noise"], 0, 0.5)
-    return kw
+        if "noise" in kw:
+            raise ParameterError("read_noise is the old name of noise: give one, not both")
+        warnings.warn(
+            "read_noise is the old name of noise (deprecated): use noise",
+            DeprecationWarning,
+            stacklevel=3,
+        )
+        kw["noise"] = kw.pop("read_noise")
+    bad = sorted(set(kw) - set(CAMERA_KEYWORDS))
+    if bad:
+        raise ParameterError(
+            f"{bad[0]}: not a camera parameter (one of {sorted(CAMERA_KEYWORDS)})"
+        )
+    return kw, PHOTO_CAMERA.replace(supersample=supersample, **kw)
 
 
 def _smooth(x: np.ndarray, width: float) -> np.ndarray:
@@ -398,7 +350,8 @@ def wet_foam(
     supersample : int
     seed : int
     **camera_kw
-        See :func:`camera`.
+        :class:`~clogkit.artificial.camera.Camera` parameters (:data:`CAMERA_KEYWORDS`)
+        over :data:`PHOTO_CAMERA`.
 
     Returns
     -------
@@ -412,7 +365,7 @@ def wet_foam(
     _check_range("film", film, 0.5, 0.3 * d)
     _check_range("packing", packing, 0.5, 0.86)
     _check_range("border_level", border_level, 0.0, 0.6)
-    cam = _camera_kw(dict(camera_kw))
+    cam, cam_model = _camera_kw(dict(camera_kw), supersample)
     rng = np.random.default_rng(seed)
     n = _count_for(shape, d + film, packing, spread=spread)
     grown, _ = draw_radii(rng, n, d + film, spread=spread)
@@ -424,7 +377,7 @@ def wet_foam(
     # gas: full transmission, a weak lens term (the bubble's menisci bend light
     # near its edge a little), liquid: border_level.
     rad = np.where(gas, 0.92 - 0.06 * np.where(gas, rho, 0) ** 4, border_level)
-    img = camera(rad.astype(np.float32), rng, supersample=supersample, **cam)
+    img = expose(rad, cam_model, rng)
     return Photo(
         img,
         truth,
@@ -522,7 +475,7 @@ def backlit_spheres(
     _check_range("aperture", aperture, 0.01, 0.5)
     _check_range("source", source, 0.001, 0.2)
     _check_range("scatter", scatter, 0.0, 0.5)
-    cam = _camera_kw(dict(camera_kw))
+    cam, cam_model = _camera_kw(dict(camera_kw), supersample)
     rng = np.random.default_rng(seed)
     radii, _ = draw_radii(rng, _count_for(shape, d, fraction, spread=spread), d, spread=spread)
     centres, keep = pack_disks(rng, shape, radii, gap=0.1 * d)
@@ -532,7 +485,7 @@ def backlit_spheres(
     inside = rho <= 1.0
     t = sphere_transmission(np.where(inside, rho, 0), m, aperture, source)
     rad = np.where(inside, scatter + (1 - scatter) * t, 1.0) * 0.85
-    img = camera(rad.astype(np.float32), rng, supersample=supersample, **cam)
+    img = expose(rad, cam_model, rng)
     params = dict(
         shape=shape,
         diameter=d,
@@ -595,7 +548,7 @@ def metal_spheres(
     _check_range("reflectance", reflectance, 0.05, 1.0)
     _check_range("room", room, 0.0, 0.5)
     _check_range("roughness", roughness, 0.005, 0.5)
-    cam = _camera_kw(dict(camera_kw))
+    cam, cam_model = _camera_kw(dict(camera_kw), supersample)
     rng = np.random.default_rng(seed)
     radii, _ = draw_radii(rng, _count_for(shape, d, fraction, spread=spread), d, spread=spread)
     centres, keep = pack_disks(rng, shape, radii, gap=0.05 * d)
@@ -608,7 +561,7 @@ def metal_spheres(
     down = _smooth(a - np.pi / 2, 2 * roughness)  # reflected ray below the horizon
     env = lit * light + (1 - lit) * ((1 - down) * room + down * table)
     rad = np.where(inside, reflectance * env, table) * 0.85
-    img = camera(rad.astype(np.float32), rng, supersample=supersample, **cam)
+    img = expose(rad, cam_model, rng)
     params = dict(
         shape=shape,
         diameter=d,
@@ -672,7 +625,7 @@ def dyed_beads(
         raise ParameterError(f"mode: {mode!r} is not one of 'absorbing', 'fluorescent'")
     _check_range("strong", strong, 0.05, 2.0)
     _check_range("dim", dim, 0.05, 1.0)
-    cam = _camera_kw(dict(camera_kw))
+    cam, cam_model = _camera_kw(dict(camera_kw), supersample)
     rng = np.random.default_rng(seed)
     radii, size = draw_radii(rng, _count_for(shape, d, fraction, ratio=ratio), d, ratio=ratio)
     centres, keep = pack_disks(rng, shape, radii, gap=0.05 * d)
@@ -695,7 +648,7 @@ def dyed_beads(
         rad = 0.85 * 10.0 ** (-a)
     else:
         rad = 0.05 + 0.85 * np.clip(a, 0, 1)
-    img = camera(rad.astype(np.float32), rng, supersample=supersample, **cam)
+    img = expose(rad, cam_model, rng)
     params = dict(
         shape=shape,
         diameter=d,

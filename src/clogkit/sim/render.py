@@ -11,9 +11,12 @@ Two materials, matched to the paper's experiments:
     highlight, on a light background, acrylic walls; the beads fall, flow *down*.
 
 Realistic imperfections, each a parameter of :class:`RenderOptions`: sensor noise
-(Gaussian, a fraction of the intensity range, as in :mod:`clogkit.artificial`), optical
-blur (Gaussian, px), uneven illumination (a smooth vignette plus a left-right gradient)
-and compression (JPEG at a given quality, applied frame by frame, as MJPG cameras do).
+(Gaussian, a fraction of the intensity range), optical blur (Gaussian, px), uneven
+illumination (a linear gradient plus a cos**4 vignette) and compression (JPEG at a given
+quality, applied frame by frame, as MJPG cameras do). They are the parameters of the one
+camera model of clogkit's synthetic images, :mod:`clogkit.artificial.camera`
+(:attr:`RenderOptions.camera`), which exposes the painted chamber (grey levels / 255 as
+radiance); this module paints and places, it has no camera of its own.
 
 The truth written beside a video (``FILE.truth.json``) holds the trial row in pixels
 (``d, w, hopper_angle_deg, n_initial, n_remaining, clogged, arch_size, clog_frame``) and
@@ -32,14 +35,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from clogkit.artificial.camera import FULL_RANGE, Camera, expose
 from clogkit.errors import InputError, ParameterError, renamed_keywords
 from clogkit.hopper import Hopper, PixelFrame
 from clogkit.io.atomic import atomic_write_json, provenance
 from clogkit.sim import render_kernels
 from clogkit.tables import MATERIALS
-
-#: Grey levels of the full intensity range of an 8-bit frame (``noise`` is a fraction of it).
-FULL_RANGE = 255.0
 
 
 @dataclass(frozen=True)
@@ -62,12 +63,14 @@ class RenderOptions:
         Direction of flow in the image; default ``"up"`` for emulsion, ``"down"`` for
         hydrogel.
     noise : float
-        Sensor noise: standard deviation of additive Gaussian noise, a fraction of the
-        full intensity range (3/255: 3 grey levels of an 8-bit frame).
+        Sensor (read) noise: standard deviation of additive Gaussian noise, a fraction
+        of the full intensity range (3/255: 3 grey levels of an 8-bit frame).
     blur : float
         Gaussian blur of the optics, sigma in px (0: none).
     illumination : float
-        Relative amplitude of uneven illumination (0: perfectly flat).
+        Relative amplitude of uneven illumination, 0-1 (0: perfectly flat): a linear
+        gradient of ``illumination`` across the frame and a vignette losing
+        ``illumination / 2`` at the corners (:meth:`Camera.from_illumination`).
     jpeg_quality : int, optional
         Compress every frame as JPEG at this quality (1-100); None: no compression.
     margin_d : float
@@ -108,14 +111,7 @@ class RenderOptions:
             raise ParameterError(f"fps must be positive, got {self.fps}")
         if self.flow not in (None, "up", "down"):
             raise ParameterError(f"flow must be 'up' or 'down', got {self.flow!r}")
-        if not 0 <= self.noise <= 1:
-            raise ParameterError(
-                f"noise must be a fraction of the intensity range in [0, 1], got {self.noise}"
-            )
-        if self.blur < 0 or self.illumination < 0:
-            raise ParameterError("blur and illumination must be >= 0")
-        if self.jpeg_quality is not None and not 1 <= self.jpeg_quality <= 100:
-            raise ParameterError(f"jpeg_quality must be in 1..100, got {self.jpeg_quality}")
+        _ = self.camera  # checks noise, blur, illumination, jpeg_quality
         if self.max_frames is not None and self.max_frames < 2:
             raise ParameterError(f"max_frames must be >= 2, got {self.max_frames}")
         if self.tail_frames is not None and self.tail_frames < 1:
@@ -124,6 +120,14 @@ class RenderOptions:
             raise ParameterError(
                 f"shape must be (height, width) with both at least 16 px, got {self.shape}"
             )
+
+    @property
+    def camera(self) -> Camera:
+        """The camera these options describe (:mod:`clogkit.artificial.camera`, the one
+        camera model of clogkit's synthetic images)."""
+        return Camera.from_illumination(
+            self.illumination, blur=self.blur, noise=self.noise, jpeg_quality=self.jpeg_quality
+        )
 
     @property
     def image_flow(self) -> str:
@@ -143,7 +147,7 @@ RenderOptions.__init__ = renamed_keywords(
 
 @dataclass(frozen=True)
 class View:
-    """A camera: where the hopper lands in the image, and the image's shape.
+    """A view: where the hopper lands in the image, and the image's shape.
 
     Attributes
     ----------
@@ -249,34 +253,6 @@ def _background(
     return (wall_colour + (open_colour - wall_colour) * cover[..., None]).astype(np.float32)
 
 
-def _illumination(shape: tuple[int, int], amplitude: float) -> np.ndarray:
-    height, width = shape
-    x = (np.arange(width) - width / 2.0) / max(width, height)
-    y = (np.arange(height) - height / 2.0) / max(width, height)
-    xx, yy = np.meshgrid(x, y)
-    return (1.0 - amplitude * (2.0 * (xx**2 + yy**2)) + 0.5 * amplitude * xx).astype(np.float32)
-
-
-def _finish(
-    canvas: np.ndarray, light: np.ndarray, options: RenderOptions, rng: np.random.Generator
-) -> np.ndarray:
-    import cv2
-
-    image = canvas * (light if canvas.ndim == 2 else light[..., None])
-    if options.blur > 0:
-        image = cv2.GaussianBlur(image, (0, 0), options.blur)
-    if options.noise > 0:
-        sd = options.noise * FULL_RANGE  # the canvas is in grey levels
-        image = image + rng.normal(0.0, sd, size=image.shape).astype(np.float32)
-    out = np.clip(np.rint(image), 0, 255).astype(np.uint8)
-    if options.jpeg_quality is not None:
-        code = cv2.cvtColor(out, cv2.COLOR_RGB2BGR) if out.ndim == 3 else out
-        _, buf = cv2.imencode(".jpg", code, [cv2.IMWRITE_JPEG_QUALITY, options.jpeg_quality])
-        decoded = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
-        out = cv2.cvtColor(decoded, cv2.COLOR_BGR2RGB) if out.ndim == 3 else decoded
-    return out
-
-
 def frame_times(
     trajectory: pd.DataFrame,
     hopper: Hopper,
@@ -355,7 +331,7 @@ def render_frames(
     mean_radius : float
         ⟨R⟩ of the run, which ``px_per_d`` refers to.
     view : View, optional
-        A fixed camera (e.g. from :func:`view_for` on another run, for several trials
+        A fixed view (e.g. from :func:`view_for` on another run, for several trials
         in one video); default: :func:`view_for` this trajectory. The old form, a tuple
         ``(PixelFrame, (width, height))``, still works, with a deprecation warning.
     times : array, optional
@@ -386,7 +362,7 @@ def render_frames(
     frame_map, shape = view
     height, width = shape
     background = _background(hopper, frame_map, shape, options)
-    light = _illumination(shape, options.illumination)
+    camera = options.camera
     rng = np.random.default_rng(options.seed)
     scale = frame_map.px_per_unit
     groups = {t: rows for t, rows in trajectory.groupby("t", sort=True)}
@@ -421,7 +397,7 @@ def render_frames(
                 40.0,
                 1.0,
             )
-        image = _finish(canvas, light, options, rng)
+        image = expose(canvas / np.float32(FULL_RANGE), camera, rng)
         inside_frame = (xs - rs >= 0) & (xs + rs <= width) & (ys - rs >= 0) & (ys + rs <= height)
         # soft particles squeezed into a wall are drawn partly under its material: not
         # fully in view (the rule of clogkit.artificial's truth, 0.5 px allowance)
@@ -468,8 +444,8 @@ def render_run(
     Parameters
     ----------
     run : SimResult or path
-        A result of :func:`clogkit.sim.run.run_simulation` with a trajectory, or a run
-        folder written with ``--trajectory``.
+        A result of :func:`clogkit.sim.run.run_simulation` with a trajectory (a run of
+        ``SimParams(trajectory_every=...)``), or a run folder written from one.
     out_file : path
         Video file (``.avi``: lossless FFV1 unless ``codec="MJPG"``; ``.mp4``; ``.tif``).
     options : RenderOptions
@@ -489,7 +465,8 @@ def render_run(
     if run.trajectory is None or len(run.trajectory) == 0:
         raise InputError(
             getattr(run, "source", "run"),
-            "the run has no trajectory (simulate with --trajectory to render it)",
+            "the run was simulated without a trajectory (SimParams.trajectory_every=None):"
+            " give trajectory_every to render it",
         )
     mean_radius = float(run.params.radius_mean)
     trajectory = run.trajectory
