@@ -122,8 +122,7 @@ def _batcher_pairs(n: int) -> np.ndarray:
 
 #: Size of the sorting network of :func:`_sort_small` (the rays of a particle: N_RAYS).
 _NET_SIZE = 32
-_NET_I = np.ascontiguousarray(_batcher_pairs(_NET_SIZE)[:, 0])
-_NET_J = np.ascontiguousarray(_batcher_pairs(_NET_SIZE)[:, 1])
+_NET_I, _NET_J = (np.ascontiguousarray(c) for c in _batcher_pairs(_NET_SIZE).T)
 
 
 @numba.njit(cache=True, inline="always")
