@@ -1,12 +1,20 @@
-"""Candidates with their own scale: maxima of a scale-normalised LoG scale space.
+"""Candidates with their own scale: extrema of a scale-normalised LoG scale space.
 
-Each particle is a maximum of ``-σ² ∇² (G_σ * I)`` in position *and* scale; for a disk of
-radius r the maximum is at σ = r / √2, whatever else is in the image, so each candidate
-carries its own first radius and a distant part of the frame cannot change it (a
-per-image size estimate can). The scale space is built octave by octave on a pyramid
-(OpenCV: ``INTER_AREA`` halving, Gaussian blurs), as in Lindeberg's blob detector and
-SIFT; the image noise (Immerkær's estimate, robust form) sets the response that pure noise
-reaches at each scale.
+For a flat disk of radius r the response ``-σ² ∇² (G_σ * I)`` at its centre peaks at
+σ = r / √2, whatever else is in the image, so each candidate carries its own first radius
+and a distant part of the frame cannot change it (a per-image size estimate can). The
+scale space is built octave by octave on a pyramid (OpenCV: ``INTER_AREA`` halving,
+Gaussian blurs), as in Lindeberg's blob detector and SIFT; the image noise (Immerkær's
+estimate, robust form) sets the response that pure noise reaches at each scale.
+
+Unlike SIFT, a candidate is an extremum in *position* of its own layer (3×3), not of
+the 3×3×3 block across scale: real particles are not flat disks (a bright core inside a
+dark rim, fringes, a pile's neighbours), their response over σ has more than one peak or
+none, and requiring a maximum across scale loses them (measured: recall 1.000 → 0.828 on
+the PeGS2 photograph, 0.955 → 0.381 on the hydrogel monolayer, 0.64 → 0.21 on the
+granular discs). Each layer's extremum is refined in scale by a parabola in log σ; a
+particle then has several candidates (about five), each refined on its own evidence, and
+the look keeps one circle per particle.
 """
 
 from __future__ import annotations
