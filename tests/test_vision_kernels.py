@@ -378,3 +378,36 @@ def test_drop_later_of_pairs_is_the_greedy_loop():
             keep[bi] = False
     assert 0 < keep.sum() < n
     np.testing.assert_array_equal(drop_later_of_pairs(a, b, n), keep)
+
+
+def _dilate_peaks(response, radius_ds, threshold):
+    """The detector's former peak mask: an elliptical cv2.dilate, comparison, border off."""
+    size = max(3, int(round(radius_ds)) | 1)
+    dil = cv2.dilate(response, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size)))
+    m = (response >= dil) & (response > threshold)
+    m[0, :] = m[-1, :] = False
+    m[:, 0] = m[:, -1] = False
+    return m
+
+
+@pytest.mark.parametrize("seed", range(8))
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_footprint_peaks_are_the_dilate_peaks(seed, dtype):
+    from clogkit.vision.detect import _peaks
+
+    rng = np.random.default_rng(seed)
+    h, w = rng.integers(6, 160, 2)
+    sigma = float(rng.uniform(0.4, 4.0))
+    resp = cv2.GaussianBlur(rng.normal(size=(h, w)), (0, 0), sigma).astype(dtype)
+    if seed % 2:
+        resp = (np.round(resp * 16) / 16).astype(dtype)  # plateaus: ties must stay peaks
+    # a Python float compares in the response's type, a NumPy float64 in float64
+    for threshold in (float(rng.uniform(-0.3, 0.3)), np.float64(rng.uniform(-0.3, 0.3))):
+        for radius in (0.5, 2.0, float(rng.uniform(3, 30))):
+            ii, jj = np.nonzero(_dilate_peaks(resp, radius, threshold))
+            xs, ys, vals = _peaks(resp, radius, threshold)
+            assert len(xs) == len(ii)
+            if len(ii):
+                # the same pixels (the sub-pixel offsets are within half a pixel)
+                assert np.all(np.abs(ys - ii) <= 0.5) and np.all(np.abs(xs - jj) <= 0.5)
+                assert np.array_equal(vals, resp[ii, jj])

@@ -285,12 +285,17 @@ def ring_response(channel: np.ndarray, inner: float, rim: float, factor: int) ->
 def _peaks(response: np.ndarray, radius_ds: float, threshold: float):
     import cv2
 
+    from clogkit.vision.kernels import footprint_maxima
+
+    # maxima of the response over an elliptical footprint of the radius (the pixels that
+    # equal their cv2.dilate, found from the pixels above threshold only), border excluded
     size = max(3, int(round(1.0 * radius_ds)) | 1)
-    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
-    dil = cv2.dilate(response, kernel)
-    mask = (response >= dil) & (response > threshold)
-    mask[0, :] = mask[-1, :] = False
-    mask[:, 0] = mask[:, -1] = False
+    ky, kx = np.nonzero(cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size)))
+    dy, dx = (ky - size // 2).astype(np.int64), (kx - size // 2).astype(np.int64)
+    nearest = np.argsort(dy * dy + dx * dx, kind="stable")
+    # the comparison in NumPy's type of `response > threshold`
+    level = np.result_type(response, threshold).type(threshold)
+    mask = footprint_maxima(response, level, dy[nearest], dx[nearest])
     ii, jj = np.nonzero(mask)
     if len(ii) == 0:
         return np.empty(0), np.empty(0), np.empty(0)

@@ -1018,3 +1018,33 @@ def scaled_laplacian(img, scale, out):
                 img[iu, j] + img[i, j - 1] + m4 * img[i, j] + img[i, j + 1] + img[idn, j]
             ) * k
     return out
+
+
+@numba.njit(cache=True)
+def footprint_maxima(response, threshold, dy, dx):
+    """Pixels above ``threshold`` that no pixel of their footprint exceeds.
+
+    The footprint is the offsets ``(dy[k], dx[k])`` (rows, columns; nearest first, so a
+    pixel with a higher neighbour is rejected after a few looks); offsets that leave the
+    image are ignored, and the one-pixel image border is never a maximum. The result is
+    ``(response >= dilate(response, footprint)) & (response > threshold)`` with the
+    border cleared, pixel for pixel, at a cost that grows with the number of pixels above
+    ``threshold`` rather than with the image area times the footprint area.
+    """
+    h, w = response.shape
+    out = np.zeros((h, w), dtype=np.bool_)
+    n = dy.shape[0]
+    for i in range(1, h - 1):
+        for j in range(1, w - 1):
+            v = response[i, j]
+            if not v > threshold:
+                continue
+            peak = True
+            for k in range(n):
+                y = i + dy[k]
+                x = j + dx[k]
+                if 0 <= y < h and 0 <= x < w and response[y, x] > v:
+                    peak = False
+                    break
+            out[i, j] = peak
+    return out
