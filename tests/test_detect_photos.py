@@ -154,18 +154,18 @@ def test_vapour_bubbles_meet_the_target():
     _meets_target(_score(photos.backlit_spheres, diameter=40.0))
 
 
-def test_wet_foam_reached_not_the_target():
-    """Found and centred; sized 2.6 % small (the ray smoothing, 0.1 r, spreads the
-    drop into the neighbour's rise across a 2 px film: its centroid moves inward)."""
-    s = _score(photos.wet_foam, diameter=40.0, film=2.0)
-    assert s["recall"] >= 0.97 and s["precision"] >= 0.97 and s["centre_error"] <= 0.05
-    assert -0.04 <= s["d_error"] <= -0.015
+def test_wet_foam_meets_the_target():
+    """Found and centred; sized 0.9 % small (2.6 % before the radius was measured on
+    less smoothed rays: the ray smoothing, 0.1 r, spreads the drop into the neighbour's
+    rise across a 2 px film and moves its centroid inward)."""
+    _meets_target(_score(photos.wet_foam, diameter=40.0, film=2.0))
 
 
 def test_small_wet_foam_jpeg_reached_not_the_target():
+    """Sized 2.0 % small (3.3 % before the sharp radius), at the target's edge."""
     s = _score(photos.wet_foam, diameter=24.0, spread=0.25, film=1.5, jpeg_quality=80)
     assert s["recall"] >= 0.97 and s["precision"] >= 0.97 and s["centre_error"] <= 0.05
-    assert -0.045 <= s["d_error"] <= -0.02
+    assert -0.03 <= s["d_error"] <= -0.01
 
 
 def test_oil_droplets_reached_not_the_target():
@@ -184,7 +184,9 @@ def test_small_oil_droplets_reached_not_the_target():
 
 
 def test_metal_spheres_on_a_bright_table_reached_not_the_target():
-    """Sized at the dark body's outer edge, rho = sin 45 deg: d -27 %."""
+    """Sized at the dark body's outer edge, rho = sin 45 deg: d -29 % (-27 % before the
+    sharp radius: the dark body's edge is measured with less smoothing, the physical
+    rim is still not the edge found)."""
     s = _score(photos.metal_spheres, diameter=30.0)
     assert s["recall"] >= 0.95 and s["precision"] >= 0.97 and s["centre_error"] <= 0.05
     assert -0.30 <= s["d_error"] <= -0.23
@@ -198,16 +200,18 @@ def test_metal_spheres_on_a_dark_cloth_reached_not_the_target():
 
 
 def test_bidisperse_dim_and_strong_absorbing_beads_reached_not_the_target():
-    """Ratio 2, dim beads at a quarter of the dye: sized 8 % small (Beer-Lambert ramp)."""
+    """Ratio 2, dim beads at a quarter of the dye: sized 5.8 % small (Beer-Lambert ramp;
+    7.7 % before the sharp radius)."""
     s = _score(photos.dyed_beads, diameter=24.0, ratio=2.0, dim=0.25)
     assert s["recall"] >= 0.92 and s["precision"] >= 0.97 and s["centre_error"] <= 0.05
-    assert -0.10 <= s["d_error"] <= -0.06
+    assert -0.075 <= s["d_error"] <= -0.04
 
 
 def test_bidisperse_fluorescent_beads_reached_not_the_target():
+    """Sized 7.5 % small (9.9 % before the sharp radius)."""
     s = _score(photos.dyed_beads, diameter=24.0, ratio=2.0, dim=0.25, mode="fluorescent")
     assert s["recall"] >= 0.92 and s["precision"] >= 0.97 and s["centre_error"] <= 0.05
-    assert -0.12 <= s["d_error"] <= -0.08
+    assert -0.095 <= s["d_error"] <= -0.055
 
 
 def test_coloured_beads_vignetting_jpeg_reached_not_the_target():
@@ -215,5 +219,5 @@ def test_coloured_beads_vignetting_jpeg_reached_not_the_target():
         photos.dyed_beads, diameter=24.0, ratio=1.6, colour=True, vignetting=0.4, jpeg_quality=70
     )
     assert s["recall"] >= 0.96 and s["precision"] >= 0.97 and s["centre_error"] <= 0.05
-    assert -0.11 <= s["d_error"] <= -0.075
+    assert -0.085 <= s["d_error"] <= -0.05  # -6.9 % (-9.4 % before the sharp radius)
     assert math.isfinite(s["d_error"])

@@ -72,15 +72,19 @@ def test_brightfield_colloids_five_and_nothing_else(frame):
 
 
 def test_pegs2_bidisperse_photoelastic():
-    """Recall target met (29/29, both sizes, dim and bright), centres 0.016 d. Precision
-    0.935, not the target (it was 1.00 with the steepest-point edge): two faint blobs
-    (r 4-6 px, snr 15-21) in the JPEG-flattened dark wall are round enough to pass.
-    Mean d -4.3 % (truth: PeGS2's integer radii; target 2 % not met)."""
+    """Recall target met (29/29, both sizes, dim and bright), centres 0.016 d, mean d
+    -0.9 %, r_mad 1.0 % (truth: PeGS2's integer radii; target 2 % met: -4.3 % before the
+    radius was measured on less smoothed rays, :func:`clogkit.vision.looks.auto.sharpen`).
+    Precision 0.935, not the target (it was 1.00 with the steepest-point edge): two small
+    bright spots on the box's dark frame, outside the packing ((50, 96) r 5.5 px, snr 23;
+    (746, 118) r 4.1 px, snr 15; their contrast is real, 10 noise σ), are round enough
+    to pass."""
     s, *_ = _scores("pegs2_bidisperse", "Step09-0002.jpg")
     assert s["recall"] >= 0.97
     assert s["precision"] >= 0.93  # reached, not the target (0.97)
     assert s["centre_error"] <= 0.05
-    assert abs(s["d_error"]) <= 0.05  # reached, not the target (2 %)
+    assert abs(s["d_error"]) <= 0.015  # target (2 %) met: -0.9 %
+    assert s["r_mad"] <= 0.015
 
 
 def test_hydrogel_beads_monolayer():

@@ -43,8 +43,18 @@ LEVEL_RADIUS = 32.0
 
 #: Gaussian smoothing of the ray profiles, in units of the radius on its level (an edge's
 #: steepest point wanders along a blurred or block-compressed edge; smoothing in
-#: proportion to the particle holds it, at a bias of about σ²/2r), at least 0.7 px.
+#: proportion to the particle holds it, at a bias of about σ²/2r), at least
+#: ``MIN_RAY_SMOOTHING``.
 RAY_SMOOTHING = 0.1
+#: Least ray smoothing, level px.
+MIN_RAY_SMOOTHING = 0.7
+
+#: Ray smoothing at which a particle's radius is measured once it has passed its tests
+#: (:func:`clogkit.vision.looks.auto.sharpen`), in units of the radius on its level: the
+#: least fraction that keeps every circle refined on a halved level (radius >= 16 level
+#: px) at or above ``MIN_RAY_SMOOTHING``, so that the measurement, like the detection,
+#: scales with the particle (the same radius at 0.5x; below 16 px the floor binds).
+SHARP_SMOOTHING = MIN_RAY_SMOOTHING / (LEVEL_RADIUS / 2.0)
 
 #: Each ray's edge is the centroid of its drop (over the run steeper than half the steepest
 #: slope) rather than the steepest point (:func:`clogkit.vision.kernels.ray_edges`).
@@ -116,10 +126,12 @@ class Pyramid:
         lv = np.floor(np.log2(np.maximum(np.asarray(r, float), 1e-3) / (LEVEL_RADIUS / 2.0)))
         return np.clip(lv, 0, len(self.raw) - 1).astype(int)
 
-    def smoothing_of(self, r_level: np.ndarray) -> np.ndarray:
-        """Ray smoothing σ (level px) for radii ``r_level`` (level px), in √2 steps."""
-        s = np.maximum(RAY_SMOOTHING * np.asarray(r_level, float), 0.7)
-        return 0.7 * np.sqrt(2.0) ** np.round(np.log2(s / 0.7) * 2.0)
+    def smoothing_of(self, r_level: np.ndarray, fraction: float = RAY_SMOOTHING) -> np.ndarray:
+        """Ray smoothing σ (level px) for radii ``r_level`` (level px): ``fraction`` of
+        the radius, at least ``MIN_RAY_SMOOTHING``, in √2 steps."""
+        s0 = MIN_RAY_SMOOTHING
+        s = np.maximum(fraction * np.asarray(r_level, float), s0)
+        return s0 * np.sqrt(2.0) ** np.round(np.log2(s / s0) * 2.0)
 
     def smoothed(self, level: int, sigma: float) -> np.ndarray:
         """Level ``level`` smoothed by ``sigma`` (level px), as stored: multiply by
@@ -166,8 +178,12 @@ def refine_at_scale(
     span: tuple[float, float] = (0.6, 1.5),
     n_rays: int = N_RAYS,
     passes: int = PASSES,
+    sigma: float | None = None,
 ) -> dict[str, np.ndarray]:
     """Refine circles (full-res px) each on its own pyramid level; measure their evidence.
+
+    ``sigma``: the ray smoothing, level px (a value or one per circle; default
+    :meth:`Pyramid.smoothing_of` the circle's radius).
 
     Returns
     -------
@@ -187,7 +203,7 @@ def refine_at_scale(
     }
     out["seen"][:] = 0.0
     lv = pyr.level_of(r)
-    sm = pyr.smoothing_of(r / 2.0**lv)
+    sm = pyr.smoothing_of(r / 2.0**lv) if sigma is None else np.broadcast_to(sigma, (n,))
     # sampling step along the rays, level px: r/16 in √2 steps, 0.25-0.5 px, a property
     # of each circle (not of the other circles refined with it)
     with np.errstate(divide="ignore"):

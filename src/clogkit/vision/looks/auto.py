@@ -15,6 +15,7 @@
    larger passing one is that particle's core, fringe or highlight (dropped: a
    particle's boundary is its outermost closed edge); of two that still overlap by more
    than ``MAX_OVERLAP`` of the smaller radius, the one with more evidence stays.
+5. The survivors' radii are measured once more on less smoothed rays (:func:`sharpen`).
 """
 
 from __future__ import annotations
@@ -257,6 +258,47 @@ def polish(pyr: Pyramid, df: pd.DataFrame) -> pd.DataFrame:
     return out
 
 
+def sharpen(pyr: Pyramid, df: pd.DataFrame) -> pd.DataFrame:
+    """Each particle's radius measured once more on less smoothed rays.
+
+    The ray smoothing that finds and tests a particle (σ = ``RAY_SMOOTHING`` r, which
+    holds a blurred edge's location against the noise) biases its radius inward: it
+    merges the drop with what lies either side of it (a darkening shoulder inside the
+    rim, the rise of a neighbour across a narrow gap), which moves the drop's centroid,
+    and the disk's curvature adds σ²/2r. On the PeGS2 photograph (σ 5.6 px at r 50 px)
+    the rays' median edge moved from 50.6 to 49.2 px and from 51.4 to 49.3 px between
+    σ 1.4 and 5.6 px, and the radii came out 4 % small (the half-maximum of the mean
+    radial profile is within 1 % of the truth). The centre is not biased (the shift is
+    along each ray, alike round a particle) and keeps the smoothed fit's lower noise;
+    the radius is refit from the circle (span 0.85-1.15 r, two passes) at
+    ``SHARP_SMOOTHING`` r (still a fraction of the radius, so that a particle keeps its
+    radius at 0.5x; at 0.25x the PeGS2 disks, r 12-18 px, reach the 0.7 px floor and
+    agree within 1.7 %) and kept where that circle's rim is significant and its centre
+    stays within 0.1 r. Particles whose smoothing is already that small, and rows whose
+    sharp circle fails, keep their radius.
+    """
+    from clogkit.vision.evidence import SHARP_SMOOTHING
+
+    if len(df) == 0:
+        return df
+    x, y, r = (df[c].to_numpy() for c in ("x", "y", "r"))
+    r_level = r / 2.0 ** pyr.level_of(r)
+    sigma = pyr.smoothing_of(r_level, SHARP_SMOOTHING)
+    sel = np.flatnonzero(sigma < pyr.smoothing_of(r_level))
+    if len(sel) == 0:
+        return df
+    ev = refine_at_scale(
+        pyr, x[sel], y[sel], r[sel], span=(0.85, 1.15), passes=2, sigma=sigma[sel]
+    )
+    with np.errstate(invalid="ignore"):
+        ok = np.isfinite(ev["r"]) & rim_significant(ev) & (ev["moved"] < 0.1)
+    out = df.copy()
+    r_new = r.copy()
+    r_new[sel[ok]] = ev["r"][ok]
+    out["r"] = r_new
+    return out
+
+
 def _found(channel, r_range, quantum, sign, noise=None, cands=None, pyramids=None):
     """Particles of one orientation: passing circles, competition, polish, region test.
     ``pyramids``: a dict of the :class:`Pyramid` of each sign, shared between calls on
@@ -278,7 +320,8 @@ def _found(channel, r_range, quantum, sign, noise=None, cands=None, pyramids=Non
         # a region of its own: interior unlike its surroundings (texture circles are not)
         t = region_contrast(pyramids[sign], found["x"], found["y"], found["r"])
         found = found[t >= MIN_REGION_CONTRAST].reset_index(drop=True)
-    return found
+    # the evidence tests judged the smoothed circle; its radius is measured sharp
+    return sharpen(pyramids[sign], found)
 
 
 def calibrate(image, *, diameter=None, polarity="auto", n_rays=None):
