@@ -290,7 +290,9 @@ def particle_mask(shape, detections: pd.DataFrame | None, *, pad: float = 3.0) -
 
 
 def _hough_walls(edges: np.ndarray, *, num_peaks=12, min_distance=9, min_angle=8):
-    from skimage.transform import hough_line, hough_line_peaks
+    from skimage.transform import hough_line
+
+    from clogkit.vision.hough import hough_line_peaks
 
     # line normal angle theta: a line at angle a to the horizontal has normal a ± 90°
     thetas = np.deg2rad(np.concatenate([np.arange(-78, -11.9, 0.25), np.arange(12, 78.1, 0.25)]))
@@ -591,7 +593,9 @@ def _underside_line(img, edges, wall: WallLine, apex, outward: float, shape):
     the wall, restricted to the material's side of the exit, then refined from vertical
     profiles. Returns a WallLine or None.
     """
-    from skimage.transform import hough_line, hough_line_peaks
+    from skimage.transform import hough_line
+
+    from clogkit.vision.hough import hough_line_peaks
 
     h, w = shape
     # columns outward of the apex, beyond where falling particles pass
@@ -1512,7 +1516,9 @@ def fit_box_walls(
         (image coordinates); empty when the chamber has no other wall in view.
     """
     import cv2
-    from skimage.transform import hough_line, hough_line_peaks
+    from skimage.transform import hough_line
+
+    from clogkit.vision.hough import hough_line_peaks
 
     img = _grey(image)
     shape = img.shape
