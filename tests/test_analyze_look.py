@@ -67,11 +67,12 @@ def test_a_real_photo_the_bead_looks_miss_names_the_auto_look(tmp_path, capsys):
     photo = REAL / "hydrogel_frame000_crop.png"
     if not photo.is_file():
         pytest.skip(f"{photo} absent: the real photographs live in ../shared/realdata")
-    assert main(["analyze", str(photo), "--out", str(tmp_path / "a")]) == 2
+    # -q: a slow machine's progress line (one a minute) is not part of the error
+    assert main(["analyze", "-q", str(photo), "--out", str(tmp_path / "a")]) == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and str(photo) in err
     assert "no particles found" in err and "try --look auto" in err
-    assert main(["analyze", str(photo), "--look", "auto", "--out", str(tmp_path / "b")]) == 2
+    assert main(["analyze", "-q", str(photo), "--look", "auto", "--out", str(tmp_path / "b")]) == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and "no hopper in view" in err
     assert not (tmp_path / "b" / "trials.csv").exists()
