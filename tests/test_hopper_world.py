@@ -192,13 +192,6 @@ def _analyse(path):
     return result, max(rows, key=lambda r: r["n_initial"])
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue #14 item 2, open: with PyAV 18.1.1's x264 (CRF 20) the H.264 copy of this "
-    "3 px square-ended wall gives w 13.49 px against FFV1's 13.13 (truth 12.80): w/d "
-    "0.859 vs 0.848, 0.0106 apart (target 0.01; an earlier encoder build passed); the exit "
-    "tips of thin walls move under compression by more than w_err says",
-)
 def test_ffv1_and_h264_copies_agree(square_run, tmp_path):
     """The same trial as FFV1 and as H.264: w/d within 0.01, angles within 0.2 deg."""
     rows = {}
@@ -453,3 +446,44 @@ def test_h264_video_of_one_seed_is_the_same_bytes(tmp_path):
         for k in range(3)
     }
     assert len(digests) == 1
+
+
+@pytest.mark.parametrize(
+    ("thickness", "end", "free_angle"), [(3.0, "square", False), (20.0, "bevelled", True)]
+)
+def test_tip_takes_the_simplest_end_model_the_pixels_support(
+    thickness, end, free_angle, monkeypatch
+):
+    """The end model of each tip (BIC): a square 3 px line keeps the square end (its free
+    angle is not measured on an end face as short as the blur), a bevel needs its angle;
+    either way each tip lies within 0.3 px of the true one."""
+    import clogkit.vision.hopper_fit as hf
+
+    chosen = []
+    fit_tip = hf._fit_tip
+
+    def spy(*args, **kwargs):
+        out = fit_tip(*args, **kwargs)
+        chosen.append(out[1])
+        return out
+
+    spec = WorldSpec(
+        material="emulsion",
+        px_per_d=16.0,
+        wall=WallStyle(thickness=thickness, end=end, level=0.25),
+        seed=2,
+    )
+    img, truth = empty_hopper_image(spec, w_over_d=1.3, angle_deg=34.0)
+    monkeypatch.setattr(hf, "_fit_tip", spy)
+    fit = fit_hopper(img)
+    assert len(chosen) == 2
+    for end_model in chosen:
+        if free_angle:
+            assert end_model["end_angle"] is None
+        else:
+            assert end_model["end_angle"] == pytest.approx(math.pi / 2)
+    for got, want in (
+        (fit.left_corner, truth["exit_left_px"]),
+        (fit.right_corner, truth["exit_right_px"]),
+    ):
+        assert math.dist(got, want) < 0.3

@@ -21,9 +21,11 @@ least-squares fit to the pixels around it of the blurred image of the plate's en
 (:func:`plate_end_cover`: the band between the plate's faces cut by an end face of any
 angle and slight curvature, through a Gaussian blur; light bands along the face for
 glare and shadow), which holds for square, horizontal, bevelled and rounded ends and for
-thin lines. ``w_err`` combines the fit's covariance with the tip's shift under two model
-checks (no face bands; a smaller window). :func:`fit_hopper` chooses between the two
-methods from the walls themselves.
+thin lines. Of its end models (square, cut along the exit line, straight at a free
+angle, curved) the simplest the pixels support is taken (Bayesian information
+criterion, :func:`_fit_tip`). ``w_err`` combines the fit's covariance with the tip's
+shift under three model checks (no face bands; a smaller window; the free, curved end).
+:func:`fit_hopper` chooses between the two methods from the walls themselves.
 
 Angles are to the image horizontal (rotate photographs so the exit line is horizontal,
 as the lab does). The result is a :class:`clogkit.hopper.Hopper` in pixel lengths, with
@@ -1107,6 +1109,8 @@ def _fit_tip_model(
     mask=None,
     half: float = TIP_WINDOW,
     face_bands: bool = True,
+    end_angle: float | None = None,
+    curved: bool = True,
 ):
     """Tip of a wall by fitting :func:`plate_end_cover` to the pixels around it.
 
@@ -1121,10 +1125,14 @@ def _fit_tip_model(
     with it: one on the plate (glare, cut by the end face), two in the chamber beside it
     (shadow, cut square at the tip). Pixels inside detected particles are left out; a
     robust loss keeps a stray particle from pulling it. Starts at four end angles.
+    ``end_angle`` (radians) fixes the end's interior angle, ``curved=False`` its
+    curvature at zero (the simpler end models of :func:`_fit_tip`).
 
     Returns ``(s_tip, d_offset, sigma_s, info)``: the tip along the line and across it
     (along ``chamber_n``, px), the standard error of ``s_tip`` from the fit's
-    covariance (residual variance), and the fitted end angle, blur, curvature and rms.
+    covariance (residual variance), and the fitted end angle, blur, curvature and rms,
+    the residual sum of squares ``rss``, the number of pixels ``n`` and of free
+    parameters ``k`` (nonlinear and linear).
     """
     from scipy.optimize import least_squares
     from scipy.special import ndtr
@@ -1178,15 +1186,30 @@ def _fit_tip_model(
         coef, *_ = np.linalg.lstsq(m, v, rcond=None)
         return m @ coef - v
 
-    p0 = [0.0, math.radians(60.0), 1.0, 0.0] + ([max(thickness, 1.0), 0.0] if thin else [])
+    full0 = [0.0, math.radians(60.0), 1.0, 0.0] + ([max(thickness, 1.0), 0.0] if thin else [])
     lo = [-half / 2, math.radians(5.0), 0.3, -MAX_END_CURVATURE] + ([0.8, -2.0] if thin else [])
     hi = [half / 2, math.radians(175.0), 3.0, MAX_END_CURVATURE] + ([half, 2.0] if thin else [])
+    # the end models: the end angle and the curvature free, or fixed (a simpler end)
+    free = np.ones(len(full0), dtype=bool)
+    if end_angle is not None:
+        free[1], full0[1] = False, float(end_angle)
+    if not curved:
+        free[3], full0[3] = False, 0.0
+    full0 = np.asarray(full0, dtype=float)
+
+    def expand(q):
+        p = full0.copy()
+        p[free] = q
+        return p
+
+    lo, hi = np.asarray(lo)[free], np.asarray(hi)[free]
     best = None
-    for th0 in (30.0, 60.0, 90.0, 130.0):
-        p0[1] = math.radians(th0)
+    for th0 in (30.0, 60.0, 90.0, 130.0) if end_angle is None else (None,):
+        if th0 is not None:
+            full0[1] = math.radians(th0)
         r = least_squares(
-            resid,
-            p0,
+            lambda q: resid(expand(q)),
+            full0[free],
             bounds=(lo, hi),
             loss="soft_l1",
             f_scale=_mad(v - np.median(v)) + 1e-3,
@@ -1194,23 +1217,99 @@ def _fit_tip_model(
         )
         if best is None or r.cost < best.cost:
             best = r
-    res = resid(best.x)
+    x = expand(best.x)
+    res = resid(x)
+    n_linear = design(x).shape[1]
     dof = max(v.size - best.x.size - 4, 1)
-    s2 = float(np.sum(res**2) / dof)
+    rss = float(np.sum(res**2))
+    s2 = rss / dof
     try:
         covm = np.linalg.inv(best.jac.T @ best.jac) * s2
         sig = float(math.sqrt(max(covm[0, 0], 0.0)))
     except np.linalg.LinAlgError:
         sig = float("nan")
-    da, theta, sigma, kappa = best.x[:4]
-    db = float(best.x[5]) if thin else 0.0
+    da, theta, sigma, kappa = x[:4]
+    db = float(x[5]) if thin else 0.0
     info = {
         "theta_deg": math.degrees(theta),
         "sigma": float(sigma),
         "curvature": float(kappa),
         "rms": math.sqrt(s2),
+        "rss": rss,
+        "n": int(v.size),
+        "k": int(best.x.size + n_linear),
     }
     return s0 + toward * da, -db, sig, info
+
+
+def _fit_tip(img, line: WallLine, chamber_n, s0, toward, thickness, *, mask, cut_angle):
+    """The tip from the simplest end model the pixels around it support.
+
+    Candidates, simplest first: an end cut square to the wall (interior angle 90°, no
+    curvature), one cut along the exit line (``cut_angle``, the hopper's own
+    horizontal), a straight end at a free angle, and a curved one at a free angle
+    (:func:`_fit_tip_model`). Each is scored by the Bayesian information criterion of
+    its least-squares fit, ``n ln(rss / n) + k ln(n)``, and the lowest wins. Why: the
+    end face of a plate thinner than a few blur widths is as short as the blur, so its
+    angle and curvature are barely measured, and the tip, their extrapolation to the
+    inner face, follows any small distortion of the corner (compression: an H.264 copy
+    moved the tips of a 3 px square line by up to 0.3 px against its lossless
+    original, through end angles of 100–108° and curvature at its bound); where the
+    data need a free angle or a curvature (a bevel, a thick plate's rounded end) the
+    criterion keeps it.
+
+    Returns
+    -------
+    fitted : tuple
+        :func:`_fit_tip_model`'s result for the chosen end model.
+    end : dict
+        That model's ``end_angle`` and ``curved`` keywords (for the model checks).
+    richest : tuple
+        The result for the free, curved end (the choice's own check in ``w_err``).
+    """
+    candidates = (
+        {"end_angle": math.pi / 2, "curved": False},
+        {"end_angle": cut_angle, "curved": False},
+        {"end_angle": None, "curved": False},
+        {"end_angle": None, "curved": True},
+    )
+    fits = []
+    for end in candidates:
+        if end["end_angle"] is not None and not math.isfinite(end["end_angle"]):
+            continue
+        fitted = _fit_tip_model(img, line, chamber_n, s0, toward, thickness, mask=mask, **end)
+        fits.append((fitted, end))
+    best = None
+    for fitted, end in fits:
+        info = fitted[3]
+        n = info["n"]
+        bic = n * math.log(max(info["rss"], 1e-30) / n) + info["k"] * math.log(n)
+        if best is None or bic < best[0]:
+            best = (bic, fitted, end)
+    return best[1], best[2], fits[-1][0]
+
+
+def _funnel_axis(left: WallLine, right: WallLine, apex, s_walls) -> np.ndarray:
+    """Unit vector of the funnel's axis toward the apex: the bisector of the walls."""
+    b = np.zeros(2)
+    for ln, s_wall in zip((left, right), s_walls):
+        u = np.array([ln.ux, ln.uy])
+        if np.dot(apex - ln.point(float(np.median(s_wall))), u) < 0:
+            u = -u
+        b += u
+    return b / max(float(np.hypot(*b)), 1e-12)
+
+
+def _exit_cut_angle(line: WallLine, chamber_n, toward: float, axis) -> float:
+    """Interior angle (radians) of an end cut along the exit line, perpendicular to the
+    funnel's ``axis``, in :func:`plate_end_cover`'s frame of this wall's tip."""
+    e = np.array([-axis[1], axis[0]])
+    n = np.asarray(chamber_n, dtype=float)
+    if np.dot(e, n) > 0:  # outward, into the plate's side
+        e = -e
+    a_e = toward * float(e[0] * line.ux + e[1] * line.uy)
+    b_e = -float(np.dot(e, n))
+    return float(math.atan2(b_e, -a_e))
 
 
 def _mad(x) -> float:
@@ -1347,6 +1446,7 @@ def _plate_fit(
     except np.linalg.LinAlgError:
         raise FitError("no hopper in view: the walls are parallel") from None
     tips, tip_err, thicknesses = [], [], []
+    axis = _funnel_axis(left, right, apex, (left_stats["s_kept"], right_stats["s_kept"]))
     for ln, n, stats in ((left, left_n, left_stats), (right, right_n, right_stats)):
         s_apex = float(np.dot(apex - np.array([ln.x0, ln.y0]), [ln.ux, ln.uy]))
         s_wall = stats["s_kept"]
@@ -1359,11 +1459,15 @@ def _plate_fit(
         # the tip from the blurred plate-end model (with light bands along the face);
         # the same model without the bands, and on a smaller window, bound what light
         # along the face and a curved end (a straight end face in the model) do to it
-        fitted = _fit_tip_model(img, ln, n, s_tip, toward, thickness, mask=mask)
+        cut = _exit_cut_angle(ln, n, toward, axis)
+        fitted, end, richest = _fit_tip(
+            img, ln, n, s_tip, toward, thickness, mask=mask, cut_angle=cut
+        )
         tip = ln.point(fitted[0]) + fitted[1] * n
-        model_err = 0.0
+        # the end model chosen is an assumption too: its tip against the richest end's
+        model_err = float(np.hypot(*(tip - (ln.point(richest[0]) + richest[1] * n))))
         for kw in ({"face_bands": False}, {"half": TIP_WINDOW_CHECK}):
-            alt = _fit_tip_model(img, ln, n, s_tip, toward, thickness, mask=mask, **kw)
+            alt = _fit_tip_model(img, ln, n, s_tip, toward, thickness, mask=mask, **end, **kw)
             shift = float(np.hypot(*(tip - (ln.point(alt[0]) + alt[1] * n))))
             model_err = math.hypot(model_err, shift)
         tips.append(tip)
