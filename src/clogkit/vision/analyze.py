@@ -33,13 +33,14 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from clogkit.errors import ClogkitError, FitError, InputError, ParameterError
+from clogkit.errors import ClogkitError, ClogkitWarning, FitError, InputError, ParameterError
 
 MATERIALS = ("emulsion", "hydrogel", "auto")
 _UNIT_NAMES = {"mm": "mm", "um": "um", "µm": "um", "μm": "um", "m": "m", "cm": "cm"}
@@ -985,9 +986,10 @@ def analyze_paths(
     """
     import pandas as pd
 
+    from clogkit.io.video import discover_sources
     from clogkit.tables import coerce, write_table
 
-    rows, failures = [], []
+    done = []
     for source, result, error in run_batch(
         paths,
         out_dir,
@@ -999,10 +1001,15 @@ def analyze_paths(
     ):
         if on_source is not None:
             on_source(source, result, error)
-        if error is not None:
-            failures.append((source, error))
-            continue
-        rows.extend(result)
+        done.append((source, result, error))
+    # workers finish in any order: the table keeps the sources' order, so 1 worker or
+    # many write the same rows in the same order
+    with warnings.catch_warnings():  # run_batch has warned of what it skips
+        warnings.simplefilter("ignore", ClogkitWarning)
+        order = {str(src): i for i, src in enumerate(discover_sources(paths))}
+    done.sort(key=lambda item: order.get(str(item[0]), len(order)))
+    rows = [row for _, result, error in done if error is None for row in result]
+    failures = [(source, error) for source, _, error in done if error is not None]
     if not rows:
         return None, failures
     table = coerce(pd.DataFrame(rows), "trials")
