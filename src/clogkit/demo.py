@@ -69,7 +69,9 @@ def _savefig(ax, path: Path) -> Path:
     return save_figure(ax.figure, path)
 
 
-def _analyse_videos(sample: Path, out: Path, result: DemoResult, workers: int) -> pd.DataFrame:
+def _analyse_videos(
+    sample: Path, out: Path, result: DemoResult, workers: int | None
+) -> pd.DataFrame:
     from clogkit.vision.analyze import AnalyzeOptions, analyze_paths
 
     trials, failures = analyze_paths(
@@ -301,7 +303,7 @@ def run_demo(
     out_dir: str | os.PathLike = "clogkit_demo",
     *,
     sample_dir: str | os.PathLike | None = None,
-    workers: int = 1,
+    workers: int | None = 1,
     echo: Callable[[str], None] | None = None,
 ) -> DemoResult:
     """Run the whole pipeline on the sample data; return what was written.
@@ -312,8 +314,9 @@ def run_demo(
         Output folder (created).
     sample_dir : path, optional
         The sample data (default: ``sample_data/`` of the source tree).
-    workers : int
-        Worker processes for the video analysis (1: in this process).
+    workers : int, optional
+        Worker processes for the video analysis (1: in this process; None: one per
+        core, at most one per video). The tables do not depend on it.
     echo : callable, optional
         Called with a line of progress text at each stage.
     """

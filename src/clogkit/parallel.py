@@ -92,7 +92,8 @@ def run_tasks(
     items : iterable
         The work items (picklable).
     workers : int, optional
-        Local worker processes; ``1`` runs in this process. Ignored with ``scheduler``.
+        Local worker processes (default: one per core; never more than the items);
+        ``1`` runs in this process. Ignored with ``scheduler``.
     scheduler : str, optional
         Address of an existing Dask scheduler.
     keys : iterable of str, optional
@@ -109,7 +110,9 @@ def run_tasks(
         raise ParameterError(f"workers must be >= 1, got {workers}")
     if not items:
         return
-    if scheduler is None and (workers or default_workers()) == 1:
+    # never more local worker processes than items
+    workers = min(workers or default_workers(), len(items))
+    if scheduler is None and workers == 1:
         for item in items:
             try:
                 yield item, func(item), None

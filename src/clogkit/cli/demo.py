@@ -26,9 +26,9 @@ import click
 @click.option(
     "--workers",
     type=int,
-    default=1,
-    show_default=True,
-    help="Worker processes for the video analysis.",
+    default=None,
+    help="Worker processes for the video analysis (default: one per core; 1: in this "
+    "process). The tables are the same for any number.",
 )
 def command(out_dir, sample_dir, workers):
     """Analyse the sample videos, fit P_clog, the rheometer files and δ/d, and draw the
