@@ -441,3 +441,8 @@ def test_plot_speeds_with_a_damaged_speeds_table(capfd, damage):
             assert figure.stat().st_size > 0
         else:
             assert_refused(status, err, [run / "speeds.csv"], tmp / "out")
+
+
+# pytest-xdist (--dist loadgroup): the tests of this file run on one worker, so its
+# module-scoped fixtures are built once
+pytestmark = pytest.mark.xdist_group("test_fuzz_inputs")

@@ -487,3 +487,8 @@ def test_tip_takes_the_simplest_end_model_the_pixels_support(
         (fit.right_corner, truth["exit_right_px"]),
     ):
         assert math.dist(got, want) < 0.3
+
+
+# pytest-xdist (--dist loadgroup): the tests of this file run on one worker, so its
+# module-scoped fixtures are built once
+pytestmark = pytest.mark.xdist_group("test_hopper_world")

@@ -315,3 +315,8 @@ def test_w_err_is_in_px_whatever_the_length_unit(tmp_path):
     # σ(w/d) = 1.25 × 0.4 / 20 = 0.025 either way: half of SIGMA_WD_REF
     assert doubt["sigma_w_over_d"].tolist() == pytest.approx([0.025, 0.025])
     assert doubt["doubt_w_err"].tolist() == pytest.approx([0.5, 0.5])
+
+
+# pytest-xdist (--dist loadgroup): the tests of this file run on one worker, so its
+# module-scoped fixtures are built once
+pytestmark = pytest.mark.xdist_group("test_report")

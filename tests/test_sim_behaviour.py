@@ -313,3 +313,8 @@ def test_default_time_step_follows_the_paper_within_the_stability_bound():
     low = SimParams(g=1e-4, w_over_d=1.0)
     assert low.time_step == low.dt_bound < 1.0
     assert SimParams(g=1e-4, w_over_d=1.0, dt=0.3).time_step == 0.3
+
+
+# pytest-xdist (--dist loadgroup): the tests of this file run on one worker, so its
+# module-scoped fixtures are built once
+pytestmark = pytest.mark.xdist_group("test_sim_behaviour")

@@ -201,3 +201,8 @@ def test_arch_size_exact_on_the_emulsion_videos(video_case_results):
     t = video_case_results
     clogged = t[(t["outcome_true"] == "clogged") & t["case"].str.startswith("emulsion")]
     assert (clogged["arch"] == clogged["arch_true"]).all(), clogged.to_string()
+
+
+# pytest-xdist (--dist loadgroup): the tests of this file run on one worker, so its
+# module-scoped fixtures are built once
+pytestmark = pytest.mark.xdist_group("test_track_trial")
