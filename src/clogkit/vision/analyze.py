@@ -33,14 +33,13 @@ from __future__ import annotations
 
 import math
 import os
-import warnings
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from clogkit.errors import ClogkitError, ClogkitWarning, FitError, InputError, ParameterError
+from clogkit.errors import ClogkitError, FitError, InputError, ParameterError
 
 MATERIALS = ("emulsion", "hydrogel", "auto")
 _UNIT_NAMES = {"mm": "mm", "um": "um", "µm": "um", "μm": "um", "m": "m", "cm": "cm"}
@@ -933,10 +932,15 @@ def run_batch(
 
     Sources come from :func:`clogkit.io.video.discover_sources`; they run through
     :func:`clogkit.parallel.run_tasks` (Dask), so one failing file never stops the others.
+    They are yielded as they finish (in any order with several workers).
     """
+    items = _source_tasks(paths, out_dir, options, metadata_path)
+    yield from _run_source_tasks(items, workers, scheduler, progress)
+
+
+def _source_tasks(paths, out_dir, options: AnalyzeOptions, metadata_path) -> list[SourceTask]:
+    """One :class:`SourceTask` per source under ``paths``, in the sources' order."""
     from clogkit.io.video import discover_sources
-    from clogkit.parallel import run_tasks
-    from clogkit.progress import Progress
 
     sources = discover_sources(paths)
     metadata = read_metadata(metadata_path) if metadata_path else {}
@@ -946,6 +950,14 @@ def run_batch(
         opts = replace(options, metadata={**options.metadata, **metadata_for(metadata, src)})
         opts = with_folder_config(opts, src)
         items.append(SourceTask(str(src), str(out_dir), prefix, opts.to_dict()))
+    return items
+
+
+def _run_source_tasks(items, workers, scheduler, progress):
+    """Run the tasks; yield ``(source, rows or None, error)`` as each finishes."""
+    from clogkit.parallel import run_tasks
+    from clogkit.progress import Progress
+
     failed = 0
     with Progress(len(items), desc="analyze", unit="file", enabled=progress) as bar:
         for item, rows, error in run_tasks(
@@ -969,9 +981,10 @@ def analyze_paths(
 ):
     """Analyse every source under ``paths`` and write ``out_dir/trials.csv``.
 
-    The whole of ``clogkit analyze`` (the demo uses it too): :func:`run_batch`, then the
-    trial rows of the sources that succeeded as one trials table, written atomically
-    with provenance.
+    The whole of ``clogkit analyze`` (the demo uses it too): the sources of
+    :func:`run_batch`, then the trial rows of those that succeeded as one trials table in
+    the sources' order (whatever the number of workers), written atomically with
+    provenance.
 
     Parameters
     ----------
@@ -986,28 +999,18 @@ def analyze_paths(
     """
     import pandas as pd
 
-    from clogkit.io.video import discover_sources
     from clogkit.tables import coerce, write_table
 
+    items = _source_tasks(paths, out_dir, options, metadata_path)
     done = []
-    for source, result, error in run_batch(
-        paths,
-        out_dir,
-        options=options,
-        metadata_path=metadata_path,
-        workers=workers,
-        scheduler=scheduler,
-        progress=progress,
-    ):
+    for source, result, error in _run_source_tasks(items, workers, scheduler, progress):
         if on_source is not None:
             on_source(source, result, error)
         done.append((source, result, error))
     # workers finish in any order: the table keeps the sources' order, so 1 worker or
     # many write the same rows in the same order
-    with warnings.catch_warnings():  # run_batch has warned of what it skips
-        warnings.simplefilter("ignore", ClogkitWarning)
-        order = {str(src): i for i, src in enumerate(discover_sources(paths))}
-    done.sort(key=lambda item: order.get(str(item[0]), len(order)))
+    order = {item.source: i for i, item in enumerate(items)}
+    done.sort(key=lambda item: order[str(item[0])])
     rows = [row for _, result, error in done if error is None for row in result]
     failures = [(source, error) for source, _, error in done if error is not None]
     if not rows:
