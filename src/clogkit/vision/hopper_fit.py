@@ -1059,23 +1059,6 @@ FACE_BAND = 2.0
 MAX_END_CURVATURE = 1.0 / (2.0 * TIP_WINDOW)
 
 
-def _bvn_cdf(h, k, rho: float):
-    """Standard bivariate normal CDF P(X < h, Y < k) at correlation ``rho`` (Owen's T)."""
-    from scipy.special import ndtr, owens_t
-
-    h = np.where(h == 0.0, 1e-12, h)
-    k = np.where(k == 0.0, 1e-12, k)
-    root = math.sqrt(max(1.0 - rho * rho, 1e-12))
-    beta = np.where(h * k < 0.0, 0.5, 0.0)
-    return (
-        0.5 * ndtr(h)
-        + 0.5 * ndtr(k)
-        - owens_t(h, (k - rho * h) / (h * root))
-        - owens_t(k, (h - rho * k) / (k * root))
-        - beta
-    )
-
-
 def plate_end_cover(a, b, theta: float, sigma: float, thickness: float, curvature: float = 0.0):
     """Blurred coverage of a plate's end: the model the tip fit matches to the image.
 
@@ -1092,10 +1075,12 @@ def plate_end_cover(a, b, theta: float, sigma: float, thickness: float, curvatur
     straight face (the distance to it to second order; the pair's correlation is the
     tip's).
     """
-    st, ct = math.sin(theta), math.cos(theta)
-    along_m = a * st + b * ct
-    k = -(along_m + 0.5 * curvature * (a * a + b * b - along_m * along_m)) / sigma
-    return _bvn_cdf(b / sigma, k, -ct) - _bvn_cdf((b - thickness) / sigma, k, -ct)
+    from clogkit.vision.plate_end import end_columns
+
+    a, b = np.broadcast_arrays(np.asarray(a, dtype=float), np.asarray(b, dtype=float))
+    params = (0.0, theta, sigma, curvature, thickness, 0.0)
+    cols, _ = end_columns(a.ravel(), b.ravel(), params, face_band=0.0)
+    return cols[:, 0].reshape(a.shape)
 
 
 def _fit_tip_model(
@@ -1135,7 +1120,8 @@ def _fit_tip_model(
     parameters ``k`` (nonlinear and linear).
     """
     from scipy.optimize import least_squares
-    from scipy.special import ndtr
+
+    from clogkit.vision.plate_end import N_PARAMS, end_columns
 
     h, w = img.shape
     ux, uy = line.ux, line.uy
@@ -1162,29 +1148,35 @@ def _fit_tip_model(
     if v.size < 60:
         raise FitError("too few clean pixels around a wall tip")
     thin = thickness < half
-    ones = np.ones_like(v)
+    fixed = np.column_stack([np.ones_like(v), a, b])  # levels and the light gradient
+    band = FACE_BAND if face_bands else 0.0
 
-    def design(p):
-        da, theta, sigma, kappa = p[:4]
+    def model(p):
+        # the columns at parameters p (da, theta, sigma, kappa[, t, db]) and their
+        # derivatives: plate cover first, then (face_bands) the light along the inner
+        # face that ends with it: glare on the plate's face (a band of the plate, cut by
+        # its end) and shadow beside it in the chamber (cut square at the tip); free
+        # amplitudes, zero where there is none
         t, db = (p[4], p[5]) if thin else (1e6, 0.0)
-        aa, bb = a - da, b - db
-        cov = plate_end_cover(aa, bb, theta, sigma, t, kappa)
-        cols = [ones, cov, a, b]
-        if face_bands:
-            # light along the inner face that ends with it: glare on the plate's face
-            # (a band of the plate, cut by its end) and shadow beside it in the chamber
-            # (cut square at the tip); free amplitudes, zero where there is none
-            g = min(FACE_BAND, 0.5 * t)
-            cols.append(plate_end_cover(aa, bb, theta, sigma, g, kappa))
-            along = ndtr(-aa / sigma)
-            for lo_b, hi_b in ((-FACE_BAND, 0.0), (-3 * FACE_BAND, -FACE_BAND)):
-                cols.append(along * (ndtr((bb - lo_b) / sigma) - ndtr((bb - hi_b) / sigma)))
-        return np.column_stack(cols)
+        cols, deriv = end_columns(a, b, (p[0], p[1], p[2], p[3], t, db), face_band=band)
+        m = np.concatenate([fixed[:, :1], cols[:, :1], fixed[:, 1:], cols[:, 1:]], axis=1)
+        dm = np.concatenate([deriv[:, :1], np.zeros((v.size, 2, N_PARAMS)), deriv[:, 1:]], 1)
+        return m, np.concatenate([np.zeros((v.size, 1, N_PARAMS)), dm], axis=1)
 
-    def resid(p):
-        m = design(p)
-        coef, *_ = np.linalg.lstsq(m, v, rcond=None)
-        return m @ coef - v
+    def projection(p):
+        # variable projection: the linear amplitudes by least squares for each geometry;
+        # the residual r = M c - v and its exact Jacobian (Golub & Pereyra 1973):
+        # dr/dp = P (dM/dp c) - pinv(M)^T (dM/dp)^T r, with P the projector off M's span
+        m, dm = model(p)
+        u, sv, vt = np.linalg.svd(m, full_matrices=False)
+        keep = sv > sv[0] * max(m.shape) * np.finfo(float).eps
+        u, sv, vt = u[:, keep], sv[keep], vt[keep]
+        coef = vt.T @ ((u.T @ v) / sv)
+        r = m @ coef - v
+        dmc = np.einsum("ijk,j->ik", dm, coef)
+        jac = dmc - u @ (u.T @ dmc)
+        jac -= u @ ((vt / sv[:, None]) @ np.einsum("ijk,i->jk", dm, r))
+        return r, jac
 
     full0 = [0.0, math.radians(60.0), 1.0, 0.0] + ([max(thickness, 1.0), 0.0] if thin else [])
     lo = [-half / 2, math.radians(5.0), 0.3, -MAX_END_CURVATURE] + ([0.8, -2.0] if thin else [])
@@ -1203,13 +1195,23 @@ def _fit_tip_model(
         return p
 
     lo, hi = np.asarray(lo)[free], np.asarray(hi)[free]
+    cache = {}
+
+    def evaluate(q):
+        key = q.tobytes()
+        if cache.get("key") != key:
+            r, jac = projection(expand(q))
+            cache.update(key=key, r=r, jac=jac[:, : free.size][:, free])
+        return cache
+
     best = None
     for th0 in (30.0, 60.0, 90.0, 130.0) if end_angle is None else (None,):
         if th0 is not None:
             full0[1] = math.radians(th0)
         r = least_squares(
-            lambda q: resid(expand(q)),
+            lambda q: evaluate(q)["r"],
             full0[free],
+            jac=lambda q: evaluate(q)["jac"],
             bounds=(lo, hi),
             loss="soft_l1",
             f_scale=_mad(v - np.median(v)) + 1e-3,
@@ -1218,8 +1220,8 @@ def _fit_tip_model(
         if best is None or r.cost < best.cost:
             best = r
     x = expand(best.x)
-    res = resid(x)
-    n_linear = design(x).shape[1]
+    res = projection(x)[0]
+    n_linear = fixed.shape[1] + (4 if face_bands else 1)
     dof = max(v.size - best.x.size - 4, 1)
     rss = float(np.sum(res**2))
     s2 = rss / dof
