@@ -16,7 +16,7 @@ from clogkit.vision.kernels import (
     edge_widths,
     fit_circles,
     greedy_no_clash,
-    layer_maxima,
+    layer_extrema,
     ray_edges,
     row_nanmedian,
 )
@@ -35,19 +35,21 @@ def _morphology_extrema(layer, thr, sign):
 
 
 @pytest.mark.parametrize("seed", range(6))
-@pytest.mark.parametrize("sign", [1.0, -1.0])
-def test_layer_maxima_is_the_morphological_extrema(seed, sign):
+def test_layer_extrema_are_the_morphological_extrema(seed):
+    """Both orientations' extrema in one pass: the sets (row-major) of a 3×3 dilate /
+    erode, a comparison and np.nonzero."""
     rng = np.random.default_rng(seed)
     h, w = rng.integers(3, 120, 2)
     layer = cv2.GaussianBlur(rng.normal(size=(h, w)).astype(np.float32), (0, 0), 1.0)
     if seed % 2:
         layer = np.round(layer * 4) / 4  # plateaus: ties with neighbours
     thr = float(rng.uniform(0.0, 0.3))
-    ii, jj = layer_maxima(layer, thr, sign)
-    ri, rj = _morphology_extrema(layer, thr, sign)
-    assert len(ri) > 0 or h < 8 or w < 8
-    np.testing.assert_array_equal(ii, ri)
-    np.testing.assert_array_equal(jj, rj)
+    imax, jmax, imin, jmin = layer_extrema(layer, thr)
+    for sign, (ii, jj) in ((1.0, (imax, jmax)), (-1.0, (imin, jmin))):
+        ri, rj = _morphology_extrema(layer, thr, sign)
+        assert len(ri) > 0 or h < 8 or w < 8
+        np.testing.assert_array_equal(ii, ri)
+        np.testing.assert_array_equal(jj, rj)
 
 
 @pytest.mark.parametrize("seed", range(8))

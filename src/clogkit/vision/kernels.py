@@ -601,30 +601,32 @@ def edge_widths(img, xc, yc, edge, step, reach, sign=1.0):
 
 
 @numba.njit(cache=True)
-def layer_maxima(layer, threshold, sign):
-    """Rows and columns of the strict-threshold local extrema of one response layer.
+def layer_extrema(layer, threshold):
+    """Rows and columns of the strict-threshold local maxima and minima of one response
+    layer, in one pass.
 
-    A pixel (not on the border) is kept if ``sign * layer`` there exceeds ``threshold``
-    and is at least each of its 8 neighbours (``sign`` -1: minima of ``layer`` below
-    ``-threshold``); the same set, in the same row-major order, as ``cv2.dilate`` (or
-    ``cv2.erode``) with a 3×3 kernel, a comparison and ``np.nonzero``, with the threshold
-    tested first so that the neighbours are read only where it passes.
+    A pixel (not on the border) is a maximum if ``layer`` there exceeds ``threshold``
+    (>= 0) and is at least each of its 8 neighbours, a minimum if it is below
+    ``-threshold`` and at most each of them: the sets, in row-major order, that
+    ``cv2.dilate`` (``cv2.erode``) with a 3×3 kernel, a comparison and ``np.nonzero``
+    give, with the threshold tested first so that the neighbours are read only where it
+    passes.
 
     Returns
     -------
-    ii, jj : int64 (K,)
+    imax, jmax, imin, jmin : int64 (K,)
     """
     h, w = layer.shape
     cap = 1024
+    # one list of both (a minimum's column stored negated, columns >= 1): a second
+    # growable pair of arrays in the loop costs numba reference counts per pixel
     ii = np.empty(cap, np.int64)
     jj = np.empty(cap, np.int64)
     n = 0
     for i in range(1, h - 1):
         for j in range(1, w - 1):
             v = layer[i, j]
-            if sign > 0:
-                if not v > threshold:
-                    continue
+            if v > threshold:
                 if (
                     v >= layer[i - 1, j - 1]
                     and v >= layer[i - 1, j]
@@ -635,12 +637,10 @@ def layer_maxima(layer, threshold, sign):
                     and v >= layer[i + 1, j]
                     and v >= layer[i + 1, j + 1]
                 ):
-                    pass
+                    jv = j
                 else:
                     continue
-            else:
-                if not v < -threshold:
-                    continue
+            elif v < -threshold:
                 if (
                     v <= layer[i - 1, j - 1]
                     and v <= layer[i - 1, j]
@@ -651,9 +651,11 @@ def layer_maxima(layer, threshold, sign):
                     and v <= layer[i + 1, j]
                     and v <= layer[i + 1, j + 1]
                 ):
-                    pass
+                    jv = -j
                 else:
                     continue
+            else:
+                continue
             if n == cap:
                 cap *= 2
                 ii2 = np.empty(cap, np.int64)
@@ -663,9 +665,12 @@ def layer_maxima(layer, threshold, sign):
                 ii = ii2
                 jj = jj2
             ii[n] = i
-            jj[n] = j
+            jj[n] = jv
             n += 1
-    return ii[:n].copy(), jj[:n].copy()
+    ii = ii[:n]
+    jj = jj[:n]
+    mx = jj > 0
+    return ii[mx].copy(), jj[mx].copy(), ii[~mx].copy(), -jj[~mx]
 
 
 @numba.njit(cache=True)

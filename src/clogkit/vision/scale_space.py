@@ -117,9 +117,10 @@ def _octave_extrema(img, local, thr, signs, buffers):
     ``local``, level px), above ``thr[k]`` in the orientations ``signs``.
 
     Yields ``(k, sign, ii, jj, (prev, cur, next))`` layer by layer; only three layers are
-    held at a time. The extrema of a layer are those over its 3×3 neighbours
-    (:func:`clogkit.vision.kernels.layer_maxima`; border pixels never)."""
-    from clogkit.vision.kernels import layer_maxima
+    held at a time. The extrema of a layer are those over its 3×3 neighbours, both
+    orientations in one pass (:func:`clogkit.vision.kernels.layer_extrema`; border
+    pixels never)."""
+    from clogkit.vision.kernels import layer_extrema
 
     shape = img.shape
     blurred = buffers.get(3, shape)
@@ -129,8 +130,10 @@ def _octave_extrema(img, local, thr, signs, buffers):
     for k in range(1, len(local) - 1):
         prev, cur, nxt = ring[(k - 1) % 3], ring[k % 3], ring[(k + 1) % 3]
         _layer(img, local[k + 1], blurred, nxt)
+        imax, jmax, imin, jmin = layer_extrema(cur, float(thr[k]))
+        ext = {1.0: (imax, jmax), -1.0: (imin, jmin)}
         for sg in signs:
-            ii, jj = layer_maxima(cur, float(thr[k]), float(sg))
+            ii, jj = ext[float(sg)]
             yield k, sg, ii, jj, (prev, cur, nxt)
 
 
@@ -213,9 +216,9 @@ def scale_space_candidates(
     # the LoG of the negated channel is the negated LoG: one scale space serves both
     signs = {"bright": (1.0,), "dark": (-1.0,), "both": (1.0, -1.0)}[polarity]
     img = np.ascontiguousarray(channel, np.float32)
-    if noise is None:
-        noise = noise_level(img)
-    noise = max(float(noise), 1e-4)
+    # the noise measured here is the first octave's own when that octave is the frame
+    measured = None if noise is not None else noise_level(img)
+    noise = max(float(noise if measured is None else measured), 1e-4)
     s_lo, s_hi = r_lo / math.sqrt(2.0), r_hi / math.sqrt(2.0)
     ratio = 2.0 ** (1.0 / SCALES_PER_OCTAVE)
     rows = []
@@ -241,7 +244,7 @@ def scale_space_candidates(
         # over more than a pixel hides from the 3x3 estimate); the halving and its noise
         # are the next octave's image and noise when that octave is halved
         if img_noise is None:
-            img_noise = noise_level(img)
+            img_noise = measured if factor == 1 and measured is not None else noise_level(img)
         if half is None:
             half = cv2.resize(
                 img, (img.shape[1] // 2, img.shape[0] // 2), interpolation=cv2.INTER_AREA

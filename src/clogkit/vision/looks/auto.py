@@ -25,7 +25,7 @@ import pandas as pd
 
 from clogkit.vision.detect import N_RAYS
 from clogkit.vision.evidence import Pyramid, refine_at_scale, region_contrast
-from clogkit.vision.scale_space import noise_level, scale_space_candidates
+from clogkit.vision.scale_space import scale_space_candidates
 
 #: Rim significance (:func:`rim_significant`): the rays seen on a circle must be less
 #: probable than 10^-3 if each ray's edge fell anywhere in its search span.
@@ -69,8 +69,6 @@ def circles(
     ``pyramids``: a dict that receives the :class:`Pyramid` of each sign (for
     :func:`polish`). ``cands``: the scale-space candidates of both polarities
     (:func:`scale_space_candidates` with ``polarity="both"``), if already computed."""
-    if noise is None:
-        noise = noise_level(channel)
     h, w = channel.shape
     if cands is None:
         pol = "both" if len(signs) > 1 else ("bright" if signs[0] > 0 else "dark")
@@ -125,12 +123,15 @@ def rim_significant(ev, n_rays: int = N_RAYS) -> np.ndarray:
     -------
     ndarray of bool
     """
-    from scipy.stats import binom
+    from scipy.special import bdtrc
 
     k = np.round(np.nan_to_num(ev["seen"]) * n_rays)
     p0 = np.clip(np.nan_to_num(ev["chance"], nan=1.0), 1e-6, 1.0)
+    # P(X >= k) = P(X > k - 1) (bdtrc: the binomial survival function; 1 for k <= 0),
+    # without scipy.stats (its import costs a second on the first frame)
     with np.errstate(divide="ignore"):
-        lp = -binom.logsf(k - 1, n_rays, p0) / np.log(10.0)
+        sf = np.where(k >= 1, bdtrc(np.maximum(k - 1.0, 0.0), n_rays, p0), 1.0)
+        lp = -np.log(sf) / np.log(10.0)
     return lp >= MIN_RIM_LOG10P
 
 
@@ -367,14 +368,13 @@ def calibrate_detect(image, *, diameter=None, polarity="auto", frame=0):
         quantum=_quantum(image, gain),
     )
     channel = to_channel_from_raw(raw, base)
-    noise = noise_level(channel)
     tries = {"bright": (1.0,), "dark": (-1.0,), "auto": (1.0, -1.0)}[polarity]
     pol = "both" if len(tries) > 1 else polarity
-    cands = scale_space_candidates(channel, r_range, noise=noise, polarity=pol)
+    cands = scale_space_candidates(channel, r_range, polarity=pol)
     best = None
     pyramids = {}
     for sign in tries:
-        found = _found(channel, r_range, base.quantum, sign, noise, cands, pyramids)
+        found = _found(channel, r_range, base.quantum, sign, None, cands, pyramids)
         area = float(np.sum(found["seen"] * found["r"] ** 2)) if len(found) else 0.0
         if best is None or area > best[0]:
             best = (area, sign, found)
