@@ -10,10 +10,11 @@ only, calibrated on the first frame outside the timed loop, issue #13's video ta
 
 A second part (issue #13) times single-image detection on a synthetic (clearly labelled)
 21-megapixel photograph, 5616x3744 px, of ~300 polydisperse disks (d 150-250 px, bright on
-a darker, unevenly lit background, noise, blur): megapixels per second (one core) of
-clogkit's ``auto`` look (no hint, and with the true diameter range) and of OpenCV's
-``HoughCircles`` given the true radius range, with both accuracies from
-:func:`clogkit.artificial.score_detections`.
+a darker, unevenly lit background, noise, blur): megapixels per second (one core; after a
+first detection on a corner of the frame has loaded the libraries and compiled kernels,
+as a video's calibration frame does) of clogkit's ``auto`` look (no hint, and with the
+true diameter range) and of OpenCV's ``HoughCircles`` given the true radius range, with
+both accuracies from :func:`clogkit.artificial.score_detections`.
 
 Run: ``python benchmarks/bench_detection.py [--frames 12] [--skip-video] [--skip-large]``
 """
@@ -209,6 +210,15 @@ def run_large():
     d_lo, d_hi = 150.0, 250.0
     print(
         f"\nsynthetic photograph {img.shape[1]}x{img.shape[0]} ({mp:.1f} MP), {len(truth)} disks"
+    )
+    # a process's first detection also imports the libraries the detector uses and loads
+    # its compiled kernels (once per process, a second or two): paid here, on a 1 MP
+    # corner of the frame, so that the rows below are the per-frame cost
+    c0 = time.process_time()
+    locate(np.ascontiguousarray(img[:1024, :1024]))
+    print(
+        f"first detection in this process (1 MP corner, not timed below): CPU "
+        f"{time.process_time() - c0:.1f} s"
     )
     rows = []
     for name, kwargs in (
