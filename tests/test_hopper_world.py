@@ -347,7 +347,9 @@ def test_real_disc_video_is_tracked_and_has_no_hopper(tmp_path, capsys):
     lengths = tracks.groupby("particle").size()
     # a dense packing barely moves: particles are followed through most of the video
     assert (lengths >= 40).sum() >= 10
-    assert main(["analyze", str(video), "--out", str(tmp_path / "o")]) == 2
+    # analyze with the look that tracked them (the default picks the slower bead look
+    # for colour video; the verdict is the hopper fit's, which masks either look's finds)
+    assert main(["analyze", str(video), "--look", "disk", "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert "no hopper in view" in err and "discs.mp4" in err
     assert not (tmp_path / "o" / "trials.csv").exists()
