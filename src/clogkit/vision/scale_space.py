@@ -91,45 +91,62 @@ def local_noise(channel: np.ndarray, x, y, r) -> np.ndarray:
 
 
 class _Buffers:
-    """Reusable float32 images (the first octave's size; later octaves use their start):
-    the scale space is built layer by layer, three layers at a time, into the same memory."""
+    """Reusable float32 images (the first octave's size, padded; later octaves use their
+    start): the scale space is built layer by layer, three layers at a time, into the same
+    memory (a buffer grows if a later octave needs more)."""
 
-    def __init__(self, shape, count: int):
-        self._flat = [np.empty(shape[0] * shape[1], np.float32) for _ in range(count)]
+    def __init__(self, count: int):
+        self._flat = [np.empty(0, np.float32) for _ in range(count)]
 
     def get(self, k: int, shape) -> np.ndarray:
-        return self._flat[k][: shape[0] * shape[1]].reshape(shape)
-
-
-def _layer(img: np.ndarray, sigma: float, blurred: np.ndarray, out: np.ndarray) -> np.ndarray:
-    """``-σ² ∇² (G_σ * img)`` into ``out`` (``blurred``: scratch of the same shape)."""
-    import cv2
-
-    from clogkit.vision.kernels import scaled_laplacian
-
-    cv2.GaussianBlur(img, (0, 0), float(sigma), dst=blurred, borderType=cv2.BORDER_REPLICATE)
-    # cv2.Laplacian (ksize=1, replicated border) times -σ², in one pass
-    return scaled_laplacian(blurred, -(float(sigma) ** 2), out)
+        n = shape[0] * shape[1]
+        if self._flat[k].size < n:
+            self._flat[k] = np.empty(n, np.float32)
+        return self._flat[k][:n].reshape(shape)
 
 
 def _octave_extrema(img, local, thr, signs, buffers):
     """Local extrema of each inner layer of one octave's scale space (layers at the blurs
     ``local``, level px), above ``thr[k]`` in the orientations ``signs``.
 
-    Yields ``(k, sign, ii, jj, (prev, cur, next))`` layer by layer; only three layers are
-    held at a time. The extrema of a layer are those over its 3×3 neighbours, both
-    orientations in one pass (:func:`clogkit.vision.kernels.layer_extrema`; border
-    pixels never)."""
-    from clogkit.vision.kernels import layer_extrema
+    Each layer's blurred image is the previous one's blurred by the difference of their
+    scales (√(σ_k² - σ_(k-1)²); Gaussians compose, as in SIFT's octaves): kernels about
+    0.64 the width of a blur of the octave's image at σ_k. The blurs run on the image
+    padded by its replicated border, wide enough for the largest σ, so that each layer is
+    the blur of the replicated image a single blur gives (a blur of a blur with a
+    replicated border would replicate the first blur's edge instead). Yields ``(k, sign,
+    ii, jj, (prev, cur, next))`` layer by layer; only three layers are held at a time.
+    The extrema of a layer are those over its 3×3 neighbours, both orientations in one
+    pass (:func:`clogkit.vision.kernels.layer_extrema`; border pixels never)."""
+    import cv2
+
+    from clogkit.vision.kernels import layer_extrema, scaled_laplacian
 
     shape = img.shape
-    blurred = buffers.get(3, shape)
+    pad = int(math.ceil(4.0 * local[-1])) + 1
+    padded = (shape[0] + 2 * pad, shape[1] + 2 * pad)
+    src = cv2.copyMakeBorder(img, pad, pad, pad, pad, cv2.BORDER_REPLICATE)
+    blurred = [buffers.get(3, padded), buffers.get(4, padded)]
     ring = [buffers.get(q, shape) for q in range(3)]
-    _layer(img, local[0], blurred, ring[0])
-    _layer(img, local[1], blurred, ring[1])
+
+    def layer(q):
+        step = local[0] if q == 0 else math.sqrt(local[q] ** 2 - local[q - 1] ** 2)
+        cv2.GaussianBlur(
+            src if q == 0 else blurred[(q - 1) % 2],
+            (0, 0),
+            float(step),
+            dst=blurred[q % 2],
+            borderType=cv2.BORDER_REPLICATE,
+        )
+        inner = blurred[q % 2][pad : pad + shape[0], pad : pad + shape[1]]
+        # cv2.Laplacian (ksize=1, replicated border) times -σ², in one pass
+        scaled_laplacian(inner, -(float(local[q]) ** 2), ring[q % 3])
+
+    layer(0)
+    layer(1)
     for k in range(1, len(local) - 1):
         prev, cur, nxt = ring[(k - 1) % 3], ring[k % 3], ring[(k + 1) % 3]
-        _layer(img, local[k + 1], blurred, nxt)
+        layer(k + 1)
         imax, jmax, imin, jmin = layer_extrema(cur, float(thr[k]))
         ext = {1.0: (imax, jmax), -1.0: (imin, jmin)}
         for sg in signs:
@@ -256,7 +273,7 @@ def scale_space_candidates(
             / (local * math.sqrt(2.0 * math.pi))
         )
         if buffers is None:
-            buffers = _Buffers(img.shape, 4)
+            buffers = _Buffers(5)
         # one table per orientation and octave, its rows by layer, then row-major
         cols = {sg: [] for sg in signs}
         found = dict.fromkeys(signs, 0)
