@@ -999,29 +999,32 @@ def order_statistics(values, ks):
 
 
 @numba.njit(cache=True)
-def scaled_laplacian(img, scale, out):
+def scaled_laplacian(img, scale, out, pad=0):
     """``out = scale * ∇²img``: the 5-point Laplacian (``cv2.Laplacian`` with ``ksize=1``,
     replicated border) times ``scale``, in one pass instead of a filter and a product.
 
     float32 throughout, the sum taken in ``cv2.filter2D``'s order of the kernel's nonzero
     taps (up + left - 4 centre + right + down), then multiplied by ``scale``: the values
     of ``cv2.Laplacian(img, cv2.CV_32F, ksize=1, borderType=cv2.BORDER_REPLICATE) *
-    np.float32(scale)``."""
-    h, w = img.shape
+    np.float32(scale)``. With ``pad`` > 0 the image is ``img[pad:pad + H, pad:pad + W]``
+    (``H, W = out.shape``), its own border replicated, read in place."""
+    h, w = out.shape
     k = np.float32(scale)
     m4 = np.float32(-4.0)
     for i in range(h):
         iu = i - 1 if i > 0 else 0
         idn = i + 1 if i < h - 1 else h - 1
+        up = img[pad + iu, pad : pad + w]
+        row = img[pad + i, pad : pad + w]
+        dn = img[pad + idn, pad : pad + w]
+        o = out[i]
         # border columns with the replicated neighbour, the inner ones without tests
         for j in (0, w - 1):
             jl = j - 1 if j > 0 else 0
             jr = j + 1 if j < w - 1 else w - 1
-            out[i, j] = (img[iu, j] + img[i, jl] + m4 * img[i, j] + img[i, jr] + img[idn, j]) * k
+            o[j] = (up[j] + row[jl] + m4 * row[j] + row[jr] + dn[j]) * k
         for j in range(1, w - 1):
-            out[i, j] = (
-                img[iu, j] + img[i, j - 1] + m4 * img[i, j] + img[i, j + 1] + img[idn, j]
-            ) * k
+            o[j] = (up[j] + row[j - 1] + m4 * row[j] + row[j + 1] + dn[j]) * k
     return out
 
 

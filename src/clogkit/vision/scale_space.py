@@ -138,9 +138,8 @@ def _octave_extrema(img, local, thr, signs, buffers):
             dst=blurred[q % 2],
             borderType=cv2.BORDER_REPLICATE,
         )
-        inner = blurred[q % 2][pad : pad + shape[0], pad : pad + shape[1]]
-        # cv2.Laplacian (ksize=1, replicated border) times -σ², in one pass
-        scaled_laplacian(inner, -(float(local[q]) ** 2), ring[q % 3])
+        # cv2.Laplacian (ksize=1, replicated border) of the unpadded part times -σ²
+        scaled_laplacian(blurred[q % 2], -(float(local[q]) ** 2), ring[q % 3], pad)
 
     layer(0)
     layer(1)
