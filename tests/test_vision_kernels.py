@@ -413,3 +413,17 @@ def test_footprint_peaks_are_the_dilate_peaks(seed, dtype):
                 # the same pixels (the sub-pixel offsets are within half a pixel)
                 assert np.all(np.abs(ys - ii) <= 0.5) and np.all(np.abs(xs - jj) <= 0.5)
                 assert np.array_equal(vals, resp[ii, jj])
+
+
+def test_layer_neighbours_are_the_fancy_indexed_values():
+    """layer_neighbours' rows are the values fancy indexing reads at each offset."""
+    from clogkit.vision.kernels import NEIGHBOUR_OFFSETS, layer_neighbours
+
+    rng = np.random.default_rng(3)
+    layers = [rng.normal(size=(40, 57)).astype(np.float32) for _ in range(3)]
+    ii = rng.integers(1, 39, 200)
+    jj = rng.integers(1, 56, 200)
+    got = layer_neighbours(*layers, ii, jj)
+    assert got.dtype == np.float32
+    for q, (dk, di, dj) in enumerate(NEIGHBOUR_OFFSETS):
+        np.testing.assert_array_equal(got[q], layers[dk + 1][ii + di, jj + dj])

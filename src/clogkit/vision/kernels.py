@@ -673,6 +673,52 @@ def layer_extrema(layer, threshold):
     return ii[mx].copy(), jj[mx].copy(), ii[~mx].copy(), -jj[~mx]
 
 
+#: The (layer, row, column) offsets :func:`layer_neighbours` reads, in its rows' order.
+NEIGHBOUR_OFFSETS = (
+    (0, 0, 0),
+    (-1, 0, 0),
+    (1, 0, 0),
+    (0, 0, 1),
+    (0, 0, -1),
+    (0, 1, 0),
+    (0, -1, 0),
+    (0, 1, 1),
+    (0, 1, -1),
+    (0, -1, 1),
+    (0, -1, -1),
+)
+
+
+@numba.njit(cache=True)
+def layer_neighbours(prev, cur, nxt, ii, jj):
+    """The values at the pixels ``(ii, jj)`` (not on the border) and at their offsets
+    :data:`NEIGHBOUR_OFFSETS` in three adjacent scale-space layers, one row per offset:
+    ``out[q] = layer[ii + di, jj + dj]`` for offset ``q = (dk, di, dj)`` (``dk`` -1:
+    ``prev``, 0: ``cur``, 1: ``nxt``), in one pass instead of one fancy index each.
+
+    Returns
+    -------
+    float32 (11, K)
+    """
+    n = ii.shape[0]
+    out = np.empty((11, n), np.float32)
+    for p in range(n):
+        i = ii[p]
+        j = jj[p]
+        out[0, p] = cur[i, j]
+        out[1, p] = prev[i, j]
+        out[2, p] = nxt[i, j]
+        out[3, p] = cur[i, j + 1]
+        out[4, p] = cur[i, j - 1]
+        out[5, p] = cur[i + 1, j]
+        out[6, p] = cur[i - 1, j]
+        out[7, p] = cur[i + 1, j + 1]
+        out[8, p] = cur[i + 1, j - 1]
+        out[9, p] = cur[i - 1, j + 1]
+        out[10, p] = cur[i - 1, j - 1]
+    return out
+
+
 @numba.njit(cache=True)
 def row_nanmedian(a):
     """Median of the non-nan values of each row of ``a`` (nan for an all-nan row).

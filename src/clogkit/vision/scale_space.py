@@ -157,10 +157,13 @@ def _peaks(layers, sign, thr_k, ii, jj, full_k, ratio, s_lo, s_hi, factor, n_sig
     """Candidates (dict of columns) at the extrema (i, j) of ``sign * cur`` in the layers
     ``(prev, cur, next)`` of blur ``full_k`` (full-res px) and threshold ``thr_k``, refined
     in scale and position, Lowe's edge test applied."""
-    lay = {-1: layers[0], 0: layers[1], 1: layers[2]}
+    from clogkit.vision.kernels import NEIGHBOUR_OFFSETS, layer_neighbours
+
+    got = layer_neighbours(*layers, ii, jj)
+    row = {o: q for q, o in enumerate(NEIGHBOUR_OFFSETS)}
 
     def at(dk, di, dj):
-        return sign * lay[dk][ii + di, jj + dj]
+        return sign * got[row[(dk, di, dj)]]
 
     val = at(0, 0, 0)
     a, c = at(-1, 0, 0), at(1, 0, 0)
