@@ -1075,6 +1075,44 @@ def scaled_laplacian(img, scale, out, pad=0):
 
 
 @numba.njit(cache=True)
+def blurred_laplacian_at(src, g, pad, scale, ii, jj):
+    """``scale`` × the 5-point Laplacian of ``src`` blurred by the separable kernel ``g``,
+    at the pixels ``(ii, jj)`` of the image ``src[pad:-pad, pad:-pad]``, not on its border.
+
+    The blur at each of the five taps is summed in float64 (``g`` (2R+1,) float64, ``pad``
+    > R) and rounded to float32, the Laplacian taken in float32 as
+    :func:`scaled_laplacian` takes it: a layer's values where only a few are needed
+    (the scale space's last layer of an octave, read only at the extrema of the one
+    below it), without blurring the whole image.
+
+    Returns
+    -------
+    float32 (K,)
+    """
+    n = ii.shape[0]
+    rad = g.shape[0] // 2
+    k = np.float32(scale)
+    m4 = np.float32(-4.0)
+    out = np.empty(n, np.float32)
+    taps = np.empty(5, np.float32)
+    di = (0, -1, 0, 0, 1)
+    dj = (0, 0, -1, 1, 0)
+    for p in range(n):
+        for t in range(5):
+            i0 = ii[p] + pad + di[t] - rad
+            j0 = jj[p] + pad + dj[t] - rad
+            acc = 0.0
+            for a in range(2 * rad + 1):
+                row = 0.0
+                for b in range(2 * rad + 1):
+                    row += g[b] * src[i0 + a, j0 + b]
+                acc += g[a] * row
+            taps[t] = np.float32(acc)
+        out[p] = (taps[1] + taps[2] + m4 * taps[0] + taps[3] + taps[4]) * k
+    return out
+
+
+@numba.njit(cache=True)
 def footprint_maxima(response, threshold, dy, dx):
     """Pixels above ``threshold`` that no pixel of their footprint exceeds.
 

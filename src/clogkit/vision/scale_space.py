@@ -114,13 +114,21 @@ def _octave_extrema(img, local, thr, signs, buffers):
     0.64 the width of a blur of the octave's image at σ_k. The blurs run on the image
     padded by its replicated border, wide enough for the largest σ, so that each layer is
     the blur of the replicated image a single blur gives (a blur of a blur with a
-    replicated border would replicate the first blur's edge instead). Yields ``(k, sign,
-    ii, jj, (prev, cur, next))`` layer by layer; only three layers are held at a time.
-    The extrema of a layer are those over its 3×3 neighbours, both orientations in one
-    pass (:func:`clogkit.vision.kernels.layer_extrema`; border pixels never)."""
+    replicated border would replicate the first blur's edge instead). The last layer is
+    read only at the extrema of the one below it, and is computed only there
+    (:func:`clogkit.vision.kernels.blurred_laplacian_at`). Yields ``(k, sign, ii, jj,
+    values)`` layer by layer, ``values`` the layers' values at and around the extrema
+    (:func:`clogkit.vision.kernels.layer_neighbours`); only three layers are held at a
+    time. The extrema of a layer are those over its 3×3 neighbours, both orientations in
+    one pass (:func:`clogkit.vision.kernels.layer_extrema`; border pixels never)."""
     import cv2
 
-    from clogkit.vision.kernels import layer_extrema, scaled_laplacian
+    from clogkit.vision.kernels import (
+        blurred_laplacian_at,
+        layer_extrema,
+        layer_neighbours,
+        scaled_laplacian,
+    )
 
     shape = img.shape
     pad = int(math.ceil(4.0 * local[-1])) + 1
@@ -129,37 +137,53 @@ def _octave_extrema(img, local, thr, signs, buffers):
     blurred = [buffers.get(3, padded), buffers.get(4, padded)]
     ring = [buffers.get(q, shape) for q in range(3)]
 
+    def step(q):
+        return local[0] if q == 0 else math.sqrt(local[q] ** 2 - local[q - 1] ** 2)
+
     def layer(q):
-        step = local[0] if q == 0 else math.sqrt(local[q] ** 2 - local[q - 1] ** 2)
         cv2.GaussianBlur(
             src if q == 0 else blurred[(q - 1) % 2],
             (0, 0),
-            float(step),
+            float(step(q)),
             dst=blurred[q % 2],
             borderType=cv2.BORDER_REPLICATE,
         )
         # cv2.Laplacian (ksize=1, replicated border) of the unpadded part times -σ²
         scaled_laplacian(blurred[q % 2], -(float(local[q]) ** 2), ring[q % 3], pad)
 
+    top = len(local) - 1
+    # OpenCV's kernel size for a float image (4 σ either side), in float64
+    s_top = float(step(top))
+    g_top = cv2.getGaussianKernel(int(round(s_top * 8.0 + 1.0)) | 1, s_top, cv2.CV_64F)
+    g_top = np.ascontiguousarray(g_top[:, 0])
     layer(0)
     layer(1)
-    for k in range(1, len(local) - 1):
+    for k in range(1, top):
         prev, cur, nxt = ring[(k - 1) % 3], ring[k % 3], ring[(k + 1) % 3]
-        layer(k + 1)
+        if k + 1 < top:
+            layer(k + 1)
         imax, jmax, imin, jmin = layer_extrema(cur, float(thr[k]))
         ext = {1.0: (imax, jmax), -1.0: (imin, jmin)}
         for sg in signs:
             ii, jj = ext[float(sg)]
-            yield k, sg, ii, jj, (prev, cur, nxt)
+            if k + 1 < top:
+                values = layer_neighbours(prev, cur, nxt, ii, jj)
+            else:
+                values = layer_neighbours(prev, cur, cur, ii, jj)
+                values[2] = blurred_laplacian_at(
+                    blurred[k % 2], g_top, pad, -(float(local[top]) ** 2), ii, jj
+                )
+            yield k, sg, ii, jj, values
 
 
-def _peaks(layers, sign, thr_k, ii, jj, full_k, ratio, s_lo, s_hi, factor, n_sigmas):
-    """Candidates (dict of columns) at the extrema (i, j) of ``sign * cur`` in the layers
-    ``(prev, cur, next)`` of blur ``full_k`` (full-res px) and threshold ``thr_k``, refined
-    in scale and position, Lowe's edge test applied."""
-    from clogkit.vision.kernels import NEIGHBOUR_OFFSETS, layer_neighbours
+def _peaks(values, sign, thr_k, ii, jj, full_k, ratio, s_lo, s_hi, factor, n_sigmas):
+    """Candidates (dict of columns) at the extrema (i, j) of ``sign * cur`` of blur
+    ``full_k`` (full-res px) and threshold ``thr_k``, from the layers' ``values`` there
+    (rows: :data:`clogkit.vision.kernels.NEIGHBOUR_OFFSETS`), refined in scale and
+    position, Lowe's edge test applied."""
+    from clogkit.vision.kernels import NEIGHBOUR_OFFSETS
 
-    got = layer_neighbours(*layers, ii, jj)
+    got = values
     row = {o: q for q, o in enumerate(NEIGHBOUR_OFFSETS)}
 
     def at(dk, di, dj):
