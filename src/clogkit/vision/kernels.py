@@ -1075,40 +1075,31 @@ def scaled_laplacian(img, scale, out, pad=0):
 
 
 @numba.njit(cache=True)
-def blurred_laplacian_at(src, g, pad, scale, ii, jj):
-    """``scale`` × the 5-point Laplacian of ``src`` blurred by the separable kernel ``g``,
-    at the pixels ``(ii, jj)`` of the image ``src[pad:-pad, pad:-pad]``, not on its border.
-
-    The blur at each of the five taps is summed in float64 (``g`` (2R+1,) float64, ``pad``
-    > R) and rounded to float32, the Laplacian taken in float32 as
-    :func:`scaled_laplacian` takes it: a layer's values where only a few are needed
-    (the scale space's last layer of an octave, read only at the extrema of the one
-    below it), without blurring the whole image.
+def window_sums_at(src, mask, ii, jj):
+    """``Σ mask ⊙ src[i - h : i + h + 1, j - h : j + h + 1]`` at each pixel ``(ii, jj)`` of
+    ``src`` (``mask`` (2h+1, 2h+1) float64, the windows inside ``src``), summed in float64
+    and rounded to float32: a filter's response where only a few of its values are
+    needed (the scale space's last layer of an octave, read only at the extrema of the
+    layer below it), without filtering the whole image.
 
     Returns
     -------
     float32 (K,)
     """
-    n = ii.shape[0]
-    rad = g.shape[0] // 2
-    k = np.float32(scale)
-    m4 = np.float32(-4.0)
-    out = np.empty(n, np.float32)
-    taps = np.empty(5, np.float32)
-    di = (0, -1, 0, 0, 1)
-    dj = (0, 0, -1, 1, 0)
-    for p in range(n):
-        for t in range(5):
-            i0 = ii[p] + pad + di[t] - rad
-            j0 = jj[p] + pad + dj[t] - rad
-            acc = 0.0
-            for a in range(2 * rad + 1):
-                row = 0.0
-                for b in range(2 * rad + 1):
-                    row += g[b] * src[i0 + a, j0 + b]
-                acc += g[a] * row
-            taps[t] = np.float32(acc)
-        out[p] = (taps[1] + taps[2] + m4 * taps[0] + taps[3] + taps[4]) * k
+    m = mask.shape[0]
+    h = m // 2
+    out = np.empty(ii.shape[0], np.float32)
+    for p in range(ii.shape[0]):
+        i0 = ii[p] - h
+        j0 = jj[p] - h
+        acc = 0.0
+        for u in range(m):
+            row = src[i0 + u]
+            r = 0.0
+            for v in range(m):
+                r += mask[u, v] * row[j0 + v]
+            acc += r
+        out[p] = acc
     return out
 
 

@@ -105,6 +105,26 @@ class _Buffers:
         return self._flat[k][:n].reshape(shape)
 
 
+def _log_mask(sigma_step: float, sigma: float) -> np.ndarray:
+    """The 2-D mask whose sum over a window of an image blurred to ``σ_prev`` is the next
+    layer, ``-σ² ∇² (G_step * blurred)``, at the window's centre: OpenCV's Gaussian kernel
+    for a float image (4 ``sigma_step`` either side), outer product, under the 5-point
+    Laplacian (up + left - 4 centre + right + down) times -σ², in float64."""
+    import cv2
+
+    ksize = int(round(sigma_step * 8.0 + 1.0)) | 1
+    g = cv2.getGaussianKernel(ksize, sigma_step, cv2.CV_64F)[:, 0]
+    gg = np.outer(g, g)
+    n = ksize
+    mask = np.zeros((n + 2, n + 2))
+    mask[0:n, 1 : n + 1] += gg  # the tap above
+    mask[1 : n + 1, 0:n] += gg  # left
+    mask[1 : n + 1, 1 : n + 1] -= 4.0 * gg
+    mask[1 : n + 1, 2 : n + 2] += gg  # right
+    mask[2 : n + 2, 1 : n + 1] += gg  # below
+    return np.ascontiguousarray(mask * -(sigma**2))
+
+
 def _octave_extrema(img, local, thr, signs, buffers):
     """Local extrema of each inner layer of one octave's scale space (layers at the blurs
     ``local``, level px), above ``thr[k]`` in the orientations ``signs``.
@@ -116,7 +136,7 @@ def _octave_extrema(img, local, thr, signs, buffers):
     the blur of the replicated image a single blur gives (a blur of a blur with a
     replicated border would replicate the first blur's edge instead). The last layer is
     read only at the extrema of the one below it, and is computed only there
-    (:func:`clogkit.vision.kernels.blurred_laplacian_at`). Yields ``(k, sign, ii, jj,
+    (:func:`_log_mask`, :func:`clogkit.vision.kernels.window_sums_at`). Yields ``(k, sign, ii, jj,
     values)`` layer by layer, ``values`` the layers' values at and around the extrema
     (:func:`clogkit.vision.kernels.layer_neighbours`); only three layers are held at a
     time. The extrema of a layer are those over its 3×3 neighbours, both orientations in
@@ -124,10 +144,10 @@ def _octave_extrema(img, local, thr, signs, buffers):
     import cv2
 
     from clogkit.vision.kernels import (
-        blurred_laplacian_at,
         layer_extrema,
         layer_neighbours,
         scaled_laplacian,
+        window_sums_at,
     )
 
     shape = img.shape
@@ -152,10 +172,7 @@ def _octave_extrema(img, local, thr, signs, buffers):
         scaled_laplacian(blurred[q % 2], -(float(local[q]) ** 2), ring[q % 3], pad)
 
     top = len(local) - 1
-    # OpenCV's kernel size for a float image (4 σ either side), in float64
-    s_top = float(step(top))
-    g_top = cv2.getGaussianKernel(int(round(s_top * 8.0 + 1.0)) | 1, s_top, cv2.CV_64F)
-    g_top = np.ascontiguousarray(g_top[:, 0])
+    mask_top = _log_mask(float(step(top)), float(local[top]))
     layer(0)
     layer(1)
     for k in range(1, top):
@@ -170,9 +187,7 @@ def _octave_extrema(img, local, thr, signs, buffers):
                 values = layer_neighbours(prev, cur, nxt, ii, jj)
             else:
                 values = layer_neighbours(prev, cur, cur, ii, jj)
-                values[2] = blurred_laplacian_at(
-                    blurred[k % 2], g_top, pad, -(float(local[top]) ** 2), ii, jj
-                )
+                values[2] = window_sums_at(blurred[k % 2], mask_top, ii + pad, jj + pad)
             yield k, sg, ii, jj, values
 
 
