@@ -473,17 +473,29 @@ def _advance(state, params, hopper, *, gravity, remove, n_steps, still_speed, st
     return code, steps, log[:n_logged], max_speed
 
 
+_TRAJECTORY_COLUMNS = ("t", "particle", "x", "y", "vx", "vy", "r")
+
+
 def _snapshot(state, t):
+    """The droplets still present at time ``t``: one array per trajectory column."""
     idx = np.flatnonzero(state.alive)
+    return (
+        np.full(len(idx), t),
+        idx.astype(np.int64),
+        state.x[idx],
+        state.y[idx],
+        state.vx[idx],
+        state.vy[idx],
+        state.r[idx],
+    )
+
+
+def _trajectory_table(frames) -> pd.DataFrame:
+    """The snapshots as one table (built once: a table per snapshot cost more than the run)."""
     return pd.DataFrame(
         {
-            "t": np.full(len(idx), t),
-            "particle": idx.astype(np.int64),
-            "x": state.x[idx],
-            "y": state.y[idx],
-            "vx": state.vx[idx],
-            "vy": state.vy[idx],
-            "r": state.r[idx],
+            name: np.concatenate([f[i] for f in frames])
+            for i, name in enumerate(_TRAJECTORY_COLUMNS)
         }
     )
 
@@ -754,7 +766,7 @@ def _assemble(
     )
     speeds = pd.DataFrame(drained.speed_rows, columns=["t", "max_speed", "mean_speed", "n_left"])
     speeds["n_left"] = speeds["n_left"].astype(np.int64)
-    trajectory = pd.concat(drained.frames, ignore_index=True) if params.trajectory_every else None
+    trajectory = _trajectory_table(drained.frames) if params.trajectory_every else None
     info = {
         "relax_steps": int(relax_steps),
         "relax_time": float(relax_steps * dt),
