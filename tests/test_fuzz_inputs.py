@@ -151,6 +151,7 @@ def assert_no_partials(folder):
     ext=st.sampled_from(FRAME_EXTS),
     damage=st.one_of(DAMAGE, st.tuples(st.just("other-format"), st.sampled_from(FRAME_EXTS))),
 )
+@pytest.mark.xdist_group("fuzz_inputs_originals")
 def test_detect_on_damaged_videos_images_and_tiffs(originals, capfd, ext, damage):
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -177,6 +178,7 @@ def test_detect_on_damaged_videos_images_and_tiffs(originals, capfd, ext, damage
     bad_index=st.integers(0, 2),
     damage=DAMAGE.filter(lambda d: d[0] != "overwritten"),
 )
+@pytest.mark.xdist_group("fuzz_inputs_originals")
 def test_detect_on_an_image_folder_with_a_damaged_frame(originals, capfd, ext, bad_index, damage):
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -304,6 +306,7 @@ def test_plot_pclog_on_damaged_pclog_tables(capfd, ext, damage):
         DAMAGE, st.tuples(st.just("encoding"), st.sampled_from(["utf-16", "utf-32"]))
     ),
 )
+@pytest.mark.xdist_group("fuzz_inputs_originals")
 def test_analyze_with_a_damaged_metadata_file(originals, capfd, ext, damage):
     source = METADATA.read_bytes()
     if ext == ".toml":
@@ -382,6 +385,7 @@ def sweep_folder(tmp_path_factory):
     target=st.sampled_from(["sweep.json", "trials.log.jsonl"]),
     damage=DAMAGE.filter(lambda d: d[0] != "truncated"),
 )
+@pytest.mark.xdist_group("fuzz_inputs_sweep_folder")
 def test_sweep_resumed_on_a_damaged_sweep_json_or_results_log(sweep_folder, capfd, target, damage):
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp) / "s"
@@ -407,6 +411,7 @@ def test_sweep_resumed_on_a_damaged_sweep_json_or_results_log(sweep_folder, capf
     ext=st.sampled_from((".png", ".jpg", ".bmp")),
     damage=st.one_of(DAMAGE, st.tuples(st.just("other-format"), st.sampled_from(FRAME_EXTS))),
 )
+@pytest.mark.xdist_group("fuzz_inputs_originals")
 def test_detect_with_a_damaged_mask_image(originals, capfd, ext, damage):
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -441,8 +446,3 @@ def test_plot_speeds_with_a_damaged_speeds_table(capfd, damage):
             assert figure.stat().st_size > 0
         else:
             assert_refused(status, err, [run / "speeds.csv"], tmp / "out")
-
-
-# pytest-xdist (--dist loadgroup): the tests of this file run on one worker, so its
-# module-scoped fixtures are built once
-pytestmark = pytest.mark.xdist_group("test_fuzz_inputs")

@@ -192,6 +192,7 @@ def _analyse(path):
     return result, max(rows, key=lambda r: r["n_initial"])
 
 
+@pytest.mark.xdist_group("hopper_world_square_run")
 def test_ffv1_and_h264_copies_agree(square_run, tmp_path):
     """The same trial as FFV1 and as H.264: w/d within 0.01, angles within 0.2 deg."""
     rows = {}
@@ -215,6 +216,7 @@ def test_ffv1_and_h264_copies_agree(square_run, tmp_path):
     assert a["geometry"] == "auto" and np.isfinite(a["w_err"])
 
 
+@pytest.mark.xdist_group("hopper_world_square_run")
 def test_hopper_file_round_trip(square_run, tmp_path, capsys):
     """clogkit hopper on the empty view -> hopper.toml -> clogkit analyze --hopper."""
     from clogkit.io.video import write_image
@@ -264,6 +266,7 @@ def test_hopper_file_round_trip(square_run, tmp_path, capsys):
     assert '"mask": "hopper chamber"' in chamber and '"detection_passes": 1' in chamber
 
 
+@pytest.mark.xdist_group("hopper_world_square_run")
 def test_folder_config_sets_hopper_frames_and_columns(square_run, tmp_path, capsys):
     from clogkit.io.video import write_image
 
@@ -374,6 +377,7 @@ def bead_plate_video(tmp_path_factory):
     return render_trial(run, spec, tmp_path_factory.mktemp("beads") / "beads.avi")
 
 
+@pytest.mark.xdist_group("hopper_world_bead_plate_video")
 def test_chamber_mask_keeps_every_particle_and_no_plate(bead_plate_video):
     from clogkit.vision.hopper_fit import chamber_mask, fit_box_walls, static_image
 
@@ -395,6 +399,7 @@ def test_chamber_mask_keeps_every_particle_and_no_plate(bead_plate_video):
     assert (chamber_mask(static.shape, fit) & plate).sum() > 0.5 * plate.sum()
 
 
+@pytest.mark.xdist_group("hopper_world_bead_plate_video")
 def test_bead_look_on_textured_plates_needs_the_chamber_mask(bead_plate_video):
     """Calibrated and run in the chamber region, the bead look sizes the first frame's
     beads (d within 5 %: -4 % on this one frame of an overlapping pile, the look's own
@@ -489,8 +494,3 @@ def test_tip_takes_the_simplest_end_model_the_pixels_support(
         (fit.right_corner, truth["exit_right_px"]),
     ):
         assert math.dist(got, want) < 0.3
-
-
-# pytest-xdist (--dist loadgroup): the tests of this file run on one worker, so its
-# module-scoped fixtures are built once
-pytestmark = pytest.mark.xdist_group("test_hopper_world")

@@ -90,6 +90,7 @@ def _rows(page: str) -> list[str]:
     return re.findall(r'<tr id="[^"]+" data-trial="([^"]+)"', body)
 
 
+@pytest.mark.xdist_group("report_analysis")
 def test_analysis_report_is_self_contained_and_applies_corrections(analysis, tmp_path, capsys):
     trials = tables.read_table(analysis / "trials.csv")
     assert list(trials["outcome"]) == ["clogged", "clogged", "drained"]
@@ -128,6 +129,7 @@ def test_sweep_report_has_a_row_per_run_and_the_fit(sweep, capsys):
     assert 'class="figure"' in page and 'class="thumb"' not in page
 
 
+@pytest.mark.xdist_group("report_analysis")
 def test_browser_shows_every_row_and_decodes_every_thumbnail(analysis, sweep, tmp_path):
     report = write_report(analysis, tmp_path / "analysis.html")
     dom = _browse(report.path, tmp_path, "--dump-dom").stdout
@@ -235,6 +237,7 @@ def test_report_of_a_folder_without_trials_is_one_line(tmp_path, capsys):
     assert len(err.splitlines()) == 1 and "trials.csv" in err
 
 
+@pytest.mark.xdist_group("report_analysis")
 def test_clicks_sort_the_table_and_open_a_trial(analysis, tmp_path):
     """Driven through chromedriver: a header click sorts, a thumbnail opens its viewer."""
     webdriver = pytest.importorskip("selenium.webdriver", reason="selenium is not installed")
@@ -315,8 +318,3 @@ def test_w_err_is_in_px_whatever_the_length_unit(tmp_path):
     # σ(w/d) = 1.25 × 0.4 / 20 = 0.025 either way: half of SIGMA_WD_REF
     assert doubt["sigma_w_over_d"].tolist() == pytest.approx([0.025, 0.025])
     assert doubt["doubt_w_err"].tolist() == pytest.approx([0.5, 0.5])
-
-
-# pytest-xdist (--dist loadgroup): the tests of this file run on one worker, so its
-# module-scoped fixtures are built once
-pytestmark = pytest.mark.xdist_group("test_report")

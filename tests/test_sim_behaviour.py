@@ -24,6 +24,7 @@ def drained_run():
     return run_simulation(SimParams(g=0.1, w_over_d=4.0, n=100, seed=0, trajectory_every=200))
 
 
+@pytest.mark.xdist_group("sim_behaviour_runs")
 def test_small_exit_clogs_behind_a_one_droplet_arch(clogged_run):
     row = clogged_run.trial_row
     assert row["outcome"] == "clogged" and row["clogged"] is True
@@ -41,6 +42,7 @@ def test_small_exit_clogs_behind_a_one_droplet_arch(clogged_run):
     assert set(walls["wall"]) == {"left_wall", "right_wall"}
 
 
+@pytest.mark.xdist_group("sim_behaviour_runs")
 def test_wide_exit_drains(drained_run):
     row = drained_run.trial_row
     assert row["outcome"] == "drained" and row["clogged"] is False
@@ -52,6 +54,7 @@ def test_wide_exit_drains(drained_run):
     assert np.all(np.diff(drained_run.speeds["t"].to_numpy()) > 0)
 
 
+@pytest.mark.xdist_group("sim_behaviour_runs")
 def test_trial_row_meets_the_trials_contract(clogged_run, drained_run):
     for run in (clogged_run, drained_run):
         row = run.trial_row
@@ -87,6 +90,7 @@ def test_max_time_gives_an_unfinished_run():
     tables.validate(pd.DataFrame([row]), "trials")
 
 
+@pytest.mark.xdist_group("sim_behaviour_runs")
 def test_trajectory_is_sampled_every_k_steps_with_droplets_still_present(drained_run):
     traj = drained_run.trajectory
     tables.validate(traj, "trajectory")
@@ -101,6 +105,7 @@ def test_trajectory_is_sampled_every_k_steps_with_droplets_still_present(drained
     assert np.all(counts.to_numpy() == np.round(last_seen.to_numpy() / (200 * dt)) + 1)
 
 
+@pytest.mark.xdist_group("sim_behaviour_runs")
 def test_contacts_table_forces_follow_the_force_laws(clogged_run):
     contacts = clogged_run.contacts
     final = clogged_run.final.set_index("particle")
@@ -117,6 +122,7 @@ def test_contacts_table_forces_follow_the_force_laws(clogged_run):
     assert np.all(walls["j"] == -1)
 
 
+@pytest.mark.xdist_group("sim_behaviour_runs")
 def test_write_and_load_run_round_trip(tmp_path, drained_run):
     out = drained_run.write(tmp_path / "run")
     names = {p.name for p in out.iterdir()}
@@ -313,8 +319,3 @@ def test_default_time_step_follows_the_paper_within_the_stability_bound():
     low = SimParams(g=1e-4, w_over_d=1.0)
     assert low.time_step == low.dt_bound < 1.0
     assert SimParams(g=1e-4, w_over_d=1.0, dt=0.3).time_step == 0.3
-
-
-# pytest-xdist (--dist loadgroup): the tests of this file run on one worker, so its
-# module-scoped fixtures are built once
-pytestmark = pytest.mark.xdist_group("test_sim_behaviour")

@@ -184,12 +184,14 @@ def video_case_results():
     return pd.DataFrame(rows)
 
 
+@pytest.mark.xdist_group("track_trial_video_cases")
 def test_outcome_right_on_every_case(video_case_results):
     t = video_case_results
     wrong = t[(t["n_trials"] != 1) | (t["outcome"] != t["outcome_true"])]
     assert wrong.empty, wrong.to_string()
 
 
+@pytest.mark.xdist_group("track_trial_video_cases")
 def test_arch_size_exact_on_95_percent_of_clogs(video_case_results):
     t = video_case_results
     clogged = t[t["outcome_true"] == "clogged"]
@@ -197,12 +199,8 @@ def test_arch_size_exact_on_95_percent_of_clogs(video_case_results):
     assert exact >= 0.95, clogged.to_string()
 
 
+@pytest.mark.xdist_group("track_trial_video_cases")
 def test_arch_size_exact_on_the_emulsion_videos(video_case_results):
     t = video_case_results
     clogged = t[(t["outcome_true"] == "clogged") & t["case"].str.startswith("emulsion")]
     assert (clogged["arch"] == clogged["arch_true"]).all(), clogged.to_string()
-
-
-# pytest-xdist (--dist loadgroup): the tests of this file run on one worker, so its
-# module-scoped fixtures are built once
-pytestmark = pytest.mark.xdist_group("test_track_trial")
