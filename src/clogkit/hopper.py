@@ -18,6 +18,7 @@ very same code as the Python API.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import asdict, dataclass, replace
 
@@ -185,6 +186,11 @@ class Hopper:
         Order: left wall, right wall (each from its exit corner upward), then, when
         present, the left and right box walls and the lid; names in :attr:`segment_names`.
         """
+        return self._segments.copy()
+
+    @functools.cached_property
+    def _segments(self) -> np.ndarray:
+        # computed once per hopper (a run checks its invariants against them per chunk)
         (xl, y0), (xr, _) = self.exit_corners
         top = y0 + self.funnel_height
         xl_top = xl - self._run(self.left_angle_deg)
@@ -210,6 +216,10 @@ class Hopper:
     @property
     def inward_normals(self) -> np.ndarray:
         """Unit normals of :attr:`segments` pointing into the chamber, ``(M, 2)``."""
+        return self._inward_normals.copy()
+
+    @functools.cached_property
+    def _inward_normals(self) -> np.ndarray:
         segs = self.segments
         direction = segs[:, 2:] - segs[:, :2]
         direction /= np.linalg.norm(direction, axis=1)[:, None]
