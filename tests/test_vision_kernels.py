@@ -427,25 +427,3 @@ def test_layer_neighbours_are_the_fancy_indexed_values():
     assert got.dtype == np.float32
     for q, (dk, di, dj) in enumerate(NEIGHBOUR_OFFSETS):
         np.testing.assert_array_equal(got[q], layers[dk + 1][ii + di, jj + dj])
-
-
-@pytest.mark.parametrize("sigma", [1.2, 3.06])
-def test_window_sums_at_give_the_next_layer_there(sigma):
-    """window_sums_at with the scale space's mask = the Laplacian (times -σ_layer²) of
-    OpenCV's blur of the padded image, at the pixels asked, to float32 rounding."""
-    from clogkit.vision.kernels import scaled_laplacian, window_sums_at
-    from clogkit.vision.scale_space import _log_mask
-
-    rng = np.random.default_rng(5)
-    img = cv2.GaussianBlur(rng.random((70, 90)).astype(np.float32) * 100, (0, 0), 1.0)
-    s_layer = 1.3 * sigma
-    pad = (int(round(sigma * 8.0 + 1.0)) | 1) // 2 + 2
-    src = cv2.copyMakeBorder(img, pad, pad, pad, pad, cv2.BORDER_REPLICATE)
-    full = cv2.GaussianBlur(src, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
-    ref = scaled_laplacian(full, -(s_layer**2), np.empty_like(img), pad)
-    ii = rng.integers(1, 69, 300)
-    jj = rng.integers(1, 89, 300)
-    got = window_sums_at(src, _log_mask(sigma, s_layer), ii + pad, jj + pad)
-    assert got.dtype == np.float32
-    # float32 rounding of OpenCV's blurred values, times σ² and the Laplacian's taps
-    np.testing.assert_allclose(got, ref[ii, jj], rtol=0, atol=5e-5 * np.abs(ref).max())

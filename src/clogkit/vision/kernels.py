@@ -1045,61 +1045,29 @@ def order_statistics(values, ks):
 
 
 @numba.njit(cache=True)
-def scaled_laplacian(img, scale, out, pad=0):
+def scaled_laplacian(img, scale, out):
     """``out = scale * ∇²img``: the 5-point Laplacian (``cv2.Laplacian`` with ``ksize=1``,
     replicated border) times ``scale``, in one pass instead of a filter and a product.
 
     float32 throughout, the sum taken in ``cv2.filter2D``'s order of the kernel's nonzero
     taps (up + left - 4 centre + right + down), then multiplied by ``scale``: the values
     of ``cv2.Laplacian(img, cv2.CV_32F, ksize=1, borderType=cv2.BORDER_REPLICATE) *
-    np.float32(scale)``. With ``pad`` > 0 the image is ``img[pad:pad + H, pad:pad + W]``
-    (``H, W = out.shape``), its own border replicated, read in place."""
-    h, w = out.shape
+    np.float32(scale)``."""
+    h, w = img.shape
     k = np.float32(scale)
     m4 = np.float32(-4.0)
     for i in range(h):
         iu = i - 1 if i > 0 else 0
         idn = i + 1 if i < h - 1 else h - 1
-        up = img[pad + iu, pad : pad + w]
-        row = img[pad + i, pad : pad + w]
-        dn = img[pad + idn, pad : pad + w]
-        o = out[i]
         # border columns with the replicated neighbour, the inner ones without tests
         for j in (0, w - 1):
             jl = j - 1 if j > 0 else 0
             jr = j + 1 if j < w - 1 else w - 1
-            o[j] = (up[j] + row[jl] + m4 * row[j] + row[jr] + dn[j]) * k
+            out[i, j] = (img[iu, j] + img[i, jl] + m4 * img[i, j] + img[i, jr] + img[idn, j]) * k
         for j in range(1, w - 1):
-            o[j] = (up[j] + row[j - 1] + m4 * row[j] + row[j + 1] + dn[j]) * k
-    return out
-
-
-@numba.njit(cache=True)
-def window_sums_at(src, mask, ii, jj):
-    """``Σ mask ⊙ src[i - h : i + h + 1, j - h : j + h + 1]`` at each pixel ``(ii, jj)`` of
-    ``src`` (``mask`` (2h+1, 2h+1) float64, the windows inside ``src``), summed in float64
-    and rounded to float32: a filter's response where only a few of its values are
-    needed (the scale space's last layer of an octave, read only at the extrema of the
-    layer below it), without filtering the whole image.
-
-    Returns
-    -------
-    float32 (K,)
-    """
-    m = mask.shape[0]
-    h = m // 2
-    out = np.empty(ii.shape[0], np.float32)
-    for p in range(ii.shape[0]):
-        i0 = ii[p] - h
-        j0 = jj[p] - h
-        acc = 0.0
-        for u in range(m):
-            row = src[i0 + u]
-            r = 0.0
-            for v in range(m):
-                r += mask[u, v] * row[j0 + v]
-            acc += r
-        out[p] = acc
+            out[i, j] = (
+                img[iu, j] + img[i, j - 1] + m4 * img[i, j] + img[i, j + 1] + img[idn, j]
+            ) * k
     return out
 
 

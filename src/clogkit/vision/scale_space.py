@@ -91,114 +91,59 @@ def local_noise(channel: np.ndarray, x, y, r) -> np.ndarray:
 
 
 class _Buffers:
-    """Reusable float32 images (the first octave's size, padded; later octaves use their
-    start): the scale space is built layer by layer, three layers at a time, into the same
-    memory (a buffer grows if a later octave needs more)."""
+    """Reusable float32 images (the first octave's size; later octaves use their start):
+    the scale space is built layer by layer, three layers at a time, into the same memory."""
 
-    def __init__(self, count: int):
-        self._flat = [np.empty(0, np.float32) for _ in range(count)]
+    def __init__(self, shape, count: int):
+        self._flat = [np.empty(shape[0] * shape[1], np.float32) for _ in range(count)]
 
     def get(self, k: int, shape) -> np.ndarray:
-        n = shape[0] * shape[1]
-        if self._flat[k].size < n:
-            self._flat[k] = np.empty(n, np.float32)
-        return self._flat[k][:n].reshape(shape)
+        return self._flat[k][: shape[0] * shape[1]].reshape(shape)
 
 
-def _log_mask(sigma_step: float, sigma: float) -> np.ndarray:
-    """The 2-D mask whose sum over a window of an image blurred to ``σ_prev`` is the next
-    layer, ``-σ² ∇² (G_step * blurred)``, at the window's centre: OpenCV's Gaussian kernel
-    for a float image (4 ``sigma_step`` either side), outer product, under the 5-point
-    Laplacian (up + left - 4 centre + right + down) times -σ², in float64."""
+def _layer(img: np.ndarray, sigma: float, blurred: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """``-σ² ∇² (G_σ * img)`` into ``out`` (``blurred``: scratch of the same shape)."""
     import cv2
 
-    ksize = int(round(sigma_step * 8.0 + 1.0)) | 1
-    g = cv2.getGaussianKernel(ksize, sigma_step, cv2.CV_64F)[:, 0]
-    gg = np.outer(g, g)
-    n = ksize
-    mask = np.zeros((n + 2, n + 2))
-    mask[0:n, 1 : n + 1] += gg  # the tap above
-    mask[1 : n + 1, 0:n] += gg  # left
-    mask[1 : n + 1, 1 : n + 1] -= 4.0 * gg
-    mask[1 : n + 1, 2 : n + 2] += gg  # right
-    mask[2 : n + 2, 1 : n + 1] += gg  # below
-    return np.ascontiguousarray(mask * -(sigma**2))
+    from clogkit.vision.kernels import scaled_laplacian
+
+    cv2.GaussianBlur(img, (0, 0), float(sigma), dst=blurred, borderType=cv2.BORDER_REPLICATE)
+    # cv2.Laplacian (ksize=1, replicated border) times -σ², in one pass
+    return scaled_laplacian(blurred, -(float(sigma) ** 2), out)
 
 
 def _octave_extrema(img, local, thr, signs, buffers):
     """Local extrema of each inner layer of one octave's scale space (layers at the blurs
     ``local``, level px), above ``thr[k]`` in the orientations ``signs``.
 
-    Each layer's blurred image is the previous one's blurred by the difference of their
-    scales (√(σ_k² - σ_(k-1)²); Gaussians compose, as in SIFT's octaves): kernels about
-    0.64 the width of a blur of the octave's image at σ_k. The blurs run on the image
-    padded by its replicated border, wide enough for the largest σ, so that each layer is
-    the blur of the replicated image a single blur gives (a blur of a blur with a
-    replicated border would replicate the first blur's edge instead). The last layer is
-    read only at the extrema of the one below it, and is computed only there
-    (:func:`_log_mask`, :func:`clogkit.vision.kernels.window_sums_at`). Yields ``(k, sign, ii, jj,
-    values)`` layer by layer, ``values`` the layers' values at and around the extrema
-    (:func:`clogkit.vision.kernels.layer_neighbours`); only three layers are held at a
-    time. The extrema of a layer are those over its 3×3 neighbours, both orientations in
-    one pass (:func:`clogkit.vision.kernels.layer_extrema`; border pixels never)."""
-    import cv2
-
-    from clogkit.vision.kernels import (
-        layer_extrema,
-        layer_neighbours,
-        scaled_laplacian,
-        window_sums_at,
-    )
+    Yields ``(k, sign, ii, jj, (prev, cur, next))`` layer by layer; only three layers are
+    held at a time. The extrema of a layer are those over its 3×3 neighbours, both
+    orientations in one pass (:func:`clogkit.vision.kernels.layer_extrema`; border
+    pixels never)."""
+    from clogkit.vision.kernels import layer_extrema
 
     shape = img.shape
-    pad = int(math.ceil(4.0 * local[-1])) + 1
-    padded = (shape[0] + 2 * pad, shape[1] + 2 * pad)
-    src = cv2.copyMakeBorder(img, pad, pad, pad, pad, cv2.BORDER_REPLICATE)
-    blurred = [buffers.get(3, padded), buffers.get(4, padded)]
+    blurred = buffers.get(3, shape)
     ring = [buffers.get(q, shape) for q in range(3)]
-
-    def step(q):
-        return local[0] if q == 0 else math.sqrt(local[q] ** 2 - local[q - 1] ** 2)
-
-    def layer(q):
-        cv2.GaussianBlur(
-            src if q == 0 else blurred[(q - 1) % 2],
-            (0, 0),
-            float(step(q)),
-            dst=blurred[q % 2],
-            borderType=cv2.BORDER_REPLICATE,
-        )
-        # cv2.Laplacian (ksize=1, replicated border) of the unpadded part times -σ²
-        scaled_laplacian(blurred[q % 2], -(float(local[q]) ** 2), ring[q % 3], pad)
-
-    top = len(local) - 1
-    mask_top = _log_mask(float(step(top)), float(local[top]))
-    layer(0)
-    layer(1)
-    for k in range(1, top):
+    _layer(img, local[0], blurred, ring[0])
+    _layer(img, local[1], blurred, ring[1])
+    for k in range(1, len(local) - 1):
         prev, cur, nxt = ring[(k - 1) % 3], ring[k % 3], ring[(k + 1) % 3]
-        if k + 1 < top:
-            layer(k + 1)
+        _layer(img, local[k + 1], blurred, nxt)
         imax, jmax, imin, jmin = layer_extrema(cur, float(thr[k]))
         ext = {1.0: (imax, jmax), -1.0: (imin, jmin)}
         for sg in signs:
             ii, jj = ext[float(sg)]
-            if k + 1 < top:
-                values = layer_neighbours(prev, cur, nxt, ii, jj)
-            else:
-                values = layer_neighbours(prev, cur, cur, ii, jj)
-                values[2] = window_sums_at(blurred[k % 2], mask_top, ii + pad, jj + pad)
-            yield k, sg, ii, jj, values
+            yield k, sg, ii, jj, (prev, cur, nxt)
 
 
-def _peaks(values, sign, thr_k, ii, jj, full_k, ratio, s_lo, s_hi, factor, n_sigmas):
-    """Candidates (dict of columns) at the extrema (i, j) of ``sign * cur`` of blur
-    ``full_k`` (full-res px) and threshold ``thr_k``, from the layers' ``values`` there
-    (rows: :data:`clogkit.vision.kernels.NEIGHBOUR_OFFSETS`), refined in scale and
-    position, Lowe's edge test applied."""
-    from clogkit.vision.kernels import NEIGHBOUR_OFFSETS
+def _peaks(layers, sign, thr_k, ii, jj, full_k, ratio, s_lo, s_hi, factor, n_sigmas):
+    """Candidates (dict of columns) at the extrema (i, j) of ``sign * cur`` in the layers
+    ``(prev, cur, next)`` of blur ``full_k`` (full-res px) and threshold ``thr_k``, refined
+    in scale and position, Lowe's edge test applied."""
+    from clogkit.vision.kernels import NEIGHBOUR_OFFSETS, layer_neighbours
 
-    got = values
+    got = layer_neighbours(*layers, ii, jj)
     row = {o: q for q, o in enumerate(NEIGHBOUR_OFFSETS)}
 
     def at(dk, di, dj):
@@ -314,7 +259,7 @@ def scale_space_candidates(
             / (local * math.sqrt(2.0 * math.pi))
         )
         if buffers is None:
-            buffers = _Buffers(5)
+            buffers = _Buffers(img.shape, 4)
         # one table per orientation and octave, its rows by layer, then row-major
         cols = {sg: [] for sg in signs}
         found = dict.fromkeys(signs, 0)
