@@ -5,8 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from clogkit.vision.bvn import bvn_cdf
-from clogkit.vision.plate_end import N_PARAMS, end_columns
+from clogkit.vision.plate_end import N_PARAMS, bvn_cdf, end_columns
 
 
 def _owen(h, k, rho):
