@@ -202,6 +202,19 @@ def test_sigkill_then_resume_finishes_without_duplicates(tmp_path):
     assert leftovers == []
 
 
+def _scheduler_address(scheduler_file, timeout: float = 60.0) -> str:
+    """The address a dask scheduler writes to its file, once the file is complete (it
+    exists, empty, for a moment before its JSON is written)."""
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            return json.loads(scheduler_file.read_text())["address"]
+        except (FileNotFoundError, json.JSONDecodeError, KeyError):
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.1)
+
+
 def test_sweep_through_a_separate_dask_scheduler(tmp_path):
     scheduler_file = tmp_path / "scheduler.json"
     env = {**os.environ, "DASK_DISTRIBUTED__WORKER__DAEMON": "False"}
@@ -225,10 +238,7 @@ def test_sweep_through_a_separate_dask_scheduler(tmp_path):
     )
     worker = None
     try:
-        deadline = time.monotonic() + 60
-        while not scheduler_file.exists() and time.monotonic() < deadline:
-            time.sleep(0.1)
-        address = json.loads(scheduler_file.read_text())["address"]
+        address = _scheduler_address(scheduler_file)
         assert address.startswith("tcp://127.0.0.1:")
         worker = subprocess.Popen(
             [
@@ -357,10 +367,7 @@ def test_a_killed_dask_worker_loses_and_doubles_no_run(tmp_path):
         )
     ]
     try:
-        deadline = time.monotonic() + 60
-        while not scheduler_file.exists() and time.monotonic() < deadline:
-            time.sleep(0.1)
-        address = json.loads(scheduler_file.read_text())["address"]
+        address = _scheduler_address(scheduler_file)
         worker_args = [
             "distributed.cli.dask_worker",
             address,
