@@ -473,11 +473,9 @@ def _advance(state, params, hopper, *, gravity, remove, n_steps, still_speed, st
     return code, steps, log[:n_logged], max_speed
 
 
-_TRAJECTORY_COLUMNS = ("t", "particle", "x", "y", "vx", "vy", "r")
-
-
 def _snapshot(state, t):
-    """The droplets still present at time ``t``: one array per trajectory column."""
+    """The droplets still present at time ``t``: one array per trajectory column, in the
+    order of the contract's (:data:`clogkit.tables.TRAJECTORY`)."""
     idx = np.flatnonzero(state.alive)
     return (
         np.full(len(idx), t),
@@ -492,10 +490,12 @@ def _snapshot(state, t):
 
 def _trajectory_table(frames) -> pd.DataFrame:
     """The snapshots as one table (built once: a table per snapshot cost more than the run)."""
+    from clogkit.tables import columns
+
     return pd.DataFrame(
         {
             name: np.concatenate([f[i] for f in frames])
-            for i, name in enumerate(_TRAJECTORY_COLUMNS)
+            for i, name in enumerate(columns("trajectory"))
         }
     )
 

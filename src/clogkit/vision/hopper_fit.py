@@ -1221,7 +1221,7 @@ def _fit_tip_model(
             best = r
     x = expand(best.x)
     res = projection(x)[0]
-    n_linear = fixed.shape[1] + (4 if face_bands else 1)
+    n_linear = model(x)[0].shape[1]
     dof = max(v.size - best.x.size - 4, 1)
     rss = float(np.sum(res**2))
     s2 = rss / dof
@@ -1275,20 +1275,17 @@ def _fit_tip(img, line: WallLine, chamber_n, s0, toward, thickness, *, mask, cut
         {"end_angle": None, "curved": False},
         {"end_angle": None, "curved": True},
     )
-    fits = []
+    best = None
     for end in candidates:
         if end["end_angle"] is not None and not math.isfinite(end["end_angle"]):
             continue
         fitted = _fit_tip_model(img, line, chamber_n, s0, toward, thickness, mask=mask, **end)
-        fits.append((fitted, end))
-    best = None
-    for fitted, end in fits:
         info = fitted[3]
         n = info["n"]
         bic = n * math.log(max(info["rss"], 1e-30) / n) + info["k"] * math.log(n)
         if best is None or bic < best[0]:
             best = (bic, fitted, end)
-    return best[1], best[2], fits[-1][0]
+    return best[1], best[2], fitted
 
 
 def _funnel_axis(left: WallLine, right: WallLine, apex, s_walls) -> np.ndarray:
