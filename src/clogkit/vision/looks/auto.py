@@ -300,7 +300,7 @@ def sharpen(pyr: Pyramid, df: pd.DataFrame) -> pd.DataFrame:
     return out
 
 
-def _found(channel, r_range, quantum, sign, noise=None, cands=None, pyramids=None):
+def _found(channel, r_range, quantum, sign, cands=None, pyramids=None):
     """Particles of one orientation: passing circles, competition, polish, region test.
     ``pyramids``: a dict of the :class:`Pyramid` of each sign, shared between calls on
     the same channel."""
@@ -309,7 +309,6 @@ def _found(channel, r_range, quantum, sign, noise=None, cands=None, pyramids=Non
         circles(
             channel,
             r_range,
-            noise=noise,
             signs=(sign,),
             quantum=quantum,
             pyramids=pyramids,
@@ -374,7 +373,7 @@ def calibrate_detect(image, *, diameter=None, polarity="auto", frame=0):
     best = None
     pyramids = {}
     for sign in tries:
-        found = _found(channel, r_range, base.quantum, sign, None, cands, pyramids)
+        found = _found(channel, r_range, base.quantum, sign, cands, pyramids)
         area = float(np.sum(found["seen"] * found["r"] ** 2)) if len(found) else 0.0
         if best is None or area > best[0]:
             best = (area, sign, found)
