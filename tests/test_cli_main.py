@@ -70,6 +70,9 @@ def test_library_messages_name_parameters_and_the_cli_shows_flags(tmp_path, caps
         (lambda: parse_scale("5"), "scale"),
         (lambda: parse_roi("1,2"), "roi"),
         (lambda: parse_diameter("abc"), "diameter"),
+        (lambda: parse_diameter("-3"), "diameter"),
+        (lambda: parse_diameter("20-"), "diameter"),
+        (lambda: parse_diameter("inf"), "diameter"),
         (lambda: write_report(tmp_path, top=-1), "top"),
         (lambda: per_particle_table(None, at_n=[0]), "at_n"),
     ):
@@ -117,3 +120,19 @@ def test_keyword_form_of_a_parameter_is_shown_as_the_flag(tmp_path, capsys):
         pclog_fits(pd.read_csv(trials))
     assert cli_main.main(["pclog", str(trials), "--out", str(tmp_path / "out")]) == 2
     assert "(--by material)" in capsys.readouterr().err
+
+
+def test_auto_look_states_its_own_lower_limit_of_a_diameter_hint():
+    """A single diameter d is searched from d/1.5 to 1.5 d: d = 3 passes the parser
+    (> 2 px) but not the auto look, whose message says why (it once said "must be > 2 px,
+    got 3.0")."""
+    import numpy as np
+
+    from clogkit.errors import ParameterError
+    from clogkit.vision.detect import locate
+
+    img = np.random.default_rng(0).normal(0.5, 0.1, (64, 64)).astype(np.float32)
+    with pytest.raises(ParameterError, match=r"^diameter must be > 3 px for the auto look"):
+        locate(img, diameter=3.0)
+    with pytest.raises(ParameterError, match=r"^diameter must be a range MIN-MAX"):
+        locate(img, diameter=(1.0, 8.0))

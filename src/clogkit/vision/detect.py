@@ -691,12 +691,13 @@ def parse_diameter(text: str | None):
         return None
     parts = str(text).replace(":", "-").split("-")
     try:
-        vals = [float(p) for p in parts if p.strip() != ""]
+        # an empty part ("-3", "20--40") is a minus sign, not a separator: refused
+        vals = [float(p) for p in parts]
     except ValueError:
         vals = []
     if (
         len(vals) not in (1, 2)
-        or not all(v > 2 for v in vals)
+        or not all(math.isfinite(v) and v > 2 for v in vals)
         or (len(vals) == 2 and vals[1] < vals[0])
     ):
         raise ParameterError(

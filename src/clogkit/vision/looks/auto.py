@@ -20,6 +20,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pandas as pd
 
@@ -400,12 +402,17 @@ def radius_range(diameter, shape) -> tuple[float, float]:
         return default_range(shape)
     if np.ndim(diameter) == 0:
         d = float(diameter)
+        if not (math.isfinite(d) and d > 3.0):
+            raise ParameterError(
+                f"diameter must be > 3 px for the auto look (a value d is searched from "
+                f"d/1.5 to 1.5 d, and d/1.5 must exceed 2 px), got {diameter!r}"
+            )
         lo, hi = d / 1.5, d * 1.5
     else:
         lo, hi = (float(v) for v in diameter)
-    if not (lo > 2.0 and hi >= lo):
+    if not (math.isfinite(hi) and lo > 2.0 and hi >= lo):
         raise ParameterError(
-            f"diameter must be > 2 px (a value or a min-max range), got {diameter!r}"
+            f"diameter must be a range MIN-MAX with 2 px < MIN <= MAX, got {diameter!r}"
         )
     # a hint, not a bound: particles a little outside it (a lab's range is rounded) are kept
     return max(lo / 2.0 / HINT_MARGIN, 1.5), hi / 2.0 * HINT_MARGIN
