@@ -131,6 +131,12 @@ def test_hertz_step_option_and_user_errors(capsys):
     assert status == 2 and "has no unit" in capsys.readouterr().err
     status = main(["rheo", "hertz", str(DATA / "generic_mm_N.csv"), "--nu", "0.27"])
     assert status == 2 and "--diameter or --radius" in capsys.readouterr().err
+    # the diameter given as the radius: the contact gap says otherwise
+    bead = Path(__file__).parents[1] / "sample_data" / "rheometer" / "hertz_bead4.csv"
+    status = main(["rheo", "hertz", str(bead), "--nu", "0.27", "--radius", "13.1mm"])
+    err = capsys.readouterr().err
+    assert status == 2 and len(err.strip().splitlines()) == 1
+    assert "--diameter 26.2 mm disagrees with" in err and "hertz_bead4.csv" in err
 
 
 def test_poisson_on_tables_tiff_stack_and_image_folder(json_lines, tmp_path, capsys):

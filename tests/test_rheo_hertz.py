@@ -240,3 +240,21 @@ def test_result_dict_and_plots():
     ax = plot_plateau(hertz_plateau(travel, force, nu=NU, diameter=D))
     assert ax.get_ylabel() == "E (kPa)"
     plt.close(ax.figure)
+
+
+def test_a_diameter_the_contact_gap_contradicts_is_refused():
+    """Two plates first touch a sphere at a gap equal to its diameter. A radius given for
+    the diameter (factor 2) or a wrong unit is refused, naming both lengths, instead of
+    returning a modulus off by 2**1.5 or more; the gap-zero offset and a batch's size
+    spread (here 8 %) are accepted."""
+    table = hertz_curve(E=E_TRUE, nu=NU, diameter=D, seed=3, contact_gap=D + 0.2e-3)
+    travel, force, gap0 = compression_curve(table)
+    for wrong in (2 * D, D / 2, D * 1e-3):
+        with pytest.raises(ParameterError, match=r"^diameter .* disagrees .* gap of 13\.3 mm"):
+            fit_hertz(travel, force, nu=NU, diameter=wrong, reference_gap=gap0)
+    with pytest.raises(ParameterError, match="disagrees"):
+        fit_hertz_table(table, nu=NU, radius=D)
+    near = fit_hertz(travel, force, nu=NU, diameter=1.08 * D, reference_gap=gap0)
+    assert near.contact_gap == pytest.approx(D + 0.2e-3, abs=0.05e-3)
+    # without a gap column (travel only) there is nothing to compare
+    fit_hertz(travel, force, nu=NU, diameter=2 * D)

@@ -38,6 +38,13 @@ GEOMETRIES = ("two-plates", "sphere-on-flat")
 #: Fewest points past the contact point for a fit to be attempted.
 MIN_CONTACT_POINTS = 5
 
+#: Largest factor between the plate gap at first contact and the diameter given
+#: (``two-plates`` with a gap column). Two plates first touch a sphere at a gap equal to
+#: its diameter, up to the gap-zero calibration and the spread of a batch's sizes (a few
+#: per cent); a factor of 1.5 or more is a radius given for the diameter (2) or a wrong
+#: unit, and the fit would return a modulus off by that factor to the 1/2 .. 3/2 power.
+CONTACT_GAP_FACTOR = 1.5
+
 
 def effective_modulus(E: float, nu: float) -> float:
     """Plane-strain modulus E* = E / (1 − ν²) (Pa)."""
@@ -436,6 +443,15 @@ def fit_hertz(
             "determined by these data (singular fit)"
         ) from None
     errs = np.sqrt(np.clip(np.diag(cov), 0.0, None)) * np.array([e_scale, span, f_scale])
+    contact_gap = None if reference_gap is None else float(reference_gap - x0)
+    if geometry == "two-plates" and contact_gap is not None and contact_gap > 0:
+        if not 1.0 / CONTACT_GAP_FACTOR < contact_gap / diameter < CONTACT_GAP_FACTOR:
+            raise ParameterError(
+                f"diameter {diameter * 1e3:.4g} mm disagrees with {label}: the plates touch "
+                f"the particle at a gap of {contact_gap * 1e3:.4g} mm, and two plates first "
+                "touch a sphere at a gap equal to its diameter (a radius given as the "
+                "diameter, or a wrong unit?)"
+            )
     depth_max = max(float(xm.max()) - x0, 0.0)
     return HertzFit(
         E=float(E),
@@ -454,7 +470,7 @@ def fit_hertz(
         diameter=float(diameter),
         strain_cap=max_strain,
         force_cap=max_force,
-        contact_gap=None if reference_gap is None else float(reference_gap - x0),
+        contact_gap=contact_gap,
         source=source or "",
         travel=xm,
         force=fm,
