@@ -1285,6 +1285,7 @@ def _fit_tip(img, line: WallLine, chamber_n, s0, toward, thickness, *, mask, cut
         bic = n * math.log(max(info["rss"], 1e-30) / n) + info["k"] * math.log(n)
         if best is None or bic < best[0]:
             best = (bic, fitted, end)
+    # the last candidate, always fitted: the free, curved end
     return best[1], best[2], fitted
 
 
