@@ -15,6 +15,7 @@ from clogkit.vision.kernels import (
     drop_later_of_pairs,
     edge_widths,
     fit_circles,
+    frame_nanmedian,
     greedy_no_clash,
     layer_extrema,
     ray_edges,
@@ -64,6 +65,27 @@ def test_row_nanmedian_is_numpy_nanmedian(seed):
         warnings.simplefilter("ignore", RuntimeWarning)
         ref = np.nanmedian(a, axis=1)
     np.testing.assert_array_equal(row_nanmedian(np.ascontiguousarray(a)), ref)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_frame_nanmedian_is_numpy_nanmedian_over_frames(seed):
+    """The background median over frames (hopper fit): the float32 values of
+    np.nanmedian(axis=0), and of np.median where no frame is masked; columns covered in
+    every frame are nan. Up to the sorting network's 32 frames and more (insertion)."""
+    rng = np.random.default_rng(seed)
+    stack = rng.uniform(0, 255, size=(int(rng.integers(1, 45)), 40)).astype(np.float32)
+    if seed % 2:
+        stack = np.round(stack / 16) * 16  # ties, as in 8-bit frames
+    full = frame_nanmedian(stack)
+    np.testing.assert_array_equal(full, np.median(stack, axis=0))
+    stack[rng.random(stack.shape) < rng.random()] = np.nan
+    stack[:, :3] = np.nan
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        ref = np.nanmedian(stack, axis=0)
+    got = frame_nanmedian(stack)
+    assert got.dtype == np.float32 and np.isnan(got[:3]).all()
+    np.testing.assert_array_equal(got, ref)
 
 
 def _ray_edges_reference(img, xc, yc, r_lo, r_hi, n_rays, step):

@@ -169,7 +169,17 @@ def static_image(frames, *, max_frames: int = 31) -> np.ndarray:
         raise ParameterError("no frames")
     idx = np.unique(np.linspace(0, n - 1, min(n, max_frames)).round().astype(int))
     stack = np.stack([np.asarray(frames[int(i)], dtype=np.float32) for i in idx])
-    return np.median(stack, axis=0)
+    return _frame_median(stack)
+
+
+def _frame_median(stack: np.ndarray) -> np.ndarray:
+    """Per-pixel median over the frames of a float32 stack (T, H, W[, 3]), nan skipped
+    (nan where every frame is nan): ``np.nanmedian(stack, axis=0)``'s values, by
+    :func:`clogkit.vision.kernels.frame_nanmedian`."""
+    from clogkit.vision.kernels import frame_nanmedian
+
+    flat = np.ascontiguousarray(stack, dtype=np.float32).reshape(len(stack), -1)
+    return frame_nanmedian(flat).reshape(stack.shape[1:])
 
 
 def masked_static_image(
@@ -212,7 +222,7 @@ def masked_static_image(
         raise ParameterError("no frames")
     idx = pool[np.unique(np.linspace(0, n - 1, min(n, max_frames)).round().astype(int))]
     stack = np.stack([np.asarray(frames[int(i)], dtype=np.float32) for i in idx])
-    plain = np.median(stack, axis=0)
+    plain = _frame_median(stack)
     if detections is None or len(detections) == 0:
         return plain
     by_frame = dict(tuple(detections.groupby("frame")))
@@ -222,12 +232,7 @@ def masked_static_image(
             continue
         covered = particle_mask(stack.shape[1:3], rows, pad=pad)
         stack[k][covered] = np.nan
-    with np.errstate(all="ignore"):
-        import warnings
-
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN pixels: plain median
-            masked = np.nanmedian(stack, axis=0)
+    masked = _frame_median(stack)  # pixels covered in every frame: nan, the plain median
     return np.where(np.isfinite(masked), masked, plain).astype(np.float32)
 
 

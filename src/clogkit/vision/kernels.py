@@ -758,6 +758,37 @@ def row_nanmedian(a):
     return out
 
 
+@numba.njit(cache=True)
+def frame_nanmedian(stack):
+    """Median over the first axis of a (K, P) float32 stack, skipping nan (nan where a
+    column is all nan): a background image from K frames of P values each.
+
+    The values of ``np.nanmedian(stack, axis=0)`` (and of ``np.median`` for a stack
+    without nan): the central finite value, or the float32 sum of the two central ones
+    halved. numpy takes the masked-array sort path for such short columns (seconds for
+    31 frames of a megapixel colour video); here each column is gathered into a small
+    buffer and sorted by :func:`_sort_small`.
+    """
+    k_frames, n = stack.shape
+    out = np.empty(n, np.float32)
+    buf = np.empty(max(k_frames, _NET_SIZE), np.float32)
+    half = np.float32(0.5)
+    for p in range(n):
+        c = 0
+        for k in range(k_frames):
+            v = stack[k, p]
+            if not math.isnan(v):
+                buf[c] = v
+                c += 1
+        if c == 0:
+            out[p] = np.nan
+            continue
+        _sort_small(buf, c)
+        h = c >> 1
+        out[p] = buf[h] if c & 1 else (buf[h - 1] + buf[h]) * half
+    return out
+
+
 @numba.njit(cache=True, inline="always")
 def _select(buf, c, k):
     """The ``k``-th smallest (0-based) of ``buf[:c]`` (no nan), by Wirth's selection:
