@@ -78,6 +78,7 @@ def test_out_writes_every_file_and_the_run_loads_back(tmp_path, capsys):
         (["--g", "0.1", "--w-over-d", "1", "--trajectory"], "--out"),
         (["--g", "0.1", "--w-over-d", "1", "--dt", "100"], "stability bound"),
         (["--g", "0.1", "--w-over-d", "1e9", "--n", "5"], "cells"),
+        (["--g", "1e9", "--w-over-d", "2"], "outside the bubble model"),
     ],
 )
 def test_bad_parameters_are_one_line_errors(args, word, capsys):

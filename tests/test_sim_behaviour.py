@@ -302,6 +302,11 @@ def test_trial_row_records_whether_the_relaxation_converged():
         ({"stop": "never"}, "stop"),
         ({"dt": 0.0}, "dt"),
         ({"f0": float("nan")}, "f0"),
+        # outside the model's g/F0 << 1 (rho g <R>^2 / F0, whichever factor makes it)
+        ({"g": 1.0}, "outside the bubble model"),
+        ({"g": 1e9}, "g/F0 = rho g <R>\\^2 / F0 = 1e\\+09"),
+        ({"g": 0.3, "rho": 2.0, "radius_mean": 2.0}, "g/F0 = rho g <R>\\^2 / F0 = 2.4 "),
+        ({"g": 0.1, "f0": 0.05}, "outside the bubble model"),
     ],
 )
 def test_bad_parameters_are_a_clear_error(kwargs, word):

@@ -36,6 +36,14 @@ STOP_RULES = ("exact", "arch")
 #: The paper's clog criterion: a run has clogged when the largest droplet speed is below
 #: this times the terminal speed rho g / c.
 CLOG_SPEED = 1e-10
+#: Largest ``g_over_f0`` (exclusive) a run accepts. The paper's model assumes the fall
+#: time 1/g far longer than the contact time 1/F0 (its "(1/g) >> (1/F0) = 1") and reads
+#: softness in the small-deformation limit δ/d = 2 g/F0; at g/F0 = 1 the two times are
+#: equal, that δ/d is 2, and a droplet resting on a wall under its own weight alone is
+#: pressed half its radius into it (rests at h = R / (1 + g/F0) from it, R = <R>). Above it the numbers would be
+#: of a model outside its own assumptions (and its stable time step shrinks as 1/g: a run
+#: at g/F0 = 1e9 never finishes).
+MAX_G_OVER_F0 = 1.0
 #: Area fraction assumed for the settled pile when sizing the funnel.
 PILE_PACKING = 0.85
 #: Area fraction of the random start in the box above the funnel.
@@ -253,6 +261,12 @@ class SimParams:
             _finite_positive(name, getattr(self, name))
         if self.relax_max_time is not None:
             _finite_positive("relax_max_time", self.relax_max_time)
+        if not self.g_over_f0 < MAX_G_OVER_F0:
+            raise ParameterError(
+                f"g/F0 = rho g <R>^2 / F0 = {self.g_over_f0:g} is outside the bubble model: "
+                f"it needs g/F0 << 1 (the fall time 1/g much longer than the contact time "
+                f"1/F0; the paper runs 1e-4 to 0.1), refused from {MAX_G_OVER_F0:g} on"
+            )
         self._check_size()
         bound = self.dt_bound
         if self.dt is not None and self.dt > bound:
