@@ -40,9 +40,9 @@ CLOG_SPEED = 1e-10
 #: time 1/g far longer than the contact time 1/F0 (its "(1/g) >> (1/F0) = 1") and reads
 #: softness in the small-deformation limit δ/d = 2 g/F0; at g/F0 = 1 the two times are
 #: equal, that δ/d is 2, and a droplet resting on a wall under its own weight alone is
-#: pressed half its radius into it (rests at h = R / (1 + g/F0) from it, R = <R>). Above it the numbers would be
-#: of a model outside its own assumptions (and its stable time step shrinks as 1/g: a run
-#: at g/F0 = 1e9 never finishes).
+#: pressed half its radius into it (it rests at h = R / (1 + g/F0) from it, R = <R>).
+#: Above it the numbers would be of a model outside its own assumptions (and its stable
+#: time step shrinks as 1/g: a run at g/F0 = 1e9 never finishes).
 MAX_G_OVER_F0 = 1.0
 #: Area fraction assumed for the settled pile when sizing the funnel.
 PILE_PACKING = 0.85
