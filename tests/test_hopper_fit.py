@@ -152,6 +152,41 @@ def test_masked_background_removes_a_resting_particle():
     assert abs(only_late[32, 20] - 90.0) < 6
 
 
+@pytest.mark.parametrize("colour", [False, True])
+def test_masked_background_values_are_the_masked_median_or_the_plain_one(colour):
+    """Each pixel: the median over the frames that do not cover it (np.nanmedian of the
+    masked stack); a pixel covered in every frame: the plain median of all of them."""
+    import warnings
+
+    import pandas as pd
+
+    from clogkit.vision.hopper_fit import particle_mask
+
+    rng = np.random.default_rng(4)
+    shape = (48, 40) + ((3,) if colour else ())
+    frames = [np.round(rng.uniform(0, 255, shape)).astype(np.float32) for _ in range(8)]
+    rows = [{"frame": f, "x": 12.0, "y": 20.0, "r": 5.0} for f in range(8)]  # always there
+    rows += [
+        {"frame": f, "x": float(rng.uniform(0, 40)), "y": float(rng.uniform(0, 48)), "r": 4.0}
+        for f in range(0, 8, 2)
+        for _ in range(3)
+    ]
+    found = pd.DataFrame(rows)
+    stack = np.stack(frames)
+    masks = [particle_mask(shape, found[found["frame"] == f], pad=3.0) for f in range(8)]
+    for k, m in enumerate(masks):
+        stack[k][m] = np.nan
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        expected = np.nanmedian(stack, axis=0)
+    always = np.logical_and.reduce(masks)
+    assert always[20, 12] and not always.all()
+    expected[always] = np.median(np.stack(frames), axis=0)[always]
+    got = masked_static_image(frames, found)
+    assert got.dtype == np.float32 and got.shape == shape
+    np.testing.assert_array_equal(got, expected)
+
+
 def test_exit_clear_frames_picks_frames_without_particles_at_the_corners():
     import pandas as pd
 

@@ -222,18 +222,18 @@ def masked_static_image(
         raise ParameterError("no frames")
     idx = pool[np.unique(np.linspace(0, n - 1, min(n, max_frames)).round().astype(int))]
     stack = np.stack([np.asarray(frames[int(i)], dtype=np.float32) for i in idx])
-    plain = _frame_median(stack)
     if detections is None or len(detections) == 0:
-        return plain
+        return _frame_median(stack)
     by_frame = dict(tuple(detections.groupby("frame")))
-    for k, i in enumerate(idx):
-        rows = by_frame.get(int(i))
-        if rows is None:
-            continue
-        covered = particle_mask(stack.shape[1:3], rows, pad=pad)
+    covers = [particle_mask(stack.shape[1:3], by_frame.get(int(i)), pad=pad) for i in idx]
+    # pixels covered in every frame keep the plain median, taken there only, before masking
+    always = np.logical_and.reduce(covers)
+    plain = _frame_median(stack[:, always])
+    for k, covered in enumerate(covers):
         stack[k][covered] = np.nan
-    masked = _frame_median(stack)  # pixels covered in every frame: nan, the plain median
-    return np.where(np.isfinite(masked), masked, plain).astype(np.float32)
+    out = _frame_median(stack)
+    out[always] = plain
+    return out
 
 
 def exit_clear_frames(
