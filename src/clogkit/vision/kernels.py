@@ -766,27 +766,66 @@ def frame_nanmedian(stack):
     The values of ``np.nanmedian(stack, axis=0)`` (and of ``np.median`` for a stack
     without nan): the central finite value, or the float32 sum of the two central ones
     halved. numpy takes the masked-array sort path for such short columns (seconds for
-    31 frames of a megapixel colour video); here each column is gathered into a small
-    buffer and sorted by :func:`_sort_small`.
+    31 frames of a megapixel colour video). Here up to ``_NET_SIZE`` frames are sorted
+    by the fixed network of :func:`_sort_small` applied to blocks of columns at once
+    (nan read as +inf, counted apart), each exchange a loop over the block's columns
+    that the compiler vectorises; more frames column by column.
     """
     k_frames, n = stack.shape
     out = np.empty(n, np.float32)
-    buf = np.empty(max(k_frames, _NET_SIZE), np.float32)
     half = np.float32(0.5)
-    for p in range(n):
-        c = 0
+    if k_frames > _NET_SIZE:
+        buf = np.empty(k_frames, np.float32)
+        for p in range(n):
+            c = 0
+            for k in range(k_frames):
+                v = stack[k, p]
+                if not math.isnan(v):
+                    buf[c] = v
+                    c += 1
+            _sort_small(buf, c)
+            h = c >> 1
+            out[p] = np.nan if c == 0 else (buf[h] if c & 1 else (buf[h - 1] + buf[h]) * half)
+        return out
+    block = 256
+    rows = np.empty((_NET_SIZE, block), np.float32)
+    count = np.empty(block, np.int64)
+    inf = np.float32(np.inf)
+    for b0 in range(0, n, block):
+        m = min(block, n - b0)
+        count[:m] = 0
         for k in range(k_frames):
-            v = stack[k, p]
-            if not math.isnan(v):
-                buf[c] = v
-                c += 1
-        if c == 0:
-            out[p] = np.nan
-            continue
-        _sort_small(buf, c)
-        h = c >> 1
-        out[p] = buf[h] if c & 1 else (buf[h - 1] + buf[h]) * half
+            for q in range(m):
+                v = stack[k, b0 + q]
+                if math.isnan(v):
+                    rows[k, q] = inf
+                else:
+                    rows[k, q] = v
+                    count[q] += 1
+        rows[k_frames:, :m] = inf
+        for t in range(_NET_I.shape[0]):
+            _exchange(rows[_NET_I[t]], rows[_NET_J[t]], m)
+        for q in range(m):
+            c = count[q]
+            h = c >> 1
+            if c == 0:
+                out[b0 + q] = np.nan
+            elif c & 1:
+                out[b0 + q] = rows[h, q]
+            else:
+                out[b0 + q] = (rows[h - 1, q] + rows[h, q]) * half
     return out
+
+
+@numba.njit(cache=True, inline="always")
+def _exchange(lo, hi, m):
+    """One comparator of a sorting network on ``m`` columns at once: ``lo[q], hi[q]`` become
+    their minimum and maximum (no nan)."""
+    for q in range(m):
+        a = lo[q]
+        b = hi[q]
+        lo[q] = min(a, b)
+        hi[q] = max(a, b)
 
 
 @numba.njit(cache=True, inline="always")
