@@ -318,6 +318,11 @@ def test_softness_commands(json_lines, capsys):
         == 2
     )
     assert "has no unit" in capsys.readouterr().err
+    # a modulus in Pa for kPa: δ/d = 0.61, no softness but an error naming the inputs
+    hertz = ["softness", "hertz", "--E", "140Pa", "--nu", "0.27", "--d", "13.1mm"]
+    assert main([*hertz, "--rho", "1000"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "small-deformation range" in err and "E = 140 Pa" in err
 
 
 def test_collapse_from_sample_fits(tmp_path, capsys):

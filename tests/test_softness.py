@@ -43,6 +43,25 @@ def test_hertz_deformation_balances_the_weight():
     assert hertz_force == pytest.approx(weight, rel=1e-12)
 
 
+@pytest.mark.parametrize(
+    ("change", "shown"),
+    [
+        ({"young_modulus": 140.0}, "E = 140 Pa"),  # Pa given for kPa: δ/d = 0.61
+        ({"diameter": 13.1}, "d = 13.1 m"),  # m given for mm: δ/d = 0.61
+        ({"young_modulus": 1.0}, "δ/d = 16.4"),
+    ],
+)
+def test_hertz_outside_its_small_deformation_range_is_refused(change, shown):
+    with pytest.raises(ParameterError, match="outside Hertz's small-deformation range") as err:
+        hertz_delta_over_d(**{**HYDROGEL, **change})
+    assert shown in str(err.value)
+    # the limit is δ/d = 0.1 itself: E just stiff enough passes, just too soft does not
+    e_limit = 140e3 * (float(hertz_delta_over_d(**HYDROGEL)) / 0.1) ** 1.5
+    assert float(hertz_delta_over_d(**{**HYDROGEL, "young_modulus": 1.001 * e_limit})) < 0.1
+    with pytest.raises(ParameterError):
+        hertz_delta_over_d(**{**HYDROGEL, "young_modulus": 0.999 * e_limit})
+
+
 def test_hertz_scaling_laws():
     base = float(hertz_delta_over_d(**HYDROGEL, tilt_deg=90.0))
     # δ ∝ g^(2/3): tilt enters as (sin θ)^(2/3).

@@ -40,6 +40,12 @@ from clogkit.errors import ParameterError, TableError
 #: Standard gravity g0, m/s².
 STANDARD_GRAVITY = 9.80665
 
+#: Largest self-weight δ/d a Hertz estimate is given for. Hertz's solution assumes a
+#: contact radius a = √(R δ) small against the sphere's radius R; at δ/d = 0.1 it is
+#: already 0.45 R. A larger value is not a softness but a sign of wrong inputs (a modulus
+#: in Pa for kPa, a diameter in m for mm) or of a particle Hertz does not describe.
+HERTZ_MAX_DELTA_OVER_D = 0.1
+
 #: Bubble-model softness conventions, with what each one is.
 CONVENTIONS = {
     "paper": "paper's convention δ/d = 2 g/F0",
@@ -100,6 +106,12 @@ def hertz_self_weight_deformation(
     -------
     ndarray
         δ, m.
+
+    Raises
+    ------
+    ParameterError
+        Bad inputs, or δ/d above :data:`HERTZ_MAX_DELTA_OVER_D` (outside Hertz's
+        small-deformation range).
     """
     if not diameter > 0:
         raise ParameterError(f"diameter must be positive, got {diameter!r}")
@@ -110,9 +122,16 @@ def hertz_self_weight_deformation(
         raise ParameterError(f"gravity must be >= 0, got {gravity!r}")
     e_star = effective_modulus(young_modulus, poisson_ratio)
     weight = np.pi * diameter**3 * density * g / 6.0
-    return _scalar_or_array(
-        (weight / ((4.0 / 3.0) * e_star * np.sqrt(diameter / 2.0))) ** (2.0 / 3.0)
-    )
+    delta = (weight / ((4.0 / 3.0) * e_star * np.sqrt(diameter / 2.0))) ** (2.0 / 3.0)
+    worst = float(np.max(delta)) / diameter
+    if worst > HERTZ_MAX_DELTA_OVER_D:
+        raise ParameterError(
+            f"Hertz self-weight deformation δ/d = {worst:.3g} is outside Hertz's "
+            f"small-deformation range (δ/d <= {HERTZ_MAX_DELTA_OVER_D:g}) for E = "
+            f"{young_modulus:.4g} Pa, d = {diameter:.4g} m, ρ = {density:.4g} kg/m³, "
+            f"g = {float(np.max(g)):.4g} m/s² (a unit wrong?)"
+        )
+    return _scalar_or_array(delta)
 
 
 def hertz_delta_over_d(
