@@ -769,24 +769,13 @@ def frame_nanmedian(stack):
     31 frames of a megapixel colour video). Here up to ``_NET_SIZE`` frames are sorted
     by the fixed network of :func:`_sort_small` applied to blocks of columns at once
     (nan read as +inf, counted apart), each exchange a loop over the block's columns
-    that the compiler vectorises; more frames column by column.
+    that the compiler vectorises; more frames by :func:`row_nanmedian`.
     """
     k_frames, n = stack.shape
+    if k_frames > _NET_SIZE:
+        return row_nanmedian(stack.T).astype(np.float32)  # float64 halves, then float32
     out = np.empty(n, np.float32)
     half = np.float32(0.5)
-    if k_frames > _NET_SIZE:
-        buf = np.empty(k_frames, np.float32)
-        for p in range(n):
-            c = 0
-            for k in range(k_frames):
-                v = stack[k, p]
-                if not math.isnan(v):
-                    buf[c] = v
-                    c += 1
-            _sort_small(buf, c)
-            h = c >> 1
-            out[p] = np.nan if c == 0 else (buf[h] if c & 1 else (buf[h - 1] + buf[h]) * half)
-        return out
     block = 256
     rows = np.empty((_NET_SIZE, block), np.float32)
     count = np.empty(block, np.int64)
