@@ -152,15 +152,23 @@ def test_masked_background_removes_a_resting_particle():
     assert abs(only_late[32, 20] - 90.0) < 6
 
 
+@pytest.mark.parametrize("band_bytes", [None, 1, 5000])
 @pytest.mark.parametrize("colour", [False, True])
-def test_masked_background_values_are_the_masked_median_or_the_plain_one(colour):
+def test_masked_background_values_are_the_masked_median_or_the_plain_one(
+    colour, band_bytes, monkeypatch
+):
     """Each pixel: the median over the frames that do not cover it (np.nanmedian of the
-    masked stack); a pixel covered in every frame: the plain median of all of them."""
+    masked stack); a pixel covered in every frame: the plain median of all of them. The
+    same values whatever the bands of rows the median is taken in (one row, a few, all)."""
     import warnings
 
     import pandas as pd
 
+    import clogkit.vision.hopper_fit as hopper_fit
     from clogkit.vision.hopper_fit import particle_mask
+
+    if band_bytes is not None:
+        monkeypatch.setattr(hopper_fit, "MEDIAN_BAND_BYTES", band_bytes)
 
     rng = np.random.default_rng(4)
     shape = (48, 40) + ((3,) if colour else ())
@@ -185,6 +193,7 @@ def test_masked_background_values_are_the_masked_median_or_the_plain_one(colour)
     got = masked_static_image(frames, found)
     assert got.dtype == np.float32 and got.shape == shape
     np.testing.assert_array_equal(got, expected)
+    np.testing.assert_array_equal(static_image(frames), np.median(np.stack(frames), axis=0))
 
 
 def test_exit_clear_frames_picks_frames_without_particles_at_the_corners():

@@ -168,8 +168,13 @@ def static_image(frames, *, max_frames: int = 31) -> np.ndarray:
     if n == 0:
         raise ParameterError("no frames")
     idx = np.unique(np.linspace(0, n - 1, min(n, max_frames)).round().astype(int))
-    stack = np.stack([np.asarray(frames[int(i)], dtype=np.float32) for i in idx])
-    return _frame_median(stack)
+    return _median_over_frames([np.asarray(frames[int(i)]) for i in idx])
+
+
+#: Bytes of float32 frame rows stacked at a time by :func:`_median_over_frames`: the
+#: median is taken band by band, so that a background of large frames does not hold all
+#: of them as float32 at once (31 frames of 4K colour would be 3 GB).
+MEDIAN_BAND_BYTES = 64 * 2**20
 
 
 def _frame_median(stack: np.ndarray) -> np.ndarray:
@@ -180,6 +185,31 @@ def _frame_median(stack: np.ndarray) -> np.ndarray:
 
     flat = np.ascontiguousarray(stack, dtype=np.float32).reshape(len(stack), -1)
     return frame_nanmedian(flat).reshape(stack.shape[1:])
+
+
+def _median_over_frames(images, covers=None) -> np.ndarray:
+    """Per-pixel median (float32) over ``images`` (equal shapes), leaving out of image k
+    the pixels where ``covers[k]`` is true; a pixel covered in every image takes the
+    median of all of them. Computed in bands of rows (:data:`MEDIAN_BAND_BYTES`)."""
+    shape = images[0].shape
+    out = np.empty(shape, np.float32)
+    row_bytes = 4 * len(images) * int(np.prod(shape[1:]))
+    band = max(1, MEDIAN_BAND_BYTES // max(row_bytes, 1))
+    for r0 in range(0, shape[0], band):
+        rows = slice(r0, min(shape[0], r0 + band))
+        stack = np.stack([np.asarray(im[rows], dtype=np.float32) for im in images])
+        if covers is None:
+            out[rows] = _frame_median(stack)
+            continue
+        cover = [c[rows] for c in covers]
+        always = np.logical_and.reduce(cover)
+        plain = _frame_median(stack[:, always])
+        for k, covered in enumerate(cover):
+            stack[k][covered] = np.nan
+        part = _frame_median(stack)
+        part[always] = plain
+        out[rows] = part
+    return out
 
 
 def masked_static_image(
@@ -221,19 +251,13 @@ def masked_static_image(
     if n == 0:
         raise ParameterError("no frames")
     idx = pool[np.unique(np.linspace(0, n - 1, min(n, max_frames)).round().astype(int))]
-    stack = np.stack([np.asarray(frames[int(i)], dtype=np.float32) for i in idx])
+    images = [np.asarray(frames[int(i)]) for i in idx]
     if detections is None or len(detections) == 0:
-        return _frame_median(stack)
+        return _median_over_frames(images)
     by_frame = dict(tuple(detections.groupby("frame")))
-    covers = [particle_mask(stack.shape[1:3], by_frame.get(int(i)), pad=pad) for i in idx]
-    # pixels covered in every frame keep the plain median, taken there only, before masking
-    always = np.logical_and.reduce(covers)
-    plain = _frame_median(stack[:, always])
-    for k, covered in enumerate(covers):
-        stack[k][covered] = np.nan
-    out = _frame_median(stack)
-    out[always] = plain
-    return out
+    shape = images[0].shape[:2]
+    covers = [particle_mask(shape, by_frame.get(int(i)), pad=pad) for i in idx]
+    return _median_over_frames(images, covers)
 
 
 def exit_clear_frames(
