@@ -108,6 +108,27 @@ def test_quick_validation_passes():
     assert report.passed, format_table(report)
 
 
+def test_full_run_bead_pile_against_the_lid_is_sized_on_the_beads(tmp_path):
+    """The full run's hydrogel_g0.1_w2_n120_s10 (overlapping beads packed against the lid
+    of a large empty chamber): N and d right. The bead look used to pick its polarity by
+    the evidence at the radius it iterated to, where only 7 of the 120 beads passed the
+    probe's fit, and the other polarity's half-size circles won (N 171, d -49 %)."""
+    from clogkit.io.video import open_video
+    from clogkit.validate import RenderCase, _simulate_and_render, compare_trial
+    from clogkit.vision.analyze import AnalyzeOptions, analyze_video
+
+    name, video, truth = _simulate_and_render(
+        RenderCase("hydrogel", 0.1, 2.0, 120, 10), tmp_path, frames=40
+    )
+    with open_video(video) as frames:
+        _, result, rows = analyze_video(frames, video, options=AnalyzeOptions(), trial_prefix=name)
+    row = compare_trial(truth, result, rows)
+    assert row["outcome_meas"] == row["outcome_true"] == "drained"
+    assert row["n_meas"] == row["n_true"] == 120
+    assert abs(row["d_meas"] / row["d_true"] - 1.0) <= 0.02
+    assert abs(row["w_over_d_meas"] - row["w_over_d_true"]) <= 0.03
+
+
 def test_broken_radius_makes_validation_fail(monkeypatch):
     import clogkit.vision.detect as detect
 

@@ -137,12 +137,14 @@ def calibrate_bead(
         )
         channel = to_channel_from_raw(raw, settings)
         h, w = channel.shape
+        scan = None
         if diameter is None:
             guesses = np.geomspace(3.0, max(min(h, w) / 8.0, 4.0), 16)
             scores = [_bead_quality(*_bead_probe(channel, g, n_rays=n_rays), g) for g in guesses]
             if max(scores) <= 0:
                 continue
             radius = float(guesses[int(np.argmax(scores))])
+            scan = float(max(scores))
         else:
             radius = 0.5 * float(diameter)
         ref = ok = None
@@ -158,7 +160,11 @@ def calibrate_bead(
                 break
         if ref is None or not ok.any():
             continue
-        quality = _bead_quality(ref, ok, radius)
+        # the polarities compare by the scan's best evidence where there is a scan: at
+        # the radius iterated to, most beads of an overlapping pile can fail the probe's
+        # fit (7 of 120 on validate's hydrogel_g0.1_w2_n120_s10, whose evidence then lost
+        # to the other polarity's half-size circles)
+        quality = _bead_quality(ref, ok, radius) if scan is None else scan
         if best is None or quality > best[0]:
             best = (quality, settings, radius, ref, ok)
     if best is None or best[0] <= 0:
