@@ -197,7 +197,9 @@ def _median_over_frames(images, covers=None) -> np.ndarray:
     band = max(1, MEDIAN_BAND_BYTES // max(row_bytes, 1))
     for r0 in range(0, shape[0], band):
         rows = slice(r0, min(shape[0], r0 + band))
-        stack = np.stack([np.asarray(im[rows], dtype=np.float32) for im in images])
+        stack = np.empty((len(images), rows.stop - r0, *shape[1:]), np.float32)
+        for k, im in enumerate(images):
+            stack[k] = im[rows]  # one copy, converted as it is written
         if covers is None:
             out[rows] = _frame_median(stack)
             continue
