@@ -222,3 +222,25 @@ def test_plate_world_row_compares_with_the_world_truth():
     table = pd.DataFrame([row])
     _, failed = summarise(table)
     assert "w_over_d" in failed and "n" in failed  # 0.05 > 0.03, 2 % > 1 %
+
+
+def test_plate_ends_past_the_exit_are_not_particles(tmp_path):
+    """The plates' full run's hydrogel_square14_H264_up_w3_s22: the square ends of the
+    14 px plates reach past the exit line beside the tips, and a circle was fitted in
+    each, in every frame (precision 0.93; 2 detections on the drained hopper's last
+    frame). The background holds them, past the exit and behind the wall lines: they are
+    the plates. The trial's other rows stay right."""
+    from clogkit.io.video import open_video
+    from clogkit.validate import PLATE_EXTRA, _plate_case, compare_plate_trial
+    from clogkit.vision.analyze import AnalyzeOptions, analyze_video
+
+    case = next(c for c in PLATE_EXTRA if c[-1] == 22)
+    name, video, truth, particles = _plate_case(case, tmp_path, seed=0)
+    with open_video(video) as frames:
+        _, result, rows = analyze_video(frames, video, options=AnalyzeOptions(), trial_prefix=name)
+    last = result.detections[result.detections["frame"] == truth["trial"]["n_frames"] - 1]
+    assert len(last) == 0  # the hopper has drained (2 before)
+    row = compare_plate_trial(name, truth, particles, result, rows)
+    assert row["precision"] == 1.0
+    assert result.chamber["plate_end_circles"] == 2  # one per plate
+    assert row["outcome_meas"] == "drained" and row["n_meas"] == 70

@@ -355,6 +355,42 @@ def _static_detections(detector, static, options, region):
     return found[(d_left > 0) & (d_right > 0)].reset_index(drop=True)
 
 
+def _plate_end_circles(detector, static, options, region) -> np.ndarray:
+    """Circles the background shows past the exit line, behind a wall line: the plates'
+    ends, ``(k, 3)`` array of x, y, r px.
+
+    Downstream of the exit nothing holds a particle, so nothing rests there; a circle
+    that the particle-free background (``static``) has there, centred behind one of the
+    wall lines extended past the tips, is the end of that wall's plate (a square or
+    bevelled end reaches past the exit line beside its tip, and its corner passes for a
+    particle in every frame). Falling particles behind those lines are kept: only the
+    circles the background holds are refused.
+    """
+    from clogkit.vision.hopper_fit import wall_side_distances
+
+    if region is None or region.fit is None:
+        return np.empty((0, 3))
+    try:
+        found = _detect_one(detector, static, -1, options, region)
+    except ClogkitError:
+        return np.empty((0, 3))
+    if len(found) == 0:
+        return np.empty((0, 3))
+    d_left, d_right, upstream = wall_side_distances(found[["x", "y"]].to_numpy(), region.fit)
+    plate = (upstream < 0) & ((d_left <= 0) | (d_right <= 0))
+    return found.loc[plate, ["x", "y", "r"]].to_numpy(dtype=float)
+
+
+def _drop_plate_circles(detections: pd.DataFrame, circles: np.ndarray) -> pd.DataFrame:
+    """``detections`` less those centred within half a radius of one of ``circles``."""
+    if len(circles) == 0 or len(detections) == 0:
+        return detections
+    xy = detections[["x", "y"]].to_numpy()
+    dist = np.hypot(xy[:, None, 0] - circles[None, :, 0], xy[:, None, 1] - circles[None, :, 1])
+    on_plate = (dist < 0.5 * circles[None, :, 2]).any(axis=1)
+    return detections[~on_plate].reset_index(drop=True)
+
+
 def _detect_all(frames, detector, options, mask, region, *, progress=False, path="<frames>"):
     from tqdm import tqdm
 
@@ -497,8 +533,13 @@ def analyze_frames(
     if len(detections) == 0:
         raise InputError(path, "no particles found in any frame")
     passes = 1
+    static = None
     if file_fit is not None:
         fit = file_fit
+        if n > 1:
+            from clogkit.vision.hopper_fit import masked_static_image
+
+            static = _static_u8(masked_static_image(frames, detections), first.dtype)
     else:
         fit, static = _fitted_hopper(
             frames, detections, detector, options, first.dtype, region, path
@@ -517,11 +558,20 @@ def analyze_frames(
         region = final
         if len(detections) == 0:
             raise InputError(path, "no particles found in any frame")
+    # the plates' ends past the exit line, which the background holds (a video only:
+    # one frame cannot tell a resting circle from a falling particle)
+    plate = (
+        _plate_end_circles(detector, static, options, region)
+        if static is not None and n > 1
+        else np.empty((0, 3))
+    )
+    detections = _drop_plate_circles(detections, plate)
     chamber = {
         "mask": "hopper chamber" + (" and --mask" if user_mask is not None else ""),
         "box_walls": int(region.walls),
         "margin_px": float(CHAMBER_MARGIN),
         "detection_passes": passes,
+        "plate_end_circles": int(len(plate)),
     }
     # detections whose centre is outside the chamber region (wall material, box walls)
     ij = np.clip(
