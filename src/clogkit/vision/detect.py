@@ -376,7 +376,10 @@ def refine(
 
     Returns
     -------
-    dict with ``x, y, r, inliers, rms, contrast`` (P,) and ``edge, rise`` (P, n_rays).
+    dict with ``x, y, r, inliers, rms, contrast`` (P,) and ``edge, rise`` (P, n_rays):
+    each ray's edge distance from ``ray_x, ray_y`` (P,), the centres the last pass cast
+    its rays from (ray ``k`` at angle 2πk / n_rays); ``tolerance`` (P,): the distance
+    from the fitted circle within which a ray's edge counts as an inlier, px.
     """
     from clogkit.vision.kernels import fit_circles, ray_edges
 
@@ -391,6 +394,7 @@ def refine(
             smooth, x, y, lo * r0, hi * r0, n_rays, step, ring
         )
         fx, fy, fr, inl, rms = fit_circles(x, y, edge, 3, max(0.6, 0.5 * step))
+        ray_x, ray_y = x, y
         good = np.isfinite(fr)
         # keep the previous estimate where the fit failed
         x = np.where(good, fx, x)
@@ -407,6 +411,9 @@ def refine(
             "edge": edge,
             "rise": rise,
             "minimum": minimum,
+            "ray_x": ray_x,
+            "ray_y": ray_y,
+            "tolerance": np.full(len(x), max(0.6, 0.5 * step)),
         }
         strength = np.where(np.isfinite(edge), strength, np.nan)
         rows = np.isfinite(strength).any(axis=1)

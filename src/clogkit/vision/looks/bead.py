@@ -50,6 +50,51 @@ BEAD_RMS_FRACTION = 0.18
 BEAD_RAY_SMOOTHING = 1.0 / 20.0
 
 
+#: Second-pass candidates (beads under others in a pile, whose edges the lens between
+#: them weakens) are vote peaks down to this fraction of the calibrated peak threshold;
+#: each is then kept only on its own evidence (:func:`own_rim_rays`).
+BEAD_WEAK_PEAK = 1.0 / 3.0
+
+#: Fraction of the rays a second-pass candidate must have on its own rim (on its
+#: circle, on no detected bead's): a weaker vote asks for more of the rim seen.
+BEAD_WEAK_OWN_RAYS = 0.5
+
+#: An edge point within this fraction of a radius of a detected bead's rim is that
+#: bead's (explained): the spread of a rim's ray edges about its fitted circle in a pile.
+BEAD_EXPLAINED_REACH = 0.1
+
+
+def own_rim_rays(ref: dict, circles: np.ndarray, *, reach: float = BEAD_EXPLAINED_REACH):
+    """Per candidate of ``ref`` (:func:`~clogkit.vision.detect.refine`), the rays whose
+    edge is on its own fitted circle and on none of ``circles``.
+
+    A circle fitted in the gaps of a pile of beads already found takes its edges from
+    their rims; a bead lying under them has a rim of its own, which crosses theirs at
+    two points only. Parameters: ``circles`` ``(k, 3)`` x, y, r px; an edge point is on
+    one of them within ``reach`` × its radius.
+
+    Returns
+    -------
+    ndarray of int, ``(P,)``
+    """
+    edge = np.asarray(ref["edge"], dtype=float)
+    n, n_rays = edge.shape if edge.ndim == 2 else (0, 0)
+    if n == 0:
+        return np.zeros(0, dtype=int)
+    theta = 2.0 * math.pi * np.arange(n_rays) / n_rays
+    px = ref["ray_x"][:, None] + edge * np.cos(theta)[None, :]
+    py = ref["ray_y"][:, None] + edge * np.sin(theta)[None, :]
+    with np.errstate(invalid="ignore"):
+        on_own = (
+            np.abs(np.hypot(px - ref["x"][:, None], py - ref["y"][:, None]) - ref["r"][:, None])
+            <= ref["tolerance"][:, None]
+        )
+        explained = np.zeros_like(on_own)
+        for cx, cy, cr in np.asarray(circles, dtype=float).reshape(-1, 3):
+            explained |= np.abs(np.hypot(px - cx, py - cy) - cr) <= reach * cr
+    return np.sum(on_own & ~explained & np.isfinite(edge), axis=1)
+
+
 # ---------------------------------------------------------------------------------------
 # bead look: translucent coloured beads (hydrogel videos, clogkit's renderer)
 # ---------------------------------------------------------------------------------------
@@ -82,17 +127,38 @@ def _bead_probe(
     threshold: float = 0.0,
     min_contrast: float = MIN_CORE_CONTRAST,
     n_rays: int = N_RAYS,
+    weak: float | None = None,
 ):
+    """Candidates above ``threshold`` (and, given ``weak``, those from ``weak`` up to it,
+    refined apart: the second pass's search step follows the median radius of the
+    candidates refined together), ``(ref, ok)`` of each set."""
     smooth = _smooth_for_rays(channel, radius)
     acc = bead_votes(smooth, radius, min_gradient=0.25 * min_contrast)
-    xs, ys, vals = _peaks(acc, 0.9 * radius, threshold)
-    # the vote peaks are within a pixel or two of the centres: search near the radius only
-    ref = refine(smooth, xs, ys, radius, ring=False, n_rays=n_rays, span=(0.7, 1.3))
-    ok = _validate(
-        ref, xs, ys, radius, min_contrast, n_rays, channel.shape, rms_frac=BEAD_RMS_FRACTION
-    )
-    ref["peak"] = vals
-    return ref, ok
+    xs, ys, vals = _peaks(acc, 0.9 * radius, threshold if weak is None else weak)
+    sets = [vals >= threshold] if weak is None else [vals >= threshold, vals < threshold]
+    out = []
+    for sel in sets:
+        x, y = xs[sel], ys[sel]
+        # the vote peaks are within a pixel or two of the centres: search near the radius
+        ref = refine(smooth, x, y, radius, ring=False, n_rays=n_rays, span=(0.7, 1.3))
+        ok = _validate(
+            ref, x, y, radius, min_contrast, n_rays, channel.shape, rms_frac=BEAD_RMS_FRACTION
+        )
+        ref["peak"] = vals[sel]
+        if weak is not None:
+            # the second pass's contrast floor is lowered as its vote threshold is
+            ref["relaxed"] = _validate(
+                ref,
+                x,
+                y,
+                radius,
+                min_contrast * weak / threshold if threshold > 0 else min_contrast,
+                n_rays,
+                channel.shape,
+                rms_frac=BEAD_RMS_FRACTION,
+            )
+        out.append((ref, ok))
+    return out[0] if weak is None else out
 
 
 def _bead_quality(ref, ok, radius) -> float:
@@ -181,40 +247,69 @@ def calibrate_bead(
     )
 
 
-def _detect_bead(channel, settings: DetectorSettings, frame: int, *, n_rays=N_RAYS):
-    radius = settings.diameter / 2.0
-    ref, ok = _bead_probe(
-        channel,
-        radius,
-        threshold=settings.peak_threshold,
-        min_contrast=settings.min_contrast,
-        n_rays=n_rays,
-    )
-    # which candidates are beads is decided on the usual smoothing (lighter smoothing
-    # lets phantoms in the tinted gaps of a pile pass); their size, on the lighter one
-    light = _smooth_for_rays(channel, radius, per_radius=BEAD_RAY_SMOOTHING, floor=0.4)
+def _sized(light, ref, ok, frame, n_rays):
+    """Detections of the candidates ``ok`` of ``ref``, sized on the lightly smoothed
+    channel ``light`` (where that fit holds)."""
     x, y, r = ref["x"][ok], ref["y"][ok], ref["r"][ok]
     sized = refine(light, x, y, r, ring=False, n_rays=n_rays, passes=1, span=(0.85, 1.15))
     resized = np.isfinite(sized["r"]) & (sized["inliers"] >= 0.5 * n_rays)
-    x = np.where(resized, sized["x"], x)
-    y = np.where(resized, sized["y"], y)
-    r = np.where(resized, sized["r"], r)
-    df = pd.DataFrame(
+    return pd.DataFrame(
         {
             "frame": np.full(int(ok.sum()), int(frame), dtype=np.int64),
-            "x": x,
-            "y": y,
-            "r": r,
+            "x": np.where(resized, sized["x"], x),
+            "y": np.where(resized, sized["y"], y),
+            "r": np.where(resized, sized["r"], r),
             "score": ref["inliers"][ok] / n_rays,
             "contrast": ref["contrast"][ok],
             "rms": ref["rms"][ok],
         }
     )
+
+
+def _detect_bead(channel, settings: DetectorSettings, frame: int, *, n_rays=N_RAYS):
+    radius = settings.diameter / 2.0
+    (ref, ok), (wref, _) = _bead_probe(
+        channel,
+        radius,
+        threshold=settings.peak_threshold,
+        min_contrast=settings.min_contrast,
+        n_rays=n_rays,
+        weak=BEAD_WEAK_PEAK * settings.peak_threshold,
+    )
+    # which candidates are beads is decided on the usual smoothing (lighter smoothing
+    # lets phantoms in the tinted gaps of a pile pass); their size, on the lighter one
+    light = _smooth_for_rays(channel, radius, per_radius=BEAD_RAY_SMOOTHING, floor=0.4)
+    df = _sized(light, ref, ok, frame, n_rays)
     # a circle whose centre lies about within another's (closer than
     # BEAD_MIN_SEPARATION larger radii) is not a second bead: beads pressed together
     # overlap far less; it is a phantom fitted across the overlap or contact of two
     # beads, with less edge evidence than the bead it sits in
     df = _dedupe(df, reach=BEAD_MIN_SEPARATION, by_evidence=True)
+    # second pass: beads under others, whose edges the lens they share with a bead found
+    # weakens (only a candidate overlapping one has that excuse): the strong peaks that
+    # failed the contrast floor and the weaker peaks, at a third of both thresholds,
+    # kept on the rim rays no bead found explains (a phantom in the gaps of the pile is
+    # made of its neighbours' rims)
+    if len(df):
+        circles = df[["x", "y", "r"]].to_numpy()
+        more = []
+        for cand, keep in ((ref, ref["relaxed"] & ~ok), (wref, wref["relaxed"])):
+            if not keep.any():
+                continue
+            gap = np.hypot(
+                cand["x"][:, None] - circles[None, :, 0], cand["y"][:, None] - circles[None, :, 1]
+            ) - (cand["r"][:, None] + circles[None, :, 2])
+            with np.errstate(invalid="ignore"):
+                keep = keep & (gap < 0).any(axis=1)
+            keep &= own_rim_rays(cand, circles) >= BEAD_WEAK_OWN_RAYS * n_rays
+            if keep.any():
+                more.append(_sized(light, cand, keep, frame, n_rays))
+        if more:
+            df = _dedupe(
+                pd.concat([df, *more], ignore_index=True),
+                reach=BEAD_MIN_SEPARATION,
+                by_evidence=True,
+            )
     h, w = channel.shape
     xr, yr, rr = df["x"].to_numpy(), df["y"].to_numpy(), df["r"].to_numpy()
     df["edge"] = (xr - rr < -0.5) | (yr - rr < -0.5) | (xr + rr > w - 0.5) | (yr + rr > h - 0.5)

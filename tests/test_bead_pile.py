@@ -1,0 +1,110 @@
+"""The bead look in piles of overlapping translucent beads (issue #14).
+
+A bead lying under others shares a doubly tinted lens with each: its edges there are
+weaker (slope times the neighbour's transmission, and the lens blur), so its vote peak
+or its edge contrast can fall under the thresholds the look calibrated on the frame's
+typical bead. The look's second pass takes such candidates down to a third of both
+thresholds, only where they overlap a bead already found (the excuse for the weaker
+evidence), and keeps each on rim rays of its own: on its fitted circle and on no found
+bead's rim (a phantom circle in the gaps of a pile is made of its neighbours' rims).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from clogkit.vision.detect import Detector
+
+
+def _pile(contact, *, seed, r=8.0, nx=8, ny=5, jitter=1.0, spread=0.15):
+    """Centres and radii of a jittered hexagonal pile, centre distance ``contact × 2r``."""
+    rng = np.random.default_rng(seed)
+    step = contact * 2.0 * r
+    xs, ys = [], []
+    for j in range(ny):
+        for i in range(nx):
+            xs.append(30.0 + i * step + (step / 2.0 if j % 2 else 0.0))
+            ys.append(30.0 + j * step * math.sqrt(3.0) / 2.0)
+    n = len(xs)
+    xs = np.array(xs) + rng.normal(0.0, jitter, n)
+    ys = np.array(ys) + rng.normal(0.0, jitter, n)
+    return xs, ys, r * (1.0 + rng.uniform(-spread, spread, n))
+
+
+def _draw(xs, ys, rs, shape, *, transmission, seed, blur=0.8, noise=1.5):
+    """8-bit RGB frame of flat absorbing beads (multiplicative) on a level of 200."""
+    import cv2
+
+    h, w = shape
+    jj, ii = np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))
+    img = np.ones(shape)
+    for x, y, r in zip(xs, ys, rs):
+        img *= 1.0 - (1.0 - transmission) * np.clip(r - np.hypot(jj - x, ii - y) + 0.5, 0, 1)
+    img = cv2.GaussianBlur(img.astype(np.float32), (0, 0), blur) * 200.0
+    img += np.random.default_rng(seed).normal(0.0, noise, shape)
+    grey = np.clip(np.rint(img), 0, 255).astype(np.uint8)
+    return np.dstack([grey] * 3)
+
+
+def _scores(contact, seed, transmission):
+    xs, ys, rs = _pile(contact, seed=seed)
+    img = _draw(xs, ys, rs, (140, 230), transmission=transmission, seed=seed)
+    found = Detector(look="bead")(img)
+    dist = np.hypot(found["x"].to_numpy()[:, None] - xs, found["y"].to_numpy()[:, None] - ys)
+    recall = float(np.mean(dist.min(axis=0) < 0.5 * rs))
+    precision = float(np.mean(dist.min(axis=1) < 0.25 * 2.0 * rs[dist.argmin(axis=1)]))
+    return recall, precision
+
+
+def test_beads_under_others_are_found_and_gaps_give_no_phantoms():
+    """Eight piles (centre distances 0.85 and 0.9 of the radii's sum, bead transmission
+    0.4 to 0.75, 40 beads each, radii ±15 %): pooled recall >= 0.95 (0.88 with the first
+    pass only: 0.625 and 0.70 on the darkest beads), no pile under 0.9, precision 1."""
+    recalls, precisions = [], []
+    for contact in (0.85, 0.9):
+        for seed in range(4):
+            rec, prec = _scores(contact, seed, (0.6, 0.4, 0.75)[seed % 3])
+            recalls.append(rec)
+            precisions.append(prec)
+    assert np.mean(recalls) >= 0.95, recalls
+    assert min(recalls) >= 0.9, recalls
+    assert min(precisions) == 1.0, precisions
+
+
+@pytest.mark.parametrize("transmission", [0.4, 0.75])
+def test_touching_beads_give_no_phantom_in_the_gaps(transmission):
+    """Beads just touching (no overlap): every bead found, and no circle in the gaps,
+    where the second pass has no overlap to excuse a weak candidate."""
+    rec, prec = _scores(1.0, 5, transmission)
+    assert rec == 1.0 and prec == 1.0
+
+
+def test_own_rim_rays_counts_only_edges_no_found_bead_explains():
+    """Rays whose edge is on the candidate's circle count, unless the edge is on a found
+    bead's rim too (within 0.1 of its radius)."""
+    from clogkit.vision.looks.bead import own_rim_rays
+
+    n_rays = 32
+    theta = 2.0 * math.pi * np.arange(n_rays) / n_rays
+    ref = {
+        "x": np.array([0.0]),
+        "y": np.array([0.0]),
+        "r": np.array([8.0]),
+        "ray_x": np.array([0.0]),
+        "ray_y": np.array([0.0]),
+        "tolerance": np.array([0.6]),
+        "edge": np.full((1, n_rays), 8.0),
+    }
+    assert own_rim_rays(ref, np.empty((0, 3)))[0] == n_rays
+    # a found bead whose rim passes through the candidate's rim on its right half
+    right = np.cos(theta) > 0.0
+    ref["edge"] = np.where(right, 8.0, 3.0)[None, :]  # left rays: edge off the circle
+    assert own_rim_rays(ref, np.empty((0, 3)))[0] == right.sum()
+    # the same right-half edges as the rim of a circle centred on the candidate's: all
+    # explained
+    assert own_rim_rays(ref, np.array([[0.0, 0.0, 8.0]]))[0] == 0
+    # a neighbour far away explains nothing
+    assert own_rim_rays(ref, np.array([[100.0, 0.0, 8.0]]))[0] == right.sum()
