@@ -204,3 +204,56 @@ def test_arch_size_exact_on_the_emulsion_videos(video_case_results):
     t = video_case_results
     clogged = t[(t["outcome_true"] == "clogged") & t["case"].str.startswith("emulsion")]
     assert (clogged["arch"] == clogged["arch_true"]).all(), clogged.to_string()
+
+
+def _tracks(rows):
+    return pd.DataFrame(rows, columns=["frame", "particle", "in_hopper"])
+
+
+def test_exits_per_frame_counts_each_track_leaving_once():
+    from clogkit.vision.trial import exits_per_frame
+
+    rows = []
+    rows += [(f, 1, f < 4) for f in range(6)]  # in the hopper 0-3, past the exit 4-5
+    rows += [(f, 2, f != 2) for f in range(6)]  # jitters across the line, ends inside
+    rows += [(f, 3, True) for f in range(6)]  # stays
+    rows += [(f, 4, False) for f in range(6)]  # never in the hopper in the segment
+    rows += [(f, 5, f in (0, 2)) for f in range(5)]  # in, out, in, out, out: left at 3
+    out = exits_per_frame(_tracks(rows), 0, 5)
+    assert out.tolist() == [0, 0, 0, 1, 1, 0]
+    # the segment's own frames only: in 4..5 particle 1 is never seen in the hopper
+    assert exits_per_frame(_tracks(rows), 4, 5).tolist() == [0, 0]
+    assert exits_per_frame(pd.DataFrame({"frame": [0]}), 0, 2).tolist() == [0, 0, 0]
+
+
+def test_initial_count_adds_the_particles_that_left_to_a_later_count():
+    """Ten particles leave one per frame from frame 5; two are hidden in the pile (not
+    detected) in frames 0-3. The largest of the first counts says 8; the count at frame
+    4 plus none left says 10, as does every later count plus those tracked out."""
+    from clogkit.hopper import Hopper, PixelFrame
+    from clogkit.vision.trial import classify_trial
+
+    rows = []
+    for p in range(10):
+        leave = 5 + p
+        for f in range(20):
+            if p < 2 and f < 4:
+                continue  # hidden
+            if f < leave + 2:
+                rows.append((f, p, f < leave))
+    tracks = _tracks(rows)
+    counts = np.bincount(tracks.loc[tracks["in_hopper"], "frame"], minlength=20)
+    assert counts[:3].max() == 8
+    tracks = tracks.assign(x=100.0, y=100.0, vx=0.0, vy=0.0)
+    res = classify_trial(
+        counts,
+        tracks,
+        0,
+        19,
+        d=10.0,
+        hopper=Hopper(exit_width=2.0, wall_angle_deg=34.0, funnel_height=20.0),
+        pixel_frame=PixelFrame(origin_px=(100.0, 200.0), px_per_unit=5.0, flow="down"),
+        still_frames=3,
+    )
+    assert res.outcome == "drained"
+    assert res.n_initial == 10

@@ -106,6 +106,40 @@ def hopper_counts(detections: pd.DataFrame, n_frames: int) -> np.ndarray:
     return np.bincount(inside["frame"].to_numpy(dtype=np.int64), minlength=n_frames)[:n_frames]
 
 
+def exits_per_frame(tracks: pd.DataFrame, start: int, last: int) -> np.ndarray:
+    """Particles that left the hopper, per frame of ``start..last`` (tracks).
+
+    A track leaves once, at the first frame after its last one in the hopper, when it is
+    seen past the exit line (``in_hopper`` False) after having been in the hopper in the
+    segment; a track that ends in the hopper (an arch particle jittering across the exit
+    line and back, a track lost in the pile) has not left. Needs ``frame, particle,
+    in_hopper``; an empty array of zeros without them.
+
+    Returns
+    -------
+    ndarray of int, ``(last - start + 1,)``
+    """
+    n = int(last) - int(start) + 1
+    out = np.zeros(max(n, 0), dtype=np.int64)
+    need = {"frame", "particle", "in_hopper"}
+    if n <= 0 or tracks is None or not need.issubset(tracks.columns):
+        return out
+    seg = tracks[(tracks["frame"] >= start) & (tracks["frame"] <= last)]
+    if len(seg) == 0:
+        return out
+    seg = seg.sort_values(["particle", "frame"], kind="stable")
+    pid = seg["particle"].to_numpy()
+    frame = seg["frame"].to_numpy(dtype=np.int64)
+    inside = seg["in_hopper"].to_numpy(dtype=bool)
+    bounds = np.flatnonzero(np.diff(pid)) + 1
+    for lo, hi in zip(np.r_[0, bounds], np.r_[bounds, len(pid)]):
+        ins = inside[lo:hi]
+        if ins.any() and not ins[-1]:
+            k = lo + int(np.flatnonzero(ins)[-1]) + 1
+            out[frame[k] - start] += 1
+    return out
+
+
 def _smooth(counts: np.ndarray) -> np.ndarray:
     from scipy.ndimage import median_filter
 
@@ -264,8 +298,13 @@ def classify_trial(
     raw = np.asarray(counts)[start : last + 1]
     seg = _smooth(raw)
     # dropouts only lower a frame's count: the initial count is the largest of the
-    # first frames
+    # first frames, or of the count at any later frame (3-frame median) plus the
+    # particles tracked out of the hopper before it (particles are conserved within a
+    # trial; a pile that hides some beads at the start has fewer, leaving one by one)
     n_initial = int(raw[:3].max()) if len(raw) else 0
+    if len(raw):
+        left = np.cumsum(exits_per_frame(tracks, start, last))
+        n_initial = max(n_initial, int((seg + left).max()))
     base = {
         "start_frame": int(start),
         "last_frame": int(last),
