@@ -112,8 +112,9 @@ def exits_per_frame(tracks: pd.DataFrame, start: int, last: int) -> np.ndarray:
     A track leaves once, at the first frame after its last one in the hopper, when it is
     seen past the exit line (``in_hopper`` False) after having been in the hopper in the
     segment; a track that ends in the hopper (an arch particle jittering across the exit
-    line and back, a track lost in the pile) has not left. Needs ``frame, particle,
-    in_hopper``; an empty array of zeros without them.
+    line and back, a track lost in the pile) has not left (unlike
+    :func:`clogkit.vision.track.exit_crossings`, every crossing of the line). Needs
+    ``frame, particle, in_hopper``; an empty array of zeros without them.
 
     Returns
     -------

@@ -56,7 +56,8 @@ BEAD_RAY_SMOOTHING = 1.0 / 20.0
 BEAD_WEAK_PEAK = 1.0 / 3.0
 
 #: Fraction of the rays a second-pass candidate must have on its own rim (on its
-#: circle, on no detected bead's): a weaker vote asks for more of the rim seen.
+#: circle, on no detected bead's): the half of the rays the first pass asks for, here
+#: of rays that no bead found explains.
 BEAD_WEAK_OWN_RAYS = 0.5
 
 #: An edge point within this fraction of a radius of a detected bead's rim is that
@@ -70,8 +71,17 @@ def own_rim_rays(ref: dict, circles: np.ndarray, *, reach: float = BEAD_EXPLAINE
 
     A circle fitted in the gaps of a pile of beads already found takes its edges from
     their rims; a bead lying under them has a rim of its own, which crosses theirs at
-    two points only. Parameters: ``circles`` ``(k, 3)`` x, y, r px; an edge point is on
-    one of them within ``reach`` × its radius.
+    two points only.
+
+    Parameters
+    ----------
+    ref : dict
+        :func:`~clogkit.vision.detect.refine` output (``x, y, r, edge, ray_x, ray_y,
+        tolerance``).
+    circles : ndarray, ``(k, 3)``
+        x, y, r of the beads found, px.
+    reach : float
+        An edge point is on a found bead's rim within ``reach`` × its radius.
 
     Returns
     -------
