@@ -41,14 +41,15 @@ BEAD_TOLERANCE = 0.1
 
 
 def _beads(xs, ys, r, *, transmission, blur, shape):
-    """Float grey image of flat beads (multiplicative, as absorbing beads) on 1.0."""
+    """Float grey image of flat beads (multiplicative, as absorbing beads) on 1.0; ``r``
+    one radius or one per bead."""
     import cv2
 
     h, w = shape
     jj, ii = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
     img = np.ones(shape)
-    for x, y in zip(xs, ys):
-        cover = np.clip(r - np.hypot(jj - x, ii - y) + 0.5, 0.0, 1.0)
+    for x, y, rk in zip(xs, ys, np.broadcast_to(np.asarray(r, dtype=float), np.shape(xs))):
+        cover = np.clip(rk - np.hypot(jj - x, ii - y) + 0.5, 0.0, 1.0)
         img *= 1.0 - (1.0 - transmission) * cover
     img = img.astype(np.float32)
     return cv2.GaussianBlur(img, (0, 0), blur) if blur > 0 else img

@@ -35,15 +35,10 @@ def _pile(contact, *, seed, r=8.0, nx=8, ny=5, jitter=1.0, spread=0.15):
 
 
 def _draw(xs, ys, rs, shape, *, transmission, seed, blur=0.8, noise=1.5):
-    """8-bit RGB frame of flat absorbing beads (multiplicative) on a level of 200."""
-    import cv2
+    """8-bit RGB frame of the flat beads of test_bead_edge on a level of 200, with noise."""
+    from test_bead_edge import _beads
 
-    h, w = shape
-    jj, ii = np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))
-    img = np.ones(shape)
-    for x, y, r in zip(xs, ys, rs):
-        img *= 1.0 - (1.0 - transmission) * np.clip(r - np.hypot(jj - x, ii - y) + 0.5, 0, 1)
-    img = cv2.GaussianBlur(img.astype(np.float32), (0, 0), blur) * 200.0
+    img = _beads(xs, ys, rs, transmission=transmission, blur=blur, shape=shape) * 200.0
     img += np.random.default_rng(seed).normal(0.0, noise, shape)
     grey = np.clip(np.rint(img), 0, 255).astype(np.uint8)
     return np.dstack([grey] * 3)

@@ -336,6 +336,22 @@ def _detect_one(detector, frame, index, options, region, mask=None):
     )
 
 
+def _static_circles(detector, static, options, region):
+    """Circles found in a static image, with their distances to the wall lines (extended
+    past the tips) and the exit line (:func:`~clogkit.vision.hopper_fit.wall_side_distances`):
+    ``(found, sides)``; ``found`` None where detection fails, ``sides`` None without a
+    geometry or a circle."""
+    from clogkit.vision.hopper_fit import wall_side_distances
+
+    try:
+        found = _detect_one(detector, static, -1, options, region)
+    except ClogkitError:
+        return None, None
+    if region is None or region.fit is None or len(found) == 0:
+        return found, None
+    return found, wall_side_distances(found[["x", "y"]].to_numpy(), region.fit)
+
+
 def _static_detections(detector, static, options, region):
     """Particles resting in a static image, to be masked out of the hopper fit.
 
@@ -343,15 +359,10 @@ def _static_detections(detector, static, options, region):
     tips) are particles: one centred in a plate's end beside a tip is the plate, and
     masking it would hide the very pixels the tip is fitted to.
     """
-    from clogkit.vision.hopper_fit import wall_side_distances
-
-    try:
-        found = _detect_one(detector, static, -1, options, region)
-    except ClogkitError:
-        return None
-    if region is None or region.fit is None or len(found) == 0:
+    found, sides = _static_circles(detector, static, options, region)
+    if found is None or sides is None:
         return found
-    d_left, d_right, _ = wall_side_distances(found[["x", "y"]].to_numpy(), region.fit)
+    d_left, d_right, _ = sides
     return found[(d_left > 0) & (d_right > 0)].reset_index(drop=True)
 
 
@@ -366,17 +377,10 @@ def _plate_end_circles(detector, static, options, region) -> np.ndarray:
     particle in every frame). Falling particles behind those lines are kept: only the
     circles the background holds are refused.
     """
-    from clogkit.vision.hopper_fit import wall_side_distances
-
-    if region is None or region.fit is None:
+    found, sides = _static_circles(detector, static, options, region)
+    if found is None or sides is None:
         return np.empty((0, 3))
-    try:
-        found = _detect_one(detector, static, -1, options, region)
-    except ClogkitError:
-        return np.empty((0, 3))
-    if len(found) == 0:
-        return np.empty((0, 3))
-    d_left, d_right, upstream = wall_side_distances(found[["x", "y"]].to_numpy(), region.fit)
+    d_left, d_right, upstream = sides
     plate = (upstream < 0) & ((d_left <= 0) | (d_right <= 0))
     return found.loc[plate, ["x", "y", "r"]].to_numpy(dtype=float)
 

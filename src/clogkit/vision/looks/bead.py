@@ -137,38 +137,38 @@ def _bead_probe(
     threshold: float = 0.0,
     min_contrast: float = MIN_CORE_CONTRAST,
     n_rays: int = N_RAYS,
-    weak: float | None = None,
+    second: float | None = None,
 ):
-    """Candidates above ``threshold`` (and, given ``weak``, those from ``weak`` up to it,
-    refined apart: the second pass's search step follows the median radius of the
-    candidates refined together), ``(ref, ok)`` of each set."""
+    """Candidates above ``threshold``, ``(ref, ok)``.
+
+    With ``second`` (a fraction), also the vote peaks from ``second × threshold`` up to
+    ``threshold``, refined apart (the search step of refine's second pass follows the
+    median radius of the candidates refined together); returns ``[(ref, ok), (weak_ref,
+    weak_ok)]``, each ``ref`` with ``relaxed``: the candidates valid at the contrast
+    floor lowered alike.
+    """
     smooth = _smooth_for_rays(channel, radius)
     acc = bead_votes(smooth, radius, min_gradient=0.25 * min_contrast)
-    xs, ys, vals = _peaks(acc, 0.9 * radius, threshold if weak is None else weak)
-    sets = [vals >= threshold] if weak is None else [vals >= threshold, vals < threshold]
+    low = threshold if second is None else second * threshold
+    xs, ys, vals = _peaks(acc, 0.9 * radius, low)
+    sets = [vals >= threshold] if second is None else [vals >= threshold, vals < threshold]
     out = []
     for sel in sets:
         x, y = xs[sel], ys[sel]
         # the vote peaks are within a pixel or two of the centres: search near the radius
         ref = refine(smooth, x, y, radius, ring=False, n_rays=n_rays, span=(0.7, 1.3))
-        ok = _validate(
-            ref, x, y, radius, min_contrast, n_rays, channel.shape, rms_frac=BEAD_RMS_FRACTION
-        )
+        floors = [min_contrast]
+        if second is not None:
+            floors.append(min_contrast * second if threshold > 0 else min_contrast)
+        valid = [
+            _validate(ref, x, y, radius, f, n_rays, channel.shape, rms_frac=BEAD_RMS_FRACTION)
+            for f in floors
+        ]
         ref["peak"] = vals[sel]
-        if weak is not None:
-            # the second pass's contrast floor is lowered as its vote threshold is
-            ref["relaxed"] = _validate(
-                ref,
-                x,
-                y,
-                radius,
-                min_contrast * weak / threshold if threshold > 0 else min_contrast,
-                n_rays,
-                channel.shape,
-                rms_frac=BEAD_RMS_FRACTION,
-            )
-        out.append((ref, ok))
-    return out[0] if weak is None else out
+        if second is not None:
+            ref["relaxed"] = valid[1]
+        out.append((ref, valid[0]))
+    return out[0] if second is None else out
 
 
 def _bead_quality(ref, ok, radius) -> float:
@@ -284,7 +284,7 @@ def _detect_bead(channel, settings: DetectorSettings, frame: int, *, n_rays=N_RA
         threshold=settings.peak_threshold,
         min_contrast=settings.min_contrast,
         n_rays=n_rays,
-        weak=BEAD_WEAK_PEAK * settings.peak_threshold,
+        second=BEAD_WEAK_PEAK,
     )
     # which candidates are beads is decided on the usual smoothing (lighter smoothing
     # lets phantoms in the tinted gaps of a pile pass); their size, on the lighter one
