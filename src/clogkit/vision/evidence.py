@@ -76,14 +76,26 @@ class Pyramid:
         Quantisation step of the channel (e.g. gain / 255 for 8-bit frames): the noise is
         never taken below a uniform quantisation error, quantum / √12 (flat, saturated or
         JPEG-flattened regions otherwise have zero noise and every wiggle is significant).
+    spare : list, optional
+        1-D float32 arrays the smoothed levels may be written into (and are removed from
+        the list), e.g. the buffers :func:`~clogkit.vision.scale_space.scale_space_candidates`
+        left.
     """
 
-    def __init__(self, channel: np.ndarray, max_radius: float, *, quantum: float = 0.0):
+    def __init__(
+        self,
+        channel: np.ndarray,
+        max_radius: float,
+        *,
+        quantum: float = 0.0,
+        spare: list | None = None,
+    ):
         import cv2
 
         self.raw = []
         self.noise = []
         self._smooth = {}
+        self._spare = [] if spare is None else spare
         img = np.ascontiguousarray(channel, np.float32)
         f = 1
         img_map = None  # the halving's noise map is the next level's: computed once
@@ -118,6 +130,7 @@ class Pyramid:
         out.raw = self.raw
         out.noise = self.noise
         out._smooth = self._smooth
+        out._spare = self._spare
         out.sign = -self.sign
         return out
 
@@ -138,10 +151,14 @@ class Pyramid:
         :attr:`sign` for the particles-bright values."""
         import cv2
 
+        from clogkit.vision.scale_space import _take
+
         key = (int(level), round(float(sigma), 3))
         if key not in self._smooth:
+            raw = self.raw[level]
+            dst = _take(self._spare, raw.size)[: raw.size].reshape(raw.shape)
             self._smooth[key] = cv2.GaussianBlur(
-                self.raw[level], (0, 0), float(sigma), borderType=cv2.BORDER_REPLICATE
+                raw, (0, 0), float(sigma), dst=dst, borderType=cv2.BORDER_REPLICATE
             )
         return self._smooth[key]
 
@@ -152,7 +169,8 @@ def _noise_map(img: np.ndarray, tile: int = 32) -> np.ndarray:
 
     from clogkit.vision.kernels import block_medians_nonnegative
 
-    resp = np.abs(cv2.filter2D(img, cv2.CV_32F, _IMMERKAER, borderType=cv2.BORDER_REPLICATE))
+    resp = cv2.filter2D(img, cv2.CV_32F, _IMMERKAER, borderType=cv2.BORDER_REPLICATE)
+    np.abs(resp, out=resp)
     # np.median of each tile x tile block (its float32 value, by a radix select)
     med = block_medians_nonnegative(resp, tile) / (0.6745 * 6.0)
     if med.size > 1:

@@ -57,7 +57,7 @@ def noise_level(channel: np.ndarray) -> float:
 
     k = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
     resp = cv2.filter2D(np.ascontiguousarray(channel, np.float32), cv2.CV_32F, k)
-    core = np.abs(resp[1:-1, 1:-1])
+    core = np.abs(resp, out=resp)[1:-1, 1:-1]
     # a large frame: the median of every other row and column (a quarter of the
     # responses, still millions) estimates the same quantile to well under 0.1 %
     if core.size > 4_000_000:
@@ -92,13 +92,27 @@ def local_noise(channel: np.ndarray, x, y, r) -> np.ndarray:
 
 class _Buffers:
     """Reusable float32 images (the first octave's size; later octaves use their start):
-    the scale space is built layer by layer, three layers at a time, into the same memory."""
+    the scale space is built layer by layer, three layers at a time, into the same memory.
 
-    def __init__(self, shape, count: int):
-        self._flat = [np.empty(shape[0] * shape[1], np.float32) for _ in range(count)]
+    ``spare``: a list of 1-D float32 arrays that may be overwritten; the buffers are taken
+    from it where large enough (a new array's first writes cost page faults: about a
+    tenth of a second per 84 MB, a 21 MP float image)."""
+
+    def __init__(self, shape, count: int, spare: list | None = None):
+        n = shape[0] * shape[1]
+        self._flat = [_take(spare, n) for _ in range(count)]
 
     def get(self, k: int, shape) -> np.ndarray:
         return self._flat[k][: shape[0] * shape[1]].reshape(shape)
+
+
+def _take(spare: list | None, n: int) -> np.ndarray:
+    """A 1-D float32 array of at least ``n`` values: one of ``spare`` (removed from it)
+    when one is large enough, else a new one."""
+    for k, a in enumerate(spare or ()):
+        if a.size >= n:
+            return spare.pop(k)
+    return np.empty(n, np.float32)
 
 
 def _layer(img: np.ndarray, sigma: float, blurred: np.ndarray, out: np.ndarray) -> np.ndarray:
@@ -189,6 +203,7 @@ def scale_space_candidates(
     noise: float | None = None,
     polarity: str = "bright",
     n_sigmas: float = CANDIDATE_SIGMAS,
+    spare: list | None = None,
 ) -> pd.DataFrame:
     """Blob candidates with their own radius from a scale-normalised LoG scale space.
 
@@ -206,6 +221,10 @@ def scale_space_candidates(
     n_sigmas : float
         Threshold on the response, in standard deviations of white noise's response
         (``noise / (σ √(2π))`` for the σ²-normalised LoG of white noise).
+    spare : list, optional
+        1-D float32 arrays the scale space may use as its buffers; it leaves its buffers
+        in the list when done (for :class:`~clogkit.vision.evidence.Pyramid`'s smoothed
+        levels: memory already written is reused without page faults).
 
     Returns
     -------
@@ -259,7 +278,7 @@ def scale_space_candidates(
             / (local * math.sqrt(2.0 * math.pi))
         )
         if buffers is None:
-            buffers = _Buffers(img.shape, 4)
+            buffers = _Buffers(img.shape, 4, spare)
         # one table per orientation and octave, its rows by layer, then row-major
         cols = {sg: [] for sg in signs}
         found = dict.fromkeys(signs, 0)
@@ -281,6 +300,8 @@ def scale_space_candidates(
             factor *= 2
             level_noise /= 2.0
             half = None
+    if spare is not None and buffers is not None:
+        spare.extend(buffers._flat)
     if not rows:
         return pd.DataFrame({c: np.zeros(0) for c in _COLUMNS})
     return pd.concat(rows, ignore_index=True)

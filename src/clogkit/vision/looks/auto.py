@@ -64,24 +64,35 @@ def default_range(shape) -> tuple[float, float]:
 
 
 def circles(
-    channel, r_range, noise=None, signs=(1.0, -1.0), quantum=0.0, pyramids=None, cands=None
+    channel,
+    r_range,
+    noise=None,
+    signs=(1.0, -1.0),
+    quantum=0.0,
+    pyramids=None,
+    cands=None,
+    spare=None,
 ):
     """All passing circles (in the orientations ``signs``), before competition.
 
     ``pyramids``: a dict that receives the :class:`Pyramid` of each sign (for
     :func:`polish`). ``cands``: the scale-space candidates of both polarities
-    (:func:`scale_space_candidates` with ``polarity="both"``), if already computed."""
+    (:func:`scale_space_candidates` with ``polarity="both"``), if already computed.
+    ``spare``: a list of float32 arrays the scale space and the pyramids may reuse."""
     h, w = channel.shape
+    spare = [] if spare is None else spare
     if cands is None:
         pol = "both" if len(signs) > 1 else ("bright" if signs[0] > 0 else "dark")
-        cands = scale_space_candidates(channel, r_range, noise=noise, polarity=pol)
+        cands = scale_space_candidates(channel, r_range, noise=noise, polarity=pol, spare=spare)
     parts = []
     for sign in signs:
         cand = cands[cands["sign"] == sign]
         if pyramids is not None and -sign in pyramids:
             pyr = pyramids[-sign].negated()
         else:
-            pyr = Pyramid(sign * channel, 1.5 * r_range[1], quantum=quantum)
+            pyr = Pyramid(
+                channel if sign > 0 else -channel, 1.5 * r_range[1], quantum=quantum, spare=spare
+            )
         if pyramids is not None:
             pyramids[sign] = pyr
         x0, y0, r0 = (cand[c].to_numpy() for c in ("x", "y", "r"))
@@ -302,10 +313,10 @@ def sharpen(pyr: Pyramid, df: pd.DataFrame) -> pd.DataFrame:
     return out
 
 
-def _found(channel, r_range, quantum, sign, cands=None, pyramids=None):
+def _found(channel, r_range, quantum, sign, cands=None, pyramids=None, spare=None):
     """Particles of one orientation: passing circles, competition, polish, region test.
     ``pyramids``: a dict of the :class:`Pyramid` of each sign, shared between calls on
-    the same channel."""
+    the same channel; ``spare``: float32 arrays they may reuse (:func:`circles`)."""
     pyramids = {} if pyramids is None else pyramids
     found = compete(
         circles(
@@ -315,6 +326,7 @@ def _found(channel, r_range, quantum, sign, cands=None, pyramids=None):
             quantum=quantum,
             pyramids=pyramids,
             cands=cands,
+            spare=spare,
         )
     )
     found = polish(pyramids[sign], found)
@@ -371,11 +383,12 @@ def calibrate_detect(image, *, diameter=None, polarity="auto", frame=0):
     channel = to_channel_from_raw(raw, base)
     tries = {"bright": (1.0,), "dark": (-1.0,), "auto": (1.0, -1.0)}[polarity]
     pol = "both" if len(tries) > 1 else polarity
-    cands = scale_space_candidates(channel, r_range, polarity=pol)
+    spare = []  # the scale space's buffers, for the pyramid's smoothed levels
+    cands = scale_space_candidates(channel, r_range, polarity=pol, spare=spare)
     best = None
     pyramids = {}
     for sign in tries:
-        found = _found(channel, r_range, base.quantum, sign, cands, pyramids)
+        found = _found(channel, r_range, base.quantum, sign, cands, pyramids, spare)
         area = float(np.sum(found["seen"] * found["r"] ** 2)) if len(found) else 0.0
         if best is None or area > best[0]:
             best = (area, sign, found)
