@@ -74,3 +74,26 @@ def test_sharpen_leaves_circles_refined_at_least_smoothing():
     df = pd.DataFrame({k: ev[k] for k in ("x", "y", "r", "seen", "snr")})
     out = sharpen(pyr, df)
     np.testing.assert_array_equal(out["r"].to_numpy(), df["r"].to_numpy())
+
+
+def test_spare_buffers_are_reused_and_change_nothing():
+    """The scale space leaves its buffers for the pyramid's smoothed levels (memory
+    already written, no page faults on a large frame): the candidates and the smoothed
+    levels are the same values with and without them, and the pyramid writes into
+    them."""
+    from clogkit.vision.scale_space import scale_space_candidates
+
+    img, _, _ = _disk_row(8.0, 3.0, 6, seed=4)
+    plain = scale_space_candidates(img, (4.0, 16.0), polarity="both")
+    spare = []
+    reused = scale_space_candidates(img, (4.0, 16.0), polarity="both", spare=spare)
+    assert plain.equals(reused)
+    assert len(spare) == 4 and all(a.dtype == np.float32 and a.ndim == 1 for a in spare)
+    buffers = list(spare)
+    pyr = Pyramid(img, 24.0, spare=spare)
+    ref = Pyramid(img, 24.0)
+    for sigma in (0.7, 1.4, 2.8):
+        got = pyr.smoothed(0, sigma)
+        assert np.array_equal(got, ref.smoothed(0, sigma))
+        assert any(np.shares_memory(got, b) for b in buffers)
+    assert len(spare) == 1  # three of the four taken
