@@ -88,7 +88,8 @@ def test_pegs2_bidisperse_photoelastic():
 
 
 def test_hydrogel_beads_monolayer():
-    """Reached, not the target: recall 0.958, precision 0.996, centre 0.037 d (0.877, 0.996
+    """Reached, not the target: recall 0.955, precision 0.996, centre 0.036 d (re-measured
+    2026-12-24; 0.958 and 0.037 when the third pass first reached them; 0.877, 0.996
     and 0.032 with two refinement passes; 0.60, 0.988 and 0.047 with the steepest-point
     edge). The beads are blurred translucent lenses whose intensity ramps from core to
     boundary over ~10 px; each ray's edge is the centroid of its drop, which a ramp does
