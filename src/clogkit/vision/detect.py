@@ -120,19 +120,9 @@ def _as_float(image: np.ndarray) -> np.ndarray:
         img = img[..., :3]
     if img.ndim not in (2, 3) or (img.ndim == 3 and img.shape[2] != 3):
         raise ParameterError(f"expected a grey (H, W) or RGB (H, W, 3) image, got {img.shape}")
-    # divided in place: one new array (a frame of 21 MP is 84 MB of float32)
-    if img.dtype == np.uint8:
-        out = img.astype(np.float32)
-        out /= 255.0
-        return out
-    if img.dtype == np.uint16:
-        out = img.astype(np.float32)
-        out /= 65535.0
-        return out
-    if img.dtype == bool:
-        return img.astype(np.float32)
     out = img.astype(np.float32)
-    if np.issubdtype(img.dtype, np.integer):
+    if np.issubdtype(img.dtype, np.integer):  # bool is not an integer dtype here
+        # divided in place: one new array (a frame of 21 MP is 84 MB of float32)
         out /= float(np.iinfo(img.dtype).max)
     return out
 

@@ -151,12 +151,12 @@ class Pyramid:
         :attr:`sign` for the particles-bright values."""
         import cv2
 
-        from clogkit.vision.scale_space import _take
+        from clogkit.vision.scale_space import take_buffer
 
         key = (int(level), round(float(sigma), 3))
         if key not in self._smooth:
             raw = self.raw[level]
-            dst = _take(self._spare, raw.size)[: raw.size].reshape(raw.shape)
+            dst = take_buffer(self._spare, raw.size)[: raw.size].reshape(raw.shape)
             self._smooth[key] = cv2.GaussianBlur(
                 raw, (0, 0), float(sigma), dst=dst, borderType=cv2.BORDER_REPLICATE
             )

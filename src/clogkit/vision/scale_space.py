@@ -100,13 +100,13 @@ class _Buffers:
 
     def __init__(self, shape, count: int, spare: list | None = None):
         n = shape[0] * shape[1]
-        self._flat = [_take(spare, n) for _ in range(count)]
+        self._flat = [take_buffer(spare, n) for _ in range(count)]
 
     def get(self, k: int, shape) -> np.ndarray:
         return self._flat[k][: shape[0] * shape[1]].reshape(shape)
 
 
-def _take(spare: list | None, n: int) -> np.ndarray:
+def take_buffer(spare: list | None, n: int) -> np.ndarray:
     """A 1-D float32 array of at least ``n`` values: one of ``spare`` (removed from it)
     when one is large enough, else a new one."""
     for k, a in enumerate(spare or ()):

@@ -302,10 +302,10 @@ def classify_trial(
     # first frames, or of the count at any later frame (3-frame median) plus the
     # particles tracked out of the hopper before it (particles are conserved within a
     # trial; a pile that hides some beads at the start has fewer, leaving one by one)
-    n_initial = int(raw[:3].max()) if len(raw) else 0
+    n_initial = 0
     if len(raw):
         left = np.cumsum(exits_per_frame(tracks, start, last))
-        n_initial = max(n_initial, int((seg + left).max()))
+        n_initial = max(int(raw[:3].max()), int((seg + left).max()))
     base = {
         "start_frame": int(start),
         "last_frame": int(last),
