@@ -118,9 +118,9 @@ def _painted_beads(seed):
     canvas[:] = (228.0, 230.0, 222.0)
     paint_hydrogel(
         canvas,
-        t["x"].to_numpy(float),
-        t["y"].to_numpy(float),
-        t["r"].to_numpy(float),
+        np.array(t["x"], dtype=float),  # writable, as clogkit's own calls
+        np.array(t["y"], dtype=float),
+        np.array(t["r"], dtype=float),
         np.array([70.0, 175.0, 80.0]),
         np.array([25.0, 100.0, 40.0]),
         0.6,

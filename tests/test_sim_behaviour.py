@@ -143,6 +143,7 @@ def test_write_and_load_run_round_trip(tmp_path, drained_run):
     assert tables.read_provenance(out / "final.parquet")["parameters"]["g"] == 0.1
 
 
+@pytest.mark.slow
 def test_arch_early_stop_gives_the_same_outcome_as_the_exact_criterion():
     # Seeds on both sides of the clogging transition of a 100-droplet pile at g/F0 = 0.1.
     outcomes = {"clogged": 0, "drained": 0}
@@ -171,8 +172,9 @@ def test_normal_wall_reading_is_recorded_and_acts():
     assert corner.trial_row["wall_force"] == "corner"
     assert not np.allclose(normal.final[["x", "y"]], corner.final[["x", "y"]])
     final, hopper = normal.final, normal.hopper
-    x, y, r = (np.ascontiguousarray(final[c], dtype=float) for c in ("x", "y", "r"))
-    alive = final["in_hopper"].to_numpy()
+    # writable copies, as clogkit passes them (numba compiles again for read-only views)
+    x, y, r = (np.array(final[c], dtype=float) for c in ("x", "y", "r"))
+    alive = np.array(final["in_hopper"], dtype=bool)
     _, walls = kernels.contact_forces(
         x, y, r, alive, hopper.segments, hopper.inward_normals, kernels.WALL_NORMAL, 0.0, 1.0
     )

@@ -425,3 +425,29 @@ def test_stability_bound_is_set_by_small_droplets_at_low_g_and_large_ones_at_hig
     assert low[0] < low[1] and high[0] > high[1]
     assert stability_bound([0.7, 1.3], weight=1e-3, **model) == pytest.approx(low[0], rel=0.05)
     assert stability_bound([0.7, 1.3], weight=10.0, **model) == pytest.approx(high[1], rel=0.05)
+
+
+def test_contacts_table_hands_the_kernels_writable_arrays(monkeypatch):
+    """Read-only arrays (a DataFrame's columns) would make numba compile the force
+    kernel once more; contacts_table copies them, and the contacts are the same."""
+    import pandas as pd
+
+    from clogkit.sim.run import contacts_table
+
+    hopper = Hopper(exit_width=4.0, wall_angle_deg=34.0, funnel_height=10.0)
+    final = pd.DataFrame({"x": [0.0, 0.9], "y": [5.0, 5.0], "r": [0.5, 0.5]})
+    final["alive"] = True
+    seen = []
+    real = kernels.contact_forces
+
+    def spy(*args):
+        seen.extend(a.flags.writeable for a in args[:4])
+        return real(*args)
+
+    monkeypatch.setattr(kernels, "contact_forces", spy)
+    cols = [final[c].to_numpy() for c in ("x", "y", "r", "alive")]
+    assert not any(c.flags.writeable for c in cols)  # the premise: read-only views
+    table = contacts_table(*cols, hopper, f0=1.0)
+    assert seen == [True] * 4
+    (pair,) = table[table["kind"] == "pair"].itertuples()
+    assert pair.force == pytest.approx(1.0 - 0.9 / 1.0)

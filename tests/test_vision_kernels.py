@@ -449,3 +449,31 @@ def test_layer_neighbours_are_the_fancy_indexed_values():
     assert got.dtype == np.float32
     for q, (dk, di, dj) in enumerate(NEIGHBOUR_OFFSETS):
         np.testing.assert_array_equal(got[q], layers[dk + 1][ii + di, jj + dj])
+
+
+def test_refine_hands_the_kernels_writable_arrays(monkeypatch):
+    """A DataFrame column's array is a read-only view (pandas' copy on write), and numba
+    compiles a kernel once more for read-only arguments (3-6 s each, in every process
+    with a cold cache): refine passes writable copies, with the same values."""
+    import pandas as pd
+
+    from clogkit.vision import kernels
+    from clogkit.vision.detect import refine
+
+    seen = []
+    for name in ("ray_edges", "fit_circles"):
+        real = getattr(kernels, name)
+
+        def spy(*args, _real=real, _name=name):
+            seen.extend((_name, a.flags.writeable) for a in args if isinstance(a, np.ndarray))
+            return _real(*args)
+
+        monkeypatch.setattr(kernels, name, spy)
+    yy, xx = np.mgrid[:48, :48]
+    img = (np.hypot(xx - 23.6, yy - 24.2) < 9.0).astype(np.float32)
+    df = pd.DataFrame({"x": [23.0], "y": [24.0]})
+    assert not df["x"].to_numpy().flags.writeable  # the premise: a read-only view
+    out = refine(img, df["x"].to_numpy(), df["y"].to_numpy(), 9.0)
+    assert {name for name, _ in seen} == {"ray_edges", "fit_circles"}
+    assert all(writable for _, writable in seen), seen
+    assert abs(out["x"][0] - 23.6) < 0.1 and abs(out["r"][0] - 9.0) < 0.2

@@ -136,9 +136,11 @@ def draw_frame(
 
     _check_material(material)
     height, width = int(shape[0]), int(shape[1])
-    x = np.ascontiguousarray(x, dtype=np.float64)
-    y = np.ascontiguousarray(y, dtype=np.float64)
-    r = np.ascontiguousarray(r, dtype=np.float64)
+    # writable copies (a DataFrame column's array is read-only, and numba would compile
+    # the kernel once more for it)
+    x = np.array(x, dtype=np.float64)
+    y = np.array(y, dtype=np.float64)
+    r = np.array(r, dtype=np.float64)
     owner, dist = nearest_disk_map(height, width, x, y, r, 1.0)
     has = owner >= 0
     rr = np.where(has, r[np.maximum(owner, 0)], 1.0) if len(r) else np.ones(owner.shape)

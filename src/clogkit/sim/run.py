@@ -251,11 +251,14 @@ def contacts_table(
     wall_force: str = "corner",
 ) -> pd.DataFrame:
     """Contacts of a configuration and their force magnitudes (see :class:`SimResult`)."""
+    # writable copies (a DataFrame column's array is read-only, and numba would compile
+    # the kernels once more for it)
+    x, y, r = (np.array(a, dtype=np.float64) for a in (x, y, r))
     pairs, walls = kernels.contact_forces(
         x,
         y,
         r,
-        alive,
+        np.array(alive, dtype=bool),
         hopper.segments,
         hopper.inward_normals,
         _WALL_MODES[wall_force],

@@ -378,8 +378,10 @@ def refine(
     """
     from clogkit.vision.kernels import fit_circles, ray_edges
 
-    x = np.ascontiguousarray(x, dtype=np.float64)
-    y = np.ascontiguousarray(y, dtype=np.float64)
+    # writable copies: a DataFrame column's array is a read-only view (pandas' copy on
+    # write), and numba compiles its kernels once more for read-only arguments
+    x = np.array(x, dtype=np.float64)
+    y = np.array(y, dtype=np.float64)
     r0 = np.broadcast_to(np.asarray(radius, dtype=np.float64), x.shape).copy()
     lo, hi = span
     out = {}
