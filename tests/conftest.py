@@ -49,3 +49,17 @@ def drained_hydrogel_frames():
         exit_width=2.4 * 24,
     )
     return tuple(video.frames)
+
+
+def _starts_first(item) -> bool:
+    """The slow tests: those marked ``slow`` and the notebooks (each runs whole)."""
+    return item.get_closest_marker("slow") is not None or item.nodeid.endswith(".ipynb")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Run the slow tests first (a stable sort: the rest keep their order).
+
+    With ``-n`` the workers take tests in this order; a long test collected last (the
+    notebooks come after tests/) would otherwise run alone at the end while the other
+    worker is idle."""
+    items.sort(key=lambda item: not _starts_first(item))

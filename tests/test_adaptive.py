@@ -186,6 +186,7 @@ def test_interrupted_and_resumed_equals_uninterrupted(tmp_path):
     assert batches[0] == batches[1]
 
 
+@pytest.mark.slow
 def test_two_workers_give_the_same_files(tmp_path):
     s = spec(batch=6)
     one = run_adaptive(

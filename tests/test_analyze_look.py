@@ -26,6 +26,7 @@ def _rows(capsys) -> list[dict]:
     return [json.loads(line) for line in capsys.readouterr().out.strip().splitlines()]
 
 
+@pytest.mark.slow
 def test_the_look_used_is_in_the_row_and_a_folder_config_sets_it(tmp_path, capsys):
     folder = tmp_path / "videos"
     folder.mkdir()
@@ -60,6 +61,7 @@ def test_a_bad_look_is_one_line_naming_the_option_or_the_file(tmp_path, capsys):
     assert not (tmp_path / "b" / "trials.csv").exists()
 
 
+@pytest.mark.slow
 def test_a_real_photo_the_bead_looks_miss_names_the_auto_look(tmp_path, capsys):
     """The real hydrogel monolayer (no hopper): the colour looks find no bead, and the
     error says to try ``--look auto``; with it the beads are found and the error is the

@@ -4,12 +4,14 @@ the order of the sources (workers finish in any order)."""
 from __future__ import annotations
 
 import pandas as pd
+import pytest
 
 from clogkit.artificial import synthetic_video
 from clogkit.io.video import write_video
 from clogkit.vision.analyze import AnalyzeOptions, analyze_paths
 
 
+@pytest.mark.slow
 def test_two_workers_write_the_rows_of_one_in_the_sources_order(tmp_path):
     video = synthetic_video(
         (160, 160),

@@ -66,6 +66,7 @@ def test_arch_impossible_raises():
         arch_positions(hopper, np.array([10.0]))
 
 
+@pytest.mark.slow
 def test_video_truth_drains_and_clogs():
     sv = synthetic_video(
         (256, 256),

@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pandas as pd
+import pytest
 
 from clogkit.artificial import scatter_frame
 from clogkit.cli.main import main
@@ -39,6 +40,7 @@ def test_detect_real_photograph_and_bad_file(tmp_path, capsys):
     assert (tmp_path / "out" / "coins" / "overlay.png").exists()
 
 
+@pytest.mark.slow
 def test_analyze_folder_with_bad_files(drained_hydrogel_frames, tmp_path, capsys):
     videos = tmp_path / "videos"
     write_video(videos / "good.avi", list(drained_hydrogel_frames), fps=10.0)

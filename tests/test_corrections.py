@@ -194,6 +194,7 @@ def test_a_bad_hand_edit_names_the_file_and_line_for_every_reader(tmp_path, caps
         )
 
 
+@pytest.mark.slow
 def test_a_rerun_of_analyze_keeps_the_corrections(tmp_path, capsys):
     import clogkit as ck
 

@@ -92,6 +92,7 @@ def test_bad_options_one_line(coins_png, tmp_path, args, word, run):
     assert "Traceback" not in res.output
 
 
+@pytest.mark.slow
 def test_analyze_roi_mask_options(drained_hydrogel_frames, tmp_path, capsys):
     """``clogkit analyze --roi/--mask/--diameter``: detections only inside, options in the
     provenance; bad values one line, exit 2."""

@@ -152,6 +152,7 @@ def test_camera_tilt_is_the_funnel_axis_tilt(flow, tilt):
     assert abs(fit.hopper.right_angle_deg - sign * fit.axis_tilt_deg - 40.0) < 0.05
 
 
+@pytest.mark.slow
 def test_every_end_shape_keeps_the_angles():
     """Whatever the end shape, glare or shadow, both wall angles within 0.2 degrees."""
     for end in ("square", "horizontal", "bevelled", "rounded"):
@@ -329,6 +330,7 @@ def test_bad_hopper_file_is_one_line_naming_it(tmp_path, capsys, text, words):
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.slow
 def test_real_disc_video_is_tracked_and_has_no_hopper(tmp_path, capsys):
     """The real 60-frame disc packing: read, detected, linked; analyze says no hopper."""
     video = REAL / "discs.mp4"

@@ -129,6 +129,7 @@ def _coverage(method, design, repeats=200):
     return covered_a / repeats, covered_b / repeats
 
 
+@pytest.mark.slow
 def test_least_squares_intervals_cover_the_truth():
     coverage_a, coverage_b = _coverage("ls", "grid")
     assert coverage_a >= 0.90

@@ -50,6 +50,7 @@ def test_run_seed_depends_on_identity_only():
     assert run_seed(0, 0.1, 1.0, 0.8, 3) != run_seed(1, 0.1, 1.0, 0.8, 3)
 
 
+@pytest.mark.slow
 def test_two_worker_cluster_matches_one_worker(tmp_path):
     spec = small_spec()
     one = run_sweep(spec, tmp_path / "one", workers=1, progress=False)
@@ -90,6 +91,7 @@ def test_changed_parameters_are_refused(tmp_path):
     assert (tmp_path / "trials.csv").read_bytes() == before
 
 
+@pytest.mark.slow
 def test_more_runs_extend_a_sweep_to_the_rows_of_a_fresh_one(tmp_path):
     first = run_sweep(
         small_spec(runs=2), tmp_path / "grown", workers=1, progress=False, command="sweep --runs 2"
@@ -166,6 +168,7 @@ def _rows(out):
         return 0
 
 
+@pytest.mark.slow
 def test_sigkill_then_resume_finishes_without_duplicates(tmp_path):
     out = tmp_path / "sweep"
     runs = 12
@@ -215,6 +218,7 @@ def _scheduler_address(scheduler_file, timeout: float = 60.0) -> str:
             time.sleep(0.1)
 
 
+@pytest.mark.slow
 def test_sweep_through_a_separate_dask_scheduler(tmp_path):
     scheduler_file = tmp_path / "scheduler.json"
     env = {**os.environ, "DASK_DISTRIBUTED__WORKER__DAEMON": "False"}
@@ -345,6 +349,7 @@ def _start(args, env):
     )
 
 
+@pytest.mark.slow
 def test_a_killed_dask_worker_loses_and_doubles_no_run(tmp_path):
     # A scheduler and two `dask worker` processes; one worker is SIGKILLed (with its
     # nanny) once the sweep has recorded a few runs. The scheduler reruns what the dead

@@ -47,6 +47,7 @@ def test_split_three_refills():
     assert segments[1][0] == 45 and segments[2][0] == 98
 
 
+@pytest.mark.slow
 def test_drained_video_end_to_end():
     sv = synthetic_video(
         (256, 256),
@@ -65,6 +66,7 @@ def test_drained_video_end_to_end():
     assert abs(res.d_px / 20.0 - 1) < 0.03
 
 
+@pytest.mark.slow
 def test_three_drained_trials_split():
     sv = synthetic_video(
         (224, 224),

@@ -99,6 +99,7 @@ def test_cases_and_bad_material():
         )
 
 
+@pytest.mark.slow
 def test_quick_validation_passes():
     from clogkit.validate import format_table
 
@@ -108,6 +109,7 @@ def test_quick_validation_passes():
     assert report.passed, format_table(report)
 
 
+@pytest.mark.slow
 def test_full_run_bead_pile_against_the_lid_is_sized_on_the_beads(tmp_path):
     """The full run's hydrogel_g0.1_w2_n120_s10 (overlapping beads packed against the lid
     of a large empty chamber): N and d right. The bead look used to pick its polarity by
@@ -224,6 +226,7 @@ def test_plate_world_row_compares_with_the_world_truth():
     assert "w_over_d" in failed and "n" in failed  # 0.05 > 0.03, 2 % > 1 %
 
 
+@pytest.mark.slow
 def test_plate_ends_past_the_exit_are_not_particles(tmp_path):
     """The plates' full run's hydrogel_square14_H264_up_w3_s22: the square ends of the
     14 px plates reach past the exit line beside the tips, and a circle was fitted in
