@@ -200,7 +200,9 @@ def test_a_rerun_of_analyze_keeps_the_corrections(tmp_path, capsys):
 
     out = tmp_path / "analysis"
     video = ck.data.video_path("emulsion_clogged")
-    assert main(["analyze", str(video), "--out", str(out)]) == 0
+    # the last 30 frames (the clog forms at frame 44): corrections do not need the rest
+    analyze = ["analyze", str(video), "--frames", "30:60", "--out", str(out)]
+    assert main(analyze) == 0
     (trial,) = tables.read_table(out / "trials.csv")["trial"]
     assert (
         main(
@@ -219,7 +221,7 @@ def test_a_rerun_of_analyze_keeps_the_corrections(tmp_path, capsys):
     )
     kept = (out / CORRECTIONS_FILE).read_bytes()
     capsys.readouterr()
-    assert main(["analyze", str(video), "--out", str(out)]) == 0
+    assert main(analyze) == 0
     assert (out / CORRECTIONS_FILE).read_bytes() == kept
     raw = tables.read_table(out / "trials.csv")
     assert raw["outcome"].item() == "clogged"  # trials.csv is the analysis' own
