@@ -136,8 +136,7 @@ def draw_frame(
 
     _check_material(material)
     height, width = int(shape[0]), int(shape[1])
-    # writable copies (a DataFrame column's array is read-only, and numba would compile
-    # the kernel once more for it)
+    # writable copies: numba compiles again for read-only arrays (docs/architecture.md)
     x = np.array(x, dtype=np.float64)
     y = np.array(y, dtype=np.float64)
     r = np.array(r, dtype=np.float64)

@@ -251,8 +251,7 @@ def contacts_table(
     wall_force: str = "corner",
 ) -> pd.DataFrame:
     """Contacts of a configuration and their force magnitudes (see :class:`SimResult`)."""
-    # writable copies (a DataFrame column's array is read-only, and numba would compile
-    # the kernels once more for it)
+    # writable copies: numba compiles again for read-only arrays (docs/architecture.md)
     x, y, r = (np.array(a, dtype=np.float64) for a in (x, y, r))
     pairs, walls = kernels.contact_forces(
         x,

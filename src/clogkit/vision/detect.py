@@ -378,8 +378,7 @@ def refine(
     """
     from clogkit.vision.kernels import fit_circles, ray_edges
 
-    # writable copies: a DataFrame column's array is a read-only view (pandas' copy on
-    # write), and numba compiles its kernels once more for read-only arguments
+    # writable copies: numba compiles again for read-only arrays (docs/architecture.md)
     x = np.array(x, dtype=np.float64)
     y = np.array(y, dtype=np.float64)
     r0 = np.broadcast_to(np.asarray(radius, dtype=np.float64), x.shape).copy()

@@ -89,9 +89,10 @@ def outer_fraction(
     """
     from clogkit.vision.kernels import ray_edges
 
-    x = np.ascontiguousarray(x, dtype=np.float64)
-    y = np.ascontiguousarray(y, dtype=np.float64)
-    inner = np.ascontiguousarray(inner, dtype=np.float64)
+    # writable copies: numba compiles again for read-only arrays (docs/architecture.md)
+    x = np.array(x, dtype=np.float64)
+    y = np.array(y, dtype=np.float64)
+    inner = np.array(inner, dtype=np.float64)
     if x.size == 0:
         return float("nan")
     smooth = _smooth_for_rays(channel, float(np.median(inner)))
