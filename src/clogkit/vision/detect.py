@@ -376,7 +376,7 @@ def refine(
     its rays from (ray ``k`` at angle 2πk / n_rays); ``tolerance`` (P,): the distance
     from the fitted circle within which a ray's edge counts as an inlier, px.
     """
-    from clogkit.vision.kernels import fit_circles, ray_edges
+    from clogkit.vision.kernels import fit_circles, ray_edges, row_nanmedian
 
     # writable copies: numba compiles again for read-only arrays (docs/architecture.md)
     x = np.array(x, dtype=np.float64)
@@ -415,7 +415,8 @@ def refine(
         rows = np.isfinite(strength).any(axis=1)
         contrast = np.zeros(len(x))
         if rows.any():
-            contrast[rows] = np.nanmedian(strength[rows], axis=1)
+            # np.nanmedian(..., axis=1)'s values, without its masked-array overhead
+            contrast[rows] = row_nanmedian(strength[rows])
         out["contrast"] = contrast
     return out
 
