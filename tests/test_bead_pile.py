@@ -103,3 +103,50 @@ def test_own_rim_rays_counts_only_edges_no_found_bead_explains():
     assert own_rim_rays(ref, np.array([[0.0, 0.0, 8.0]]))[0] == 0
     # a neighbour far away explains nothing
     assert own_rim_rays(ref, np.array([[100.0, 0.0, 8.0]]))[0] == right.sum()
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_own_rim_rays_equals_every_pair_tested(seed):
+    """own_rim_rays tests only the found beads a candidate's rays can reach: its counts
+    are those of testing every edge against every found bead (the reference below), on
+    a crowded random field with nan rays, long rays and beads of every size."""
+    from clogkit.vision.looks.bead import BEAD_EXPLAINED_REACH, own_rim_rays
+
+    rng = np.random.default_rng(seed)
+    n, n_rays = 300, 32
+    theta = 2.0 * math.pi * np.arange(n_rays) / n_rays
+    x, y = rng.uniform(0, 200, n), rng.uniform(0, 200, n)
+    r = rng.uniform(4, 20, n)
+    edge = r[:, None] * rng.uniform(0.5, 1.6, (n, n_rays))
+    edge[rng.random((n, n_rays)) < 0.1] = np.nan
+    edge[:3] = np.nan  # candidates without an edge
+    ref = {
+        "x": x + rng.normal(0, 0.5, n),
+        "y": y + rng.normal(0, 0.5, n),
+        "r": r,
+        "ray_x": x,
+        "ray_y": y,
+        "tolerance": np.full(n, 0.6),
+        "edge": edge,
+    }
+    # found beads: some where the candidates are (their rims explain edges), some apart
+    pick = rng.choice(n, 80, replace=False)
+    circles = np.column_stack(
+        [
+            np.r_[x[pick] + rng.normal(0, 1, 80), rng.uniform(0, 200, 40)],
+            np.r_[y[pick] + rng.normal(0, 1, 80), rng.uniform(0, 200, 40)],
+            np.r_[r[pick] * rng.uniform(0.9, 1.1, 80), rng.uniform(3, 40, 40)],
+        ]
+    )
+    px = x[:, None] + edge * np.cos(theta)[None, :]
+    py = y[:, None] + edge * np.sin(theta)[None, :]
+    with np.errstate(invalid="ignore"):
+        on_own = np.abs(np.hypot(px - ref["x"][:, None], py - ref["y"][:, None]) - r[:, None])
+        on_own = on_own <= 0.6
+        explained = np.zeros_like(on_own)
+        for cx, cy, cr in circles:
+            explained |= np.abs(np.hypot(px - cx, py - cy) - cr) <= BEAD_EXPLAINED_REACH * cr
+    want = np.sum(on_own & ~explained & np.isfinite(edge), axis=1)
+    got = own_rim_rays(ref, circles)
+    assert np.array_equal(got, want)
+    assert 0 < np.sum(explained & on_own)  # the field exercises the explained edges

@@ -100,8 +100,21 @@ def own_rim_rays(ref: dict, circles: np.ndarray, *, reach: float = BEAD_EXPLAINE
             <= ref["tolerance"][:, None]
         )
         explained = np.zeros_like(on_own)
-        for cx, cy, cr in np.asarray(circles, dtype=float).reshape(-1, 3):
-            explained |= np.abs(np.hypot(px - cx, py - cy) - cr) <= reach * cr
+        circles = np.asarray(circles, dtype=float).reshape(-1, 3)
+        # a bead's rim can explain an edge only if the candidate's rays reach it: the
+        # edges lie within `extent` of the ray origin, so circles farther than extent +
+        # (1 + reach) r from it are skipped (1 px spare against rounding); the tests
+        # below are those of every pair, on the pairs that can pass them
+        extent = np.max(np.where(np.isfinite(edge), np.abs(edge), -np.inf), axis=1)
+        gap = np.hypot(
+            ref["ray_x"][:, None] - circles[None, :, 0],
+            ref["ray_y"][:, None] - circles[None, :, 1],
+        )
+        near = gap <= extent[:, None] + (1.0 + reach) * circles[None, :, 2] + 1.0
+        rows, cols = np.nonzero(near)
+        cx, cy, cr = (circles[cols, q][:, None] for q in range(3))
+        hit = np.abs(np.hypot(px[rows] - cx, py[rows] - cy) - cr) <= reach * cr
+        np.logical_or.at(explained, rows, hit)
     return np.sum(on_own & ~explained & np.isfinite(edge), axis=1)
 
 
