@@ -84,6 +84,36 @@ def test_polarity_auto_follows_inversion(coins):
     assert Detector().calibrate(255 - img).polarity == "dark"
 
 
+@pytest.mark.xfail(
+    strict=True,
+    raises=AssertionError,
+    reason="issue #13: the auto look keeps the orientation whose circles explain the most "
+    "area (sum of seen x r^2), so one large faint circle outweighs small strong particles",
+)
+def test_polarity_is_not_decided_by_one_faint_circle():
+    """Five bright disks (72 grey levels above the background) and one dark disk 1 grey
+    level deep, ten times their radius, in pixel noise of 1 grey level: the five are the
+    particles. Today the dark disk alone is returned (its rim is significant, snr 10, and
+    its area is 70 times the five's). Tried (2026-12-24, not kept): ranking the
+    orientations by rim evidence (sum of seen x snr, x r, x r snr) instead of area; each
+    flipped a photograph the area rule gets right (the small oil droplets, the oil
+    droplets) or left this case unfixed once the dark disk is 3 grey levels deep."""
+    import cv2
+
+    rng = np.random.default_rng(0)
+    img = np.full((500, 500), 128.0, np.float32)
+    centres = [(100, 100), (250, 80), (400, 150), (120, 380), (300, 300)]
+    for x, y in centres:
+        cv2.circle(img, (x, y), 6, 200.0, -1, cv2.LINE_AA)
+    cv2.circle(img, (400, 380), 50, 127.0, -1, cv2.LINE_AA)
+    img = cv2.GaussianBlur(img, (0, 0), 1.2) + rng.normal(0, 1.0, img.shape)
+    found = locate(np.clip(img, 0, 255).astype(np.uint8))
+    truth = pd.DataFrame({"x": [c[0] for c in centres], "y": [c[1] for c in centres]})
+    truth["r"] = 6.0
+    s = score_detections(found, truth, shape=img.shape)
+    assert s["recall"] == 1.0 and s["precision"] == 1.0
+
+
 def test_frame_edge_particles_flagged():
     sf = synthetic_frame((256, 256), material="hydrogel", diameter=24.0, seed=4)
     crop = sf.image[:, 40:]
