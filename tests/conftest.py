@@ -5,6 +5,9 @@
   eye), a real picture with known truth for the detector.
 * ``drained_hydrogel_frames``: the frames of one small synthetic (``clogkit.artificial``)
   hydrogel video of a drained trial, for the command-line tests of ``clogkit analyze``.
+
+And one hook: ``pytest_collection_modifyitems`` runs the tests marked ``slow`` and the
+notebooks first, so that no long test is left alone at the end of a parallel run.
 """
 
 from __future__ import annotations
