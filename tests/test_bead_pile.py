@@ -109,7 +109,7 @@ def test_own_rim_rays_counts_only_edges_no_found_bead_explains():
 def test_own_rim_rays_equals_every_pair_tested(seed):
     """own_rim_rays tests only the found beads a candidate's rays can reach: its counts
     are those of testing every edge against every found bead (the reference below), on
-    a crowded random field with nan rays, long rays and beads of every size."""
+    a crowded random field with nan rays and centres, long rays and beads of every size."""
     from clogkit.vision.looks.bead import BEAD_EXPLAINED_REACH, own_rim_rays
 
     rng = np.random.default_rng(seed)
@@ -120,6 +120,7 @@ def test_own_rim_rays_equals_every_pair_tested(seed):
     edge = r[:, None] * rng.uniform(0.5, 1.6, (n, n_rays))
     edge[rng.random((n, n_rays)) < 0.1] = np.nan
     edge[:3] = np.nan  # candidates without an edge
+    x[3] = np.nan  # and one without a centre
     ref = {
         "x": x + rng.normal(0, 0.5, n),
         "y": y + rng.normal(0, 0.5, n),

@@ -439,6 +439,17 @@ def interior_mean(smooth: np.ndarray, x, y, r) -> np.ndarray:
     return total / len(offsets)
 
 
+def _neighbours(tree, xy, radius):
+    """Each point of ``xy`` with the tree's points within its ``radius`` (a value or one
+    per point), flattened: owner index, neighbour index, in the tree's order for each
+    point."""
+    lists = tree.query_ball_point(xy, radius, return_sorted=False)
+    counts = np.fromiter((len(v) for v in lists), np.intp, len(lists))
+    owner = np.repeat(np.arange(len(lists)), counts)
+    nbr = np.fromiter((j for v in lists for j in v), np.intp, int(counts.sum()))
+    return owner, nbr
+
+
 def _unique_points(pts: np.ndarray, radius: float) -> np.ndarray:
     """Mask keeping the first of every group of points closer than ``radius``."""
     from scipy.spatial import cKDTree

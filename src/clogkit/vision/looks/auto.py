@@ -25,7 +25,7 @@ import math
 import numpy as np
 import pandas as pd
 
-from clogkit.vision.detect import N_RAYS
+from clogkit.vision.detect import N_RAYS, _neighbours
 from clogkit.vision.evidence import Pyramid, refine_at_scale, region_contrast
 from clogkit.vision.scale_space import scale_space_candidates
 
@@ -177,16 +177,6 @@ def _merge_same(df):
         )
         keep = drop_later_of_pairs(a[same], b[same], len(df))
     return df[keep].reset_index(drop=True)
-
-
-def _neighbours(tree, xy, radius):
-    """Each point's neighbours within its ``radius`` (flattened: owner index, neighbour
-    index), in the tree's order for each point."""
-    lists = tree.query_ball_point(xy, radius, return_sorted=False)
-    counts = np.fromiter((len(v) for v in lists), np.intp, len(lists))
-    owner = np.repeat(np.arange(len(lists)), counts)
-    nbr = np.fromiter((j for v in lists for j in v), np.intp, int(counts.sum()))
-    return owner, nbr
 
 
 def compete(df: pd.DataFrame) -> pd.DataFrame:

@@ -18,6 +18,7 @@ from clogkit.vision.detect import (
     _calibration_input,
     _channel_levels,
     _dedupe,
+    _neighbours,
     _peaks,
     _smooth_for_rays,
     _unique_points,
@@ -101,20 +102,22 @@ def own_rim_rays(ref: dict, circles: np.ndarray, *, reach: float = BEAD_EXPLAINE
         )
         explained = np.zeros_like(on_own)
         circles = np.asarray(circles, dtype=float).reshape(-1, 3)
-        # a bead's rim can explain an edge only if the candidate's rays reach it: the
-        # edges lie within `extent` of the ray origin, so circles farther than extent +
-        # (1 + reach) r from it are skipped (1 px spare against rounding); the tests
-        # below are those of every pair, on the pairs that can pass them
-        extent = np.max(np.where(np.isfinite(edge), np.abs(edge), -np.inf), axis=1)
-        gap = np.hypot(
-            ref["ray_x"][:, None] - circles[None, :, 0],
-            ref["ray_y"][:, None] - circles[None, :, 1],
-        )
-        near = gap <= extent[:, None] + (1.0 + reach) * circles[None, :, 2] + 1.0
-        rows, cols = np.nonzero(near)
-        cx, cy, cr = (circles[cols, q][:, None] for q in range(3))
-        hit = np.abs(np.hypot(px[rows] - cx, py[rows] - cy) - cr) <= reach * cr
-        np.logical_or.at(explained, rows, hit)
+        circles = circles[np.isfinite(circles).all(axis=1)]  # a nan rim explains nothing
+        if len(circles):
+            from scipy.spatial import cKDTree
+
+            # a bead's rim can explain an edge only if the candidate's rays reach it:
+            # the edges lie within `extent` of the ray origin, so only the beads centred
+            # within extent + (1 + reach) r_max (1 px spare against rounding) are tested
+            extent = np.max(np.where(np.isfinite(edge), np.abs(edge), 0.0), axis=1)
+            origin = np.column_stack([ref["ray_x"], ref["ray_y"]])
+            cast = np.flatnonzero(np.isfinite(origin).all(axis=1))  # no edge point else
+            radius = extent[cast] + (1.0 + reach) * circles[:, 2].max() + 1.0
+            rows, cols = _neighbours(cKDTree(circles[:, :2]), origin[cast], radius)
+            rows = cast[rows]
+            cx, cy, cr = (circles[cols, q][:, None] for q in range(3))
+            hit = np.abs(np.hypot(px[rows] - cx, py[rows] - cy) - cr) <= reach * cr
+            np.logical_or.at(explained, rows, hit)
     return np.sum(on_own & ~explained & np.isfinite(edge), axis=1)
 
 
