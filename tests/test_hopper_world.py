@@ -116,6 +116,66 @@ def test_exit_tips_of_every_end_shape(end, thickness):
 
 
 @pytest.mark.parametrize(
+    ("r", "dx", "dy"), [(2.0, 0.0, 0.0), (3.0, -2.0, -2.0), (3.0, -1.0, -3.0)]
+)
+def test_a_particle_on_the_tip_does_not_abort_the_plate_fit(r, dx, dy):
+    """A particle resting on a tip leaves the 5.5 px check window of the tip fit too few
+    clean pixels, but not the 8 px window the tip is fitted on: the check is skipped and
+    the tip still found (it raised "too few clean pixels around a wall tip" before,
+    which a video's analysis reported as "no hopper in view")."""
+    import pandas as pd
+
+    from clogkit.vision.hopper_fit import fit_plate_walls
+
+    spec = WorldSpec(
+        material="emulsion",
+        flow="down",
+        px_per_d=16.0,
+        wall=WallStyle(thickness=14.0, end="square", level=0.35),
+        seed=3,
+    )
+    img, truth = empty_hopper_image(spec, w_over_d=1.5, angle_deg=34.0)
+    x, y = truth["exit_right_px"]
+    bead = pd.DataFrame({"frame": [0], "x": [x + dx], "y": [y + dy], "r": [r]})
+    fit = fit_plate_walls(img, detections=bead)
+    assert abs(fit.exit_width - truth["w"]) < 0.5
+    assert math.dist(fit.right_corner, truth["exit_right_px"]) < 0.5
+    assert np.isfinite(fit.w_err) and fit.w_err > 0
+
+
+@pytest.mark.parametrize(
+    ("w_err", "kept"), [(5.0, "first"), (0.01, "refit"), (float("nan"), "refit")]
+)
+def test_refit_on_clear_frames_is_kept_only_if_no_less_certain(monkeypatch, w_err, kept):
+    """The hopper refitted on the frames whose exit is clear replaces the first fit only
+    if it is the same hopper and its w_err is not larger (fewer frames can leave a tip
+    to a circle the background holds at a plate's end, which the fit's w_err shows); a
+    fit without an error model (NaN) does not block it."""
+    import dataclasses
+
+    import pandas as pd
+
+    import clogkit.vision.analyze as analyze
+    import clogkit.vision.hopper_fit as hopper_fit
+
+    spec = WorldSpec(
+        material="emulsion", px_per_d=16.0, wall=WallStyle(thickness=14.0, level=0.35), seed=3
+    )
+    img, _ = empty_hopper_image(spec, w_over_d=1.5, angle_deg=34.0)
+    first = fit_hopper(img)
+    refit = dataclasses.replace(first, w_err=w_err)
+    monkeypatch.setattr(hopper_fit, "exit_clear_frames", lambda *a, **k: np.array([1]))
+    monkeypatch.setattr(hopper_fit, "masked_static_image", lambda frames, *a, **k: frames[1])
+    monkeypatch.setattr(hopper_fit, "fit_hopper", lambda *a, **k: refit)
+    monkeypatch.setattr(analyze, "_static_detections", lambda *a, **k: None)
+    dets = pd.DataFrame({"frame": [0, 1], "x": [10.0, 12.0], "y": [10.0, 12.0], "r": [8.0, 8.0]})
+    out = analyze._refit_on_clear_frames(
+        [img, img], dets, first, None, analyze.AnalyzeOptions(), img.dtype
+    )
+    assert out is (first if kept == "first" else refit)
+
+
+@pytest.mark.parametrize(
     ("end", "glare", "shadow", "flow"),
     [("rounded", 0.3, 0.0, "up"), ("horizontal", 0.3, 0.0, "down"), ("square", 0.0, 0.25, "up")],
 )

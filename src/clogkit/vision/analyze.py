@@ -417,8 +417,8 @@ def _refit_on_clear_frames(frames, detections, fit, detector, options, dtype, re
     detector misses there survive the masked median; the frames in which no detection
     is within two diameters of a corner (the pile still high up, or the hopper drained)
     show the corners free. Keeps ``fit`` when there is no such frame, the refit fails,
-    or it finds a different hopper (exit moved or resized by a diameter or more, a wall
-    turned by 2° or more).
+    it finds a different hopper (exit moved or resized by a diameter or more, a wall
+    turned by 2° or more), or its ``w_err`` is the larger.
     """
     from clogkit.vision.hopper_fit import exit_clear_frames, fit_hopper, masked_static_image
 
@@ -445,7 +445,10 @@ def _refit_on_clear_frames(frames, detections, fit, detector, options, dtype, re
         and refit.pixel_frame.flow == fit.pixel_frame.flow
         and abs(refit.exit_width - fit.exit_width) < d
     )
-    return refit if same else fit
+    # and no less certain: fewer frames can leave a tip to a circle the background
+    # holds at a plate's end (masked as a resting particle), whose fit says so in w_err
+    worse = bool(refit.w_err > fit.w_err)  # False where either has no error model (NaN)
+    return refit if same and not worse else fit
 
 
 def _fitted_hopper(frames, detections, detector, options, dtype, region, path):

@@ -1415,7 +1415,8 @@ def _plate_fit(
     -------
     HopperFit
         With ``w_err``: the uncertainty of w, px: per tip, the model fit's standard error,
-        the tip's shift under the two model checks and the edge line's offset error, added
+        the tip's shift under the two model checks (the smaller window's left out where
+        particles leave it too few clean pixels) and the edge line's offset error, added
         in quadrature over both tips.
 
     Raises
@@ -1498,7 +1499,12 @@ def _plate_fit(
         # the end model chosen is an assumption too: its tip against the richest end's
         model_err = float(np.hypot(*(tip - (ln.point(richest[0]) + richest[1] * n))))
         for kw in ({"face_bands": False}, {"half": TIP_WINDOW_CHECK}):
-            alt = _fit_tip_model(img, ln, n, s_tip, toward, thickness, mask=mask, **end, **kw)
+            try:
+                alt = _fit_tip_model(img, ln, n, s_tip, toward, thickness, mask=mask, **end, **kw)
+            except FitError:
+                # particles resting on the tip leave the smaller window too few clean
+                # pixels: that check cannot be made, the tip itself was fitted
+                continue
             shift = float(np.hypot(*(tip - (ln.point(alt[0]) + alt[1] * n))))
             model_err = math.hypot(model_err, shift)
         tips.append(tip)
