@@ -631,3 +631,29 @@ def test_collapse_error_bars_are_drawn_from_the_limits():
     )
     assert {0.008, 0.013, 1.9, 2.25} <= set(caps)
     plt.close(ax.figure)
+
+
+def test_an_interval_that_excludes_its_estimate_draws_no_bar():
+    """A degenerate bootstrap (every replicate separated) gave a = 2.925 with the
+    interval [2.928, 2.928]; matplotlib refuses a negative bar and the collapse plot
+    (and `clogkit demo`) crashed. That side draws no bar; the other side still does."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from clogkit.analysis.collapse import error_bars
+    from clogkit.analysis.plots import plot_collapse
+
+    bars = error_bars([2.925, 2.0], [2.928, 1.9], [2.928, 2.25])
+    np.testing.assert_allclose(bars, [[0.0, 0.1], [0.003, 0.25]], atol=1e-12)
+    points = pd.DataFrame(
+        {
+            "delta_over_d": [1e-4, 1e-3],
+            "a": [2.925, 2.0],
+            "a_lo": [2.928, 1.9],
+            "a_hi": [2.928, 2.25],
+        }
+    )
+    ax = plot_collapse(None, points, hard_disk_w_over_d=None)
+    plt.close(ax.figure)

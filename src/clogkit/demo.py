@@ -288,7 +288,10 @@ def _softness_and_collapse(sample: Path, out: Path, result: DemoResult, E: float
         for g, a, lo, hi in simulations[["g_over_f0", "a", "a_lo", "a_hi"]].to_numpy():
             text = f"a = {a:.3f} [{lo:.3f}, {hi:.3f}] at g/F0 = {g:g}"
             paper_a = quoted.get(round(float(g), 12))
-            if paper_a is not None:
+            if not lo <= a <= hi:
+                # a percentile bootstrap of separated replicates: no interval to compare
+                text += " (interval excludes its own centre: the bootstrap is degenerate)"
+            elif paper_a is not None:
                 where = "inside" if lo <= paper_a <= hi else "outside"
                 text += f" (paper {paper_a:g}: {where} our interval)"
             parts.append(text)

@@ -170,12 +170,17 @@ def collapse_points(
 
 
 def error_bars(values, lo, hi) -> np.ndarray:
-    """Asymmetric error bars (2, n) from limits; an open or missing limit draws none."""
+    """Asymmetric error bars (2, n) from limits; an open or missing limit draws none.
+
+    Neither does a limit on the wrong side of its value: a percentile bootstrap whose
+    replicates all separate (a step fitted to P_clog that goes 1, 0, 2/3, 0) can give an
+    interval that excludes its own estimate, which is no bar to draw.
+    """
     values = np.asarray(values, dtype=float)
     below = values - np.asarray(lo, dtype=float)
     above = np.asarray(hi, dtype=float) - values
-    below = np.where(np.isfinite(below), below, 0.0)
-    above = np.where(np.isfinite(above), above, 0.0)
+    below = np.where(np.isfinite(below) & (below >= 0), below, 0.0)
+    above = np.where(np.isfinite(above) & (above >= 0), above, 0.0)
     return np.vstack([below, above])
 
 
