@@ -642,11 +642,16 @@ def test_an_interval_that_excludes_its_estimate_draws_no_bar():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from clogkit.analysis.collapse import error_bars
+    from clogkit.analysis.collapse import error_bars, excludes_estimate
     from clogkit.analysis.plots import plot_collapse
 
     bars = error_bars([2.925, 2.0], [2.928, 1.9], [2.928, 2.25])
     np.testing.assert_allclose(bars, [[0.0, 0.1], [0.003, 0.25]], atol=1e-12)
+    # the demo's test: only a finite limit on the wrong side excludes; open limits do not
+    got = excludes_estimate(
+        [2.925, 2.0, 2.0, 2.0], [2.928, 1.9, np.nan, 2.1], [2.928, 2.25, 2.2, np.nan]
+    )
+    assert got.tolist() == [True, False, False, True]
     points = pd.DataFrame(
         {
             "delta_over_d": [1e-4, 1e-3],

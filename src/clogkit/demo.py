@@ -236,7 +236,7 @@ def _own_sweeps(folder: Path) -> pd.DataFrame | None:
 
 
 def _softness_and_collapse(sample: Path, out: Path, result: DemoResult, E: float, nu: float):
-    from clogkit.analysis.collapse import collapse_points
+    from clogkit.analysis.collapse import collapse_points, excludes_estimate
     from clogkit.analysis.plots import plot_collapse
     from clogkit.analysis.softness import hertz_delta_over_d
 
@@ -288,8 +288,7 @@ def _softness_and_collapse(sample: Path, out: Path, result: DemoResult, E: float
         for g, a, lo, hi in simulations[["g_over_f0", "a", "a_lo", "a_hi"]].to_numpy():
             text = f"a = {a:.3f} [{lo:.3f}, {hi:.3f}] at g/F0 = {g:g}"
             paper_a = quoted.get(round(float(g), 12))
-            if not lo <= a <= hi:
-                # a percentile bootstrap of separated replicates: no interval to compare
+            if excludes_estimate(a, lo, hi):
                 text += " (interval excludes its own centre: the bootstrap is degenerate)"
             elif paper_a is not None:
                 where = "inside" if lo <= paper_a <= hi else "outside"

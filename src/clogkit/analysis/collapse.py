@@ -169,19 +169,37 @@ def collapse_points(
     return out[["origin", "kind", "source", *series, *POINT_COLUMNS]].reset_index(drop=True)
 
 
-def error_bars(values, lo, hi) -> np.ndarray:
-    """Asymmetric error bars (2, n) from limits; an open or missing limit draws none.
-
-    Neither does a limit on the wrong side of its value: a percentile bootstrap whose
-    replicates all separate (a step fitted to P_clog that goes 1, 0, 2/3, 0) can give an
-    interval that excludes its own estimate, which is no bar to draw.
-    """
+def _reach(values, lo, hi):
+    """Signed distances from each value down to ``lo`` and up to ``hi`` (nan if open)."""
     values = np.asarray(values, dtype=float)
-    below = values - np.asarray(lo, dtype=float)
-    above = np.asarray(hi, dtype=float) - values
+    return values - np.asarray(lo, dtype=float), np.asarray(hi, dtype=float) - values
+
+
+def excludes_estimate(values, lo, hi) -> np.ndarray:
+    """Whether each interval has a finite limit on the wrong side of its value.
+
+    A percentile bootstrap whose replicates all separate (a step fitted to P_clog that
+    goes 1, 0, 2/3, 0) can give an interval that excludes its own estimate: no interval
+    to compare anything with. An open (nan) limit excludes nothing.
+    """
+    below, above = _reach(values, lo, hi)
+    return (below < 0) | (above < 0)
+
+
+def error_bars(values, lo, hi) -> np.ndarray:
+    """Asymmetric error bars (2, n) from limits; an open or missing limit draws none,
+    and neither does a limit on the wrong side of its value (:func:`excludes_estimate`).
+    """
+    below, above = _reach(values, lo, hi)
     below = np.where(np.isfinite(below) & (below >= 0), below, 0.0)
     above = np.where(np.isfinite(above) & (above >= 0), above, 0.0)
     return np.vstack([below, above])
 
 
-__all__ = ["POINT_COLUMNS", "collapse_points", "error_bars", "hertz_softness"]
+__all__ = [
+    "POINT_COLUMNS",
+    "collapse_points",
+    "error_bars",
+    "excludes_estimate",
+    "hertz_softness",
+]
