@@ -501,19 +501,38 @@ def test_bead_look_on_textured_plates_needs_the_chamber_mask(bead_plate_video):
 
 
 def test_h264_video_of_one_seed_is_the_same_bytes(tmp_path):
-    """Every random thing takes a seed: the same frames written twice as H.264 give the
-    same file (one encoder thread), as FFV1 and MJPG already do."""
+    """Every random thing takes a seed: the same frames written several times as H.264
+    give the same file, as FFV1 and MJPG do, whatever the process's heap held before.
+
+    Frames with structure (a lighting gradient, moving blobs, noise), and freed memory full
+    of random bytes before each write: with x264's SIMD kernels this gave 5 different files
+    of 6 (one encoder thread, 3 to 6 in each of four runs); the world writes with x264's
+    plain C code.
+    """
     import hashlib
 
     from clogkit.artificial.hopper_world import write_frames
 
     rng = np.random.default_rng(3)
-    frames = [(rng.random((96, 128)) * 255).astype(np.uint8) for _ in range(12)]
+    yy, xx = np.mgrid[0:160, 0:208]
+    frames = []
+    for k in range(10):
+        img = 80 + 0.3 * xx + 0.2 * yy
+        for j in range(12):
+            cx, cy = (20 + 15 * j) % 190, (10 + 7 * k + 11 * j) % 150
+            img = img + 90 * np.exp(-((xx - cx) ** 2 + (yy - cy) ** 2) / 40.0)
+        img = img + rng.normal(0, 3, img.shape)
+        frames.append(np.clip(img, 0, 255).astype(np.uint8))
     spec = WorldSpec(codec="H264", quality=20, seed=1)
-    digests = {
-        hashlib.sha256(write_frames(tmp_path / f"v{k}.mp4", frames, spec).read_bytes()).hexdigest()
-        for k in range(3)
-    }
+    digests = set()
+    rng = np.random.default_rng(0)
+    for k in range(6):
+        junk = [
+            rng.integers(0, 255, (160 + 16 * j, 208), dtype=np.uint8).copy() for j in range(40)
+        ]
+        del junk
+        path = write_frames(tmp_path / f"v{k}.mp4", frames, spec)
+        digests.add(hashlib.sha256(path.read_bytes()).hexdigest())
     assert len(digests) == 1
 
 

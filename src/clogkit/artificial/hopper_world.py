@@ -619,13 +619,20 @@ def write_frames(path: str | os.PathLike, frames: list[np.ndarray], spec: WorldS
             stream = container.add_stream("libx264", rate=int(round(spec.fps)))
             stream.width, stream.height = frames[0].shape[1], frames[0].shape[0]
             stream.pix_fmt = "yuv420p"
-            # one encoder thread: the same seed gives the same bytes (x264's frame threads
-            # were seen to give different videos of the same frames on a loaded machine)
-            stream.options = {"crf": str(int(spec.quality)), "preset": "veryfast", "threads": "1"}
+            # the same frames must give the same bytes: one encoder thread (x264's frame
+            # threads gave different videos of the same frames on a loaded machine), and
+            # x264's plain C code (asm=0): with its SIMD kernels the same frames, written
+            # several times in one process, gave up to 7 different files of 8; plain C
+            # gave one, and the same one on any CPU
+            stream.options = {
+                "crf": str(int(spec.quality)),
+                "preset": "veryfast",
+                "threads": "1",
+                "x264-params": "asm=0",
+            }
             for f in frames:
                 rgb = f if f.ndim == 3 else np.repeat(f[..., None], 3, axis=2)
-                packet = stream.encode(av.VideoFrame.from_ndarray(rgb, format="rgb24"))
-                container.mux(packet)
+                container.mux(stream.encode(av.VideoFrame.from_ndarray(rgb, format="rgb24")))
             container.mux(stream.encode())
     return path
 
