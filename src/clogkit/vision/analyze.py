@@ -573,12 +573,21 @@ def analyze_frames(
         else np.empty((0, 3))
     )
     detections = _drop_plate_circles(detections, plate)
+    # circles the empty hopper itself shows (a plate's end beside a tip): where the
+    # frame does not differ from the background, there is no particle (a video only)
+    shown = np.zeros(len(detections), dtype=bool)
+    if static is not None and n > 1 and len(detections):
+        from clogkit.vision.background import background, shows_background
+
+        shown = shows_background(frames, detections, background(frames, detections))
+        detections = detections[~shown].reset_index(drop=True)
     chamber = {
         "mask": "hopper chamber" + (" and --mask" if user_mask is not None else ""),
         "box_walls": int(region.walls),
         "margin_px": float(CHAMBER_MARGIN),
         "detection_passes": passes,
         "plate_end_circles": int(len(plate)),
+        "background_detections": int(shown.sum()),
     }
     # detections whose centre is outside the chamber region (wall material, box walls)
     ij = np.clip(

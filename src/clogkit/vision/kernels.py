@@ -1158,3 +1158,38 @@ def footprint_maxima(response, threshold, dy, dx):
                     break
             out[i, j] = peak
     return out
+
+
+@numba.njit(cache=True)
+def disk_change_quantile(frame, level, noise, trusted, xs, ys, rs, q, min_share):
+    """Per disk ``(xs, ys, rs)`` (px), the ``q`` quantile of ``|frame - level| / noise``
+    over its trusted pixels (nan where fewer than ``min_share`` of its pixels are
+    trusted). Images are float32 ``H × W``; ``trusted`` bool."""
+    h, w = frame.shape
+    out = np.full(xs.size, np.nan)
+    for k in range(xs.size):
+        x, y, r = xs[k], ys[k], rs[k]
+        if not (np.isfinite(x) and np.isfinite(y) and np.isfinite(r)) or r <= 0:
+            continue
+        i0 = max(0, int(math.floor(y - r)))
+        i1 = min(h - 1, int(math.ceil(y + r)))
+        j0 = max(0, int(math.floor(x - r)))
+        j1 = min(w - 1, int(math.ceil(x + r)))
+        if i1 < i0 or j1 < j0:
+            continue
+        buf = np.empty((i1 - i0 + 1) * (j1 - j0 + 1))
+        m = 0
+        total = 0
+        for i in range(i0, i1 + 1):
+            for j in range(j0, j1 + 1):
+                if (j - x) ** 2 + (i - y) ** 2 > r * r:
+                    continue
+                total += 1
+                if trusted[i, j] and noise[i, j] > 0.0:
+                    buf[m] = abs(frame[i, j] - level[i, j]) / noise[i, j]
+                    m += 1
+        if m == 0 or m < min_share * total:
+            continue
+        vals = np.sort(buf[:m])
+        out[k] = vals[min(m - 1, int(q * (m - 1) + 0.5))]
+    return out
