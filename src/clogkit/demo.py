@@ -218,7 +218,8 @@ def _rheometer(sample: Path, out: Path, result: DemoResult) -> tuple[float, floa
 
 
 def _own_sweeps(folder: Path) -> pd.DataFrame | None:
-    """Collapse points fitted from clogkit's committed sweeps (``results/paper_fig3c``)."""
+    """Collapse points fitted (binomial likelihood, profile CI) from clogkit's committed
+    sweeps (``results/paper_fig3c``)."""
     from clogkit.analysis.collapse import collapse_points
     from clogkit.analysis.pclog import fit_pclog, pclog_table
 
@@ -226,7 +227,9 @@ def _own_sweeps(folder: Path) -> pd.DataFrame | None:
     for trials_path in sorted(folder.glob("g*/trials.csv")):
         trials = read_table(trials_path)
         points = pclog_table(trials, by=["g_over_f0"], bins="exact")
-        fits, _ = fit_pclog(points, by=["g_over_f0"], method="ls", n_boot=500)
+        # binomial likelihood: the adaptive sweeps put 1-8 runs at each w/d, where a least
+        # squares fit to per-point fractions has no meaning (its bootstrap separates)
+        fits, _ = fit_pclog(points, by=["g_over_f0"], method="mle")
         if not fits.empty:
             source = f"results/paper_fig3c/{trials_path.parent.name}"
             frames.append(
@@ -275,7 +278,7 @@ def _softness_and_collapse(sample: Path, out: Path, result: DemoResult, E: float
         simulations,
         quoted=paper_sims,
         experiment_label="hydrogel (paper fits; δ/d from E, ν of synthetic sample files)",
-        simulation_label="bubble model: clogkit's own sweeps (N = 800, ls fit, 95% CI)",
+        simulation_label="bubble model: clogkit's own sweeps (N = 800, mle fit, 95% CI)",
         quoted_label="paper (quoted fits)",
         note="simulations at the paper's convention δ/d = 2g/F0",
     )
