@@ -90,3 +90,22 @@ def test_identical_frames_have_no_spread_and_raise_nothing():
     shown = shows_background(frames, det, bg)
     assert shown[det["who"].to_numpy() == "A"].all()
     assert not shown[det["who"].to_numpy() == "C"].any()
+
+
+def test_a_resting_particle_is_one_the_final_frames_hold():
+    """Static-image circles are masked out of the hopper fit as resting particles only
+    when the final state's detections hold them (in at least half of its frames): a
+    plate's end beside a tip, found in a few frames, is not one."""
+    from clogkit.vision.analyze import AnalyzeOptions, held_in_final_frames, still_frames
+
+    assert still_frames(AnalyzeOptions(), None) == 10
+    n = 40
+    rows = [(k, 50.0, 50.0) for k in range(30, 40)]  # an arch bead, every final frame
+    rows += [(k, 120.3, 80.0) for k in (31, 35, 38)]  # a plate end, 3 of the 10
+    rows += [(k, 200.0, 60.0) for k in range(0, 30)]  # rested, then left
+    det = pd.DataFrame(rows, columns=["frame", "x", "y"]).assign(r=8.0)
+    found = pd.DataFrame({"x": [50.4, 120.0, 200.0], "y": [49.8, 80.2, 60.0], "r": 8.0})
+    assert held_in_final_frames(found, det, n, 10).tolist() == [True, False, False]
+    # a video shorter than the final state: its frames are all the final state
+    short = pd.DataFrame({"frame": range(6), "x": 50.0, "y": 50.0, "r": 8.0})
+    assert held_in_final_frames(found, short, 6, 10).tolist() == [True, False, False]

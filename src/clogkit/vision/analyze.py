@@ -336,6 +336,17 @@ def _detect_one(detector, frame, index, options, region, mask=None):
     )
 
 
+def _without_background(frames, detections: pd.DataFrame) -> pd.DataFrame:
+    """``detections`` less those whose disks show the empty hopper
+    (:func:`clogkit.vision.background.shows_background`); a video only."""
+    if len(frames) < 2 or len(detections) == 0:
+        return detections
+    from clogkit.vision.background import background, shows_background
+
+    shown = shows_background(frames, detections, background(frames, detections))
+    return detections[~shown].reset_index(drop=True)
+
+
 def _static_circles(detector, static, options, region):
     """Circles found in a static image, with their distances to the wall lines (extended
     past the tips) and the exit line (:func:`~clogkit.vision.hopper_fit.wall_side_distances`):
@@ -352,18 +363,54 @@ def _static_circles(detector, static, options, region):
     return found, wall_side_distances(found[["x", "y"]].to_numpy(), region.fit)
 
 
-def _static_detections(detector, static, options, region):
+#: A circle of the static image is a resting particle when the frames' detections hold it
+#: (centred within this fraction of its radius) in at least half of the final frames.
+RESTING_REACH = 0.5
+
+
+def still_frames(options: AnalyzeOptions, fps: float | None) -> int:
+    """Length of a trial's final state, frames: ``options.still_seconds`` (at least 5
+    frames), or 10 frames without a frame rate."""
+    return max(5, int(round(options.still_seconds * fps))) if fps else 10
+
+
+def held_in_final_frames(
+    found: pd.DataFrame, detections: pd.DataFrame, n: int, still: int
+) -> np.ndarray:
+    """Bool per circle of ``found`` (x, y, r px): a detection of the video's final state
+    (its last ``still`` of ``n`` frames) lies within ``RESTING_REACH`` of its radius in
+    at least half of those frames."""
+    last = np.arange(max(0, n - int(still)), n)
+    tail = detections[detections["frame"].isin(last)]
+    if len(found) == 0 or len(tail) == 0:
+        return np.zeros(len(found), dtype=bool)
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(tail[["x", "y"]].to_numpy(float))
+    frame = tail["frame"].to_numpy()
+    xy, r = found[["x", "y"]].to_numpy(float), found["r"].to_numpy(float)
+    held = [len(np.unique(frame[k])) for k in tree.query_ball_point(xy, RESTING_REACH * r)]
+    return np.asarray(held) >= 0.5 * len(last)
+
+
+def _static_detections(detector, static, options, region, detections=None, n_frames=0, still=10):
     """Particles resting in a static image, to be masked out of the hopper fit.
 
     Only circles centred on the chamber side of both wall lines (extended past the
     tips) are particles: one centred in a plate's end beside a tip is the plate, and
-    masking it would hide the very pixels the tip is fitted to.
+    masking it would hide the very pixels the tip is fitted to. With the video's
+    ``detections``, a circle is a resting particle only if the final frames hold it
+    (:func:`held_in_final_frames`): a plate's rounded or bevelled end beside a tip can
+    pass for a circle on the chamber side, and is found in few frames or none.
     """
     found, sides = _static_circles(detector, static, options, region)
     if found is None or sides is None:
         return found
     d_left, d_right, _ = sides
-    return found[(d_left > 0) & (d_right > 0)].reset_index(drop=True)
+    keep = (d_left > 0) & (d_right > 0)
+    if detections is not None and n_frames > 1:
+        keep &= held_in_final_frames(found, detections, n_frames, still)
+    return found[keep].reset_index(drop=True)
 
 
 def _plate_end_circles(detector, static, options, region) -> np.ndarray:
@@ -410,7 +457,9 @@ def _static_u8(static, dtype):
     return np.clip(static, 0, 255).astype(np.uint8) if dtype == np.uint8 else static
 
 
-def _refit_on_clear_frames(frames, detections, fit, detector, options, dtype, region=None):
+def _refit_on_clear_frames(
+    frames, detections, fit, detector, options, dtype, region=None, still=10
+):
     """The hopper refitted on the frames whose exit corners no particle is near.
 
     A pile resting on the exit covers its corners in most frames, and particles the
@@ -428,7 +477,9 @@ def _refit_on_clear_frames(frames, detections, fit, detector, options, dtype, re
         return fit
     static = masked_static_image(frames, detections, indices=clear)
     static_u8 = _static_u8(static, dtype)
-    static_dets = _static_detections(detector, static_u8, options, region)
+    static_dets = _static_detections(
+        detector, static_u8, options, region, detections, n_frames=len(frames), still=still
+    )
     try:
         refit = fit_hopper(static_u8, detections=static_dets, flow=options.flow)
     except FitError:
@@ -451,14 +502,16 @@ def _refit_on_clear_frames(frames, detections, fit, detector, options, dtype, re
     return refit if same and not worse else fit
 
 
-def _fitted_hopper(frames, detections, detector, options, dtype, region, path):
+def _fitted_hopper(frames, detections, detector, options, dtype, region, path, still=10):
     """The hopper fitted to the background with every frame's particles masked out."""
     from clogkit.vision.hopper_fit import fit_hopper, masked_static_image
 
     n = len(frames)
     if n > 1:
         static_u8 = _static_u8(masked_static_image(frames, detections), dtype)
-        static_dets = _static_detections(detector, static_u8, options, region)
+        static_dets = _static_detections(
+            detector, static_u8, options, region, detections, n_frames=n, still=still
+        )
     else:
         static_u8, static_dets = np.asarray(frames[0]), detections
     try:
@@ -467,7 +520,9 @@ def _fitted_hopper(frames, detections, detector, options, dtype, region, path):
         reason = str(exc) if "no hopper" in str(exc) else f"no hopper in view ({exc})"
         raise InputError(path, reason) from None
     if n > 1:
-        fit = _refit_on_clear_frames(frames, detections, fit, detector, options, dtype, region)
+        fit = _refit_on_clear_frames(
+            frames, detections, fit, detector, options, dtype, region, still=still
+        )
     return fit, static_u8
 
 
@@ -548,9 +603,12 @@ def analyze_frames(
 
             static = _static_u8(masked_static_image(frames, detections), first.dtype)
     else:
+        # circles the empty hopper shows (a plate's end beside a tip) are no particles to
+        # mask out of the background, nor resting ones to mask out of the fit
         fit, static = _fitted_hopper(
-            frames, detections, detector, options, first.dtype, region, path
-        )
+            frames, _without_background(frames, detections), detector, options, first.dtype,
+            region, path, still=still_frames(options, fps),
+        )  # fmt: skip
         # the region of the final geometry (box walls found on the particle-free
         # background); where it takes in chamber the first region left out (its fit
         # failed, or was off), calibrate and detect once more in it
@@ -575,19 +633,17 @@ def analyze_frames(
     detections = _drop_plate_circles(detections, plate)
     # circles the empty hopper itself shows (a plate's end beside a tip): where the
     # frame does not differ from the background, there is no particle (a video only)
-    shown = np.zeros(len(detections), dtype=bool)
-    if static is not None and n > 1 and len(detections):
-        from clogkit.vision.background import background, shows_background
-
-        shown = shows_background(frames, detections, background(frames, detections))
-        detections = detections[~shown].reset_index(drop=True)
+    n_before = len(detections)
+    if static is not None and n > 1:
+        detections = _without_background(frames, detections)
+    n_background = n_before - len(detections)
     chamber = {
         "mask": "hopper chamber" + (" and --mask" if user_mask is not None else ""),
         "box_walls": int(region.walls),
         "margin_px": float(CHAMBER_MARGIN),
         "detection_passes": passes,
         "plate_end_circles": int(len(plate)),
-        "background_detections": int(shown.sum()),
+        "background_detections": int(n_background),
     }
     # detections whose centre is outside the chamber region (wall material, box walls)
     ij = np.clip(
@@ -606,7 +662,7 @@ def analyze_frames(
         raise InputError(path, "no particle fully in view")
     tracks = velocities(link(detections, 0.6 * d_px, memory=2, predict=False))
     counts = hopper_counts(detections, n)
-    still = max(5, int(round(options.still_seconds * fps))) if fps else 10
+    still = still_frames(options, fps)
     if n > 1:
         trials = analyse_trials(
             counts,
