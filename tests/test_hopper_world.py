@@ -575,3 +575,33 @@ def test_tip_takes_the_simplest_end_model_the_pixels_support(
         (fit.right_corner, truth["exit_right_px"]),
     ):
         assert math.dist(got, want) < 0.3
+
+
+@pytest.mark.slow
+def test_w_err_covers_a_tip_that_a_masked_circle_hides(tmp_path):
+    """validate's hydrogel_rounded16_MJPG_down_w1_s18 drawn with 80 moving frames instead
+    of 26: a circle on the right plate's rounded end, found in most frames, is masked
+    out of the fit as a resting particle and hides the true tip. The fit put the tip
+    3.7 px off (w/d 0.748 for 0.997) with w_err 0.64 px. The covered stretch of the edge
+    now counts in w_err (a tip anywhere in it), and w_err covers the error."""
+    from clogkit.validate import PLATE_EXTRA
+
+    material, flow, thick, end, codec, tilt, wd, angle, g, sd = next(
+        c for c in PLATE_EXTRA if c[-1] == 18
+    )
+    run = simulate_trial(wd, n=70, g=g, angle_deg=angle, seed=sd)
+    spec = WorldSpec(
+        material=material,
+        flow=flow,
+        tilt_deg=tilt,
+        codec=codec,
+        quality=85,
+        wall=WallStyle(thickness=thick, end=end, level=0.6, glare=0.25),
+        seed=sd,
+        frames_moving=80,
+    )
+    video = render_trial(run, spec, tmp_path / "t.avi")
+    _, row = _analyse(video.path)
+    w_true = video.truth["trial"]["w"]
+    w = row["w_over_d"] * row["d"]
+    assert abs(w - w_true) <= 2.0 * row["w_err"]

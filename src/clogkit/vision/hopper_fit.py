@@ -1080,6 +1080,8 @@ def _tip(img, line: WallLine, chamber_n, s_wall, s_apex, thickness, *, noise: fl
 #: Half-size of the tip fit's window, px, and of the smaller window that checks it.
 TIP_WINDOW = 8.0
 TIP_WINDOW_CHECK = 5.5
+#: How far along a wall, either side of a fitted tip, :func:`hidden_stretch` looks, px.
+HIDDEN_REACH = 32.0
 
 #: Width of the bands along a wall's inner face (each side) whose light the tip fit
 #: takes as free: glare on the face, shadow beside it, px.
@@ -1508,7 +1510,12 @@ def _plate_fit(
             shift = float(np.hypot(*(tip - (ln.point(alt[0]) + alt[1] * n))))
             model_err = math.hypot(model_err, shift)
         tips.append(tip)
-        tip_err.append(math.sqrt(fitted[2] ** 2 + model_err**2 + stats["sigma_offset"] ** 2))
+        hidden = hidden_stretch(mask, ln, n, float(fitted[0]), reach=HIDDEN_REACH)
+        tip_err.append(
+            math.sqrt(
+                fitted[2] ** 2 + model_err**2 + stats["sigma_offset"] ** 2 + hidden**2 / 12.0
+            )
+        )
     hopper, frame = _hopper_from_tips(tips, left, right, shape, used_flow, what="tips")
     (xl, yl), (xr, yr) = tips
     fit = HopperFit(
@@ -1608,6 +1615,62 @@ BOX_MAX_TILT = 6.0
 #: Fraction of a candidate box edge's length, or of a wall's stretch before a corner,
 #: that must be edge pixels (and at most this much the other way for "no edge").
 BOX_SUPPORT = 0.6
+
+
+def hidden_stretch(
+    mask: np.ndarray | None,
+    line: WallLine,
+    normal,
+    s_tip: float,
+    *,
+    reach: float = 32.0,
+    border: float = 0.5 * TIP_WINDOW,
+) -> float:
+    """Length of the wall's inner edge hidden by ``mask`` at a fitted tip, px.
+
+    Where particles (masked out of the fit) cover the place a wall ends, the pixels
+    cannot say where along the covered stretch the end lies: the tip the model puts at
+    the mask's border may be anywhere in it. The stretch is the run of points along the
+    edge (sampled 0.5 px apart, on the face and 2 px into the material, ``-normal``)
+    within ``reach`` of ``s_tip`` where the mask is set, that contains the tip or comes
+    within ``border`` of it (half the tip window: the blurred end model is fitted to the
+    pixels around the tip, and with its end hidden it can settle in the clear a few px
+    past the mask). A tip anywhere in it has a standard deviation of length / √12.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> mask = np.zeros((60, 60), bool)
+    >>> mask[20:40, 25:45] = True  # a particle over the end of a horizontal edge
+    >>> line = WallLine(x0=0.0, y0=30.0, ux=1.0, uy=0.0)
+    >>> round(hidden_stretch(mask, line, (0.0, -1.0), 24.5), 1)  # the tip at its border
+    20.0
+    >>> hidden_stretch(mask, line, (0.0, -1.0), 10.0)  # a tip in the clear
+    0.0
+    """
+    if mask is None or not mask.any():
+        return 0.0
+    h, w = mask.shape
+    s = np.arange(s_tip - reach, s_tip + reach + 0.25, 0.5)
+    nx, ny = float(normal[0]), float(normal[1])
+    covered = np.zeros(s.size, dtype=bool)
+    for off in (0.0, -2.0):
+        x = line.x0 + s * line.ux + off * nx
+        y = line.y0 + s * line.uy + off * ny
+        j, i = np.rint(x).astype(int), np.rint(y).astype(int)
+        inside = (i >= 0) & (i < h) & (j >= 0) & (j < w)
+        covered[inside] |= mask[i[inside], j[inside]]
+    near = np.flatnonzero(covered & (np.abs(s - s_tip) <= border))
+    if near.size == 0:
+        return 0.0
+    k = near[np.argmin(np.abs(s[near] - s_tip))]
+    lo = k
+    while lo > 0 and covered[lo - 1]:
+        lo -= 1
+    hi = k
+    while hi < s.size - 1 and covered[hi + 1]:
+        hi += 1
+    return float(s[hi] - s[lo] + 0.5)
 
 
 def _edge_support(edges: np.ndarray, p0, p1) -> float:
