@@ -584,24 +584,11 @@ def test_w_err_covers_a_tip_that_a_masked_circle_hides(tmp_path):
     out of the fit as a resting particle and hides the true tip. The fit put the tip
     3.7 px off (w/d 0.748 for 0.997) with w_err 0.64 px. The covered stretch of the edge
     now counts in w_err (a tip anywhere in it), and w_err covers the error."""
-    from clogkit.validate import PLATE_EXTRA
+    from clogkit.validate import PLATE_EXTRA, _plate_case
 
-    material, flow, thick, end, codec, tilt, wd, angle, g, sd = next(
-        c for c in PLATE_EXTRA if c[-1] == 18
-    )
-    run = simulate_trial(wd, n=70, g=g, angle_deg=angle, seed=sd)
-    spec = WorldSpec(
-        material=material,
-        flow=flow,
-        tilt_deg=tilt,
-        codec=codec,
-        quality=85,
-        wall=WallStyle(thickness=thick, end=end, level=0.6, glare=0.25),
-        seed=sd,
-        frames_moving=80,
-    )
-    video = render_trial(run, spec, tmp_path / "t.avi")
-    _, row = _analyse(video.path)
-    w_true = video.truth["trial"]["w"]
+    case = next(c for c in PLATE_EXTRA if c[-1] == 18)
+    _, path, truth, _ = _plate_case(case, tmp_path, seed=0, frames_moving=80)
+    _, row = _analyse(path)
+    w_true = truth["trial"]["w"]
     w = row["w_over_d"] * row["d"]
     assert abs(w - w_true) <= 2.0 * row["w_err"]
