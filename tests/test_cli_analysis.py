@@ -662,3 +662,23 @@ def test_an_interval_that_excludes_its_estimate_draws_no_bar():
     )
     ax = plot_collapse(None, points, hard_disk_w_over_d=None)
     plt.close(ax.figure)
+
+
+def test_demo_fits_clogkits_sweeps_by_likelihood():
+    """The demo's collapse line fits the committed sweeps (results/paper_fig3c) by
+    binomial likelihood: the adaptive sweeps put 1-8 runs at each w/d, and the
+    least-squares bootstrap had nothing to resample (g/F0 = 1e-4: a = 2.925 with the
+    interval [2.928, 2.928], which excludes its own centre). Every sweep's interval now
+    holds its centre."""
+    from pathlib import Path
+
+    from clogkit.analysis.collapse import excludes_estimate
+    from clogkit.demo import _own_sweeps
+
+    folder = Path(__file__).resolve().parents[1] / "results" / "paper_fig3c"
+    points = _own_sweeps(folder)
+    assert set(points["method"]) == {"mle"}
+    assert {0.1, 0.01, 0.001, 0.0001} <= set(points["g_over_f0"].round(12))
+    a, lo, hi = (points[c].to_numpy() for c in ("a", "a_lo", "a_hi"))
+    assert not excludes_estimate(a, lo, hi).any()
+    assert np.all(hi - lo > 0)
