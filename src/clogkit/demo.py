@@ -292,7 +292,7 @@ def _softness_and_collapse(sample: Path, out: Path, result: DemoResult, E: float
             text = f"a = {a:.3f} [{lo:.3f}, {hi:.3f}] at g/F0 = {g:g}"
             paper_a = quoted.get(round(float(g), 12))
             if excludes_estimate(a, lo, hi):
-                text += " (interval excludes its own centre: the bootstrap is degenerate)"
+                text += " (interval excludes its own centre: the fit is degenerate)"
             elif paper_a is not None:
                 where = "inside" if lo <= paper_a <= hi else "outside"
                 text += f" (paper {paper_a:g}: {where} our interval)"

@@ -269,10 +269,10 @@ def _frame_scores(found: pd.DataFrame, truth: pd.DataFrame, t, score_frames: int
     }
 
 
-def _plate_case(case, folder: Path, *, seed: int, **spec):
+def _plate_case(case, folder: Path, *, seed: int, **world):
     """Simulate and draw one second-world trial; ``(name, video path, truth, particles)``.
 
-    ``spec``: further :class:`~clogkit.artificial.hopper_world.WorldSpec` fields (e.g.
+    ``world``: further :class:`~clogkit.artificial.hopper_world.WorldSpec` fields (e.g.
     ``frames_moving``)."""
     from clogkit.artificial.hopper_world import WallStyle, WorldSpec, render_trial, simulate_trial
 
@@ -292,7 +292,7 @@ def _plate_case(case, folder: Path, *, seed: int, **spec):
             shadow=0.2 if sd % 3 == 1 else 0.0,
         ),
         seed=sd + seed,
-        **spec,
+        **world,
     )
     name = f"{material}_{end}{thick:g}_{codec}_{flow}_w{wd:g}_s{sd + seed}"
     video = render_trial(run, spec, folder / (name + (".mp4" if codec == "H264" else ".avi")))

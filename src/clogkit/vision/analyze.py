@@ -393,7 +393,7 @@ def held_in_final_frames(
     return np.asarray(held) >= 0.5 * len(last)
 
 
-def _static_detections(detector, static, options, region, detections=None, n_frames=0, still=10):
+def _static_detections(detector, static, options, region, detections, n_frames, still):
     """Particles resting in a static image, to be masked out of the hopper fit.
 
     Only circles centred on the chamber side of both wall lines (extended past the
@@ -408,7 +408,7 @@ def _static_detections(detector, static, options, region, detections=None, n_fra
         return found
     d_left, d_right, _ = sides
     keep = (d_left > 0) & (d_right > 0)
-    if detections is not None and n_frames > 1:
+    if n_frames > 1:
         keep &= held_in_final_frames(found, detections, n_frames, still)
     return found[keep].reset_index(drop=True)
 
@@ -458,7 +458,7 @@ def _static_u8(static, dtype):
 
 
 def _refit_on_clear_frames(
-    frames, detections, fit, detector, options, dtype, region=None, still=10
+    frames, detections, fit, detector, options, dtype, region=None, still=None
 ):
     """The hopper refitted on the frames whose exit corners no particle is near.
 
@@ -471,6 +471,7 @@ def _refit_on_clear_frames(
     """
     from clogkit.vision.hopper_fit import exit_clear_frames, fit_hopper, masked_static_image
 
+    still = still_frames(options, None) if still is None else still
     d = 2.0 * float(np.median(detections["r"]))
     clear = exit_clear_frames(detections, fit, len(frames), reach=2.0 * d)
     if len(clear) == 0 or len(clear) == len(frames):
@@ -502,7 +503,7 @@ def _refit_on_clear_frames(
     return refit if same and not worse else fit
 
 
-def _fitted_hopper(frames, detections, detector, options, dtype, region, path, still=10):
+def _fitted_hopper(frames, detections, detector, options, dtype, region, path, still):
     """The hopper fitted to the background with every frame's particles masked out."""
     from clogkit.vision.hopper_fit import fit_hopper, masked_static_image
 
@@ -596,6 +597,7 @@ def analyze_frames(
         raise InputError(path, "no particles found in any frame")
     passes = 1
     static = None
+    n_background = None  # detections refused as the empty hopper's, once they are
     if file_fit is not None:
         fit = file_fit
         if n > 1:
@@ -605,9 +607,10 @@ def analyze_frames(
     else:
         # circles the empty hopper shows (a plate's end beside a tip) are no particles to
         # mask out of the background, nor resting ones to mask out of the fit
+        clean = _without_background(frames, detections)
         fit, static = _fitted_hopper(
-            frames, _without_background(frames, detections), detector, options, first.dtype,
-            region, path, still=still_frames(options, fps),
+            frames, clean, detector, options, first.dtype, region, path,
+            still=still_frames(options, fps),
         )  # fmt: skip
         # the region of the final geometry (box walls found on the particle-free
         # background); where it takes in chamber the first region left out (its fit
@@ -620,6 +623,8 @@ def analyze_frames(
                 frames, detector, options, user_mask, final, progress=progress, path=path
             )
             passes = 2
+        else:
+            n_background, detections = len(detections) - len(clean), clean
         region = final
         if len(detections) == 0:
             raise InputError(path, "no particles found in any frame")
@@ -632,11 +637,13 @@ def analyze_frames(
     )
     detections = _drop_plate_circles(detections, plate)
     # circles the empty hopper itself shows (a plate's end beside a tip): where the
-    # frame does not differ from the background, there is no particle (a video only)
-    n_before = len(detections)
-    if static is not None and n > 1:
-        detections = _without_background(frames, detections)
-    n_background = n_before - len(detections)
+    # frame does not differ from the background, there is no particle (a video only;
+    # refused before the fit already unless a second detection pass ran)
+    if n_background is None:
+        n_before = len(detections)
+        if static is not None and n > 1:
+            detections = _without_background(frames, detections)
+        n_background = n_before - len(detections)
     chamber = {
         "mask": "hopper chamber" + (" and --mask" if user_mask is not None else ""),
         "box_walls": int(region.walls),

@@ -1418,8 +1418,9 @@ def _plate_fit(
     HopperFit
         With ``w_err``: the uncertainty of w, px: per tip, the model fit's standard error,
         the tip's shift under the two model checks (the smaller window's left out where
-        particles leave it too few clean pixels) and the edge line's offset error, added
-        in quadrature over both tips.
+        particles leave it too few clean pixels), the edge line's offset error and the
+        stretch of edge masked particles hide at the tip (:func:`hidden_stretch`, /√12),
+        added in quadrature over both tips.
 
     Raises
     ------
@@ -1510,7 +1511,7 @@ def _plate_fit(
             shift = float(np.hypot(*(tip - (ln.point(alt[0]) + alt[1] * n))))
             model_err = math.hypot(model_err, shift)
         tips.append(tip)
-        hidden = hidden_stretch(mask, ln, n, float(fitted[0]), reach=HIDDEN_REACH)
+        hidden = hidden_stretch(mask, ln, n, float(fitted[0]))
         tip_err.append(
             math.sqrt(
                 fitted[2] ** 2 + model_err**2 + stats["sigma_offset"] ** 2 + hidden**2 / 12.0
@@ -1623,7 +1624,7 @@ def hidden_stretch(
     normal,
     s_tip: float,
     *,
-    reach: float = 32.0,
+    reach: float = HIDDEN_REACH,
     border: float = 0.5 * TIP_WINDOW,
 ) -> float:
     """Length of the wall's inner edge hidden by ``mask`` at a fitted tip, px.
