@@ -130,6 +130,32 @@ def test_frame_edge_particles_flagged():
         assert np.all(np.abs(ratio - 1) < 0.1)
 
 
+def test_ring_look_rim_from_free_edges_where_few_pairs_touch():
+    # 20 of clogkit.artificial's wide-rim hydrogel beads in a hopper: too few touching
+    # pairs for contact_rim_width, and the detection rays (to 1.3 inner radii) end
+    # inside the rim; the rim then comes from rays cast past it on free edges. Before,
+    # the fallback read the rise after the rim on four circles that were not beads
+    # (rim 1.23 px, radii 11.5 % small)
+    from clogkit.artificial import synthetic_video
+
+    sv = synthetic_video(
+        (256, 256),
+        material="hydrogel",
+        outcomes=("clogged",),
+        arch_sizes=(3,),
+        diameter=20.0,
+        n=20,
+        seed=16,
+        exit_width=44.0,
+        settle_frames=12,
+    )
+    truth = sv.truth[sv.truth["frame"] == 0]
+    found = Detector(look="ring")(sv.frames[0])
+    found = found[~found["edge"]]
+    assert len(found) == len(truth)
+    assert abs(found["r"].mean() / truth["r"].mean() - 1) <= 0.04
+
+
 def test_blank_image_raises():
     with pytest.raises(ParameterError):
         locate(np.full((64, 64), 100, np.uint8))

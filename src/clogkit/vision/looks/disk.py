@@ -29,6 +29,7 @@ from clogkit.vision.detect import (
     refine,
     to_channel_from_raw,
 )
+from clogkit.vision.looks.core import outer_fraction
 
 
 def _detect_channel(
@@ -148,11 +149,35 @@ def _calibrate_polarity(
     area, cand, ref, good = _evidence(channel, settings, inner, n_rays)
     if not good.any():
         return settings, 0.0
+    uniq = np.flatnonzero(good)[
+        _unique_points(np.column_stack([ref["x"][good], ref["y"][good]]), 0.5 * inner)
+    ]
+    level = ref["interior"][uniq]
+    med = float(np.median(level))
+    spread = 1.4826 * float(np.median(np.abs(level - med)))
+    tol = max(5.0 * spread, 0.05)
     width = 0.0
     if look == "ring":
         width = contact_rim_width(ref["x"][good], ref["y"][good], ref["r"][good])
         if not np.isfinite(width):
-            width = rim_width({k: v[good] for k, v in ref.items()})
+            # too few touching pairs: the rim from the free edges, where the rise after
+            # the rim lies (rays cast out to 2.2 inner radii, as the core look measures
+            # its droplets' rims; the detection rays' 1.3 inner radii end inside a wide
+            # rim, and only circles that were not particles showed a rise there)
+            fraction = outer_fraction(
+                channel,
+                ref["x"][uniq],
+                ref["y"][uniq],
+                ref["r"][uniq],
+                interior=med,
+                interior_tol=tol,
+                n_rays=n_rays,
+            )
+            width = (
+                (fraction - 1.0) * inner
+                if np.isfinite(fraction)
+                else rim_width({k: v[good] for k, v in ref.items()})
+            )
     settings = replace(
         settings,
         diameter=2.0 * (inner + width) if diameter is None else float(diameter),
@@ -160,13 +185,7 @@ def _calibrate_polarity(
         peak_threshold=float(0.25 * np.median(cand["peak"].to_numpy()[good])),
         min_contrast=float(0.35 * np.median(ref["contrast"][good])),
     )
-    uniq = np.flatnonzero(good)[
-        _unique_points(np.column_stack([ref["x"][good], ref["y"][good]]), 0.5 * inner)
-    ]
-    level = ref["interior"][uniq]
-    med = float(np.median(level))
-    spread = 1.4826 * float(np.median(np.abs(level - med)))
-    settings = replace(settings, interior_level=med, interior_tol=max(5.0 * spread, 0.05))
+    settings = replace(settings, interior_level=med, interior_tol=tol)
     return settings, area
 
 
