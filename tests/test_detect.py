@@ -130,12 +130,56 @@ def test_frame_edge_particles_flagged():
         assert np.all(np.abs(ratio - 1) < 0.1)
 
 
+def _sparse_plain_disks(radius, polarity, seed=0):
+    # sixteen plain grey disks, far apart, in a frame that is mostly noisy background
+    # (blur 0.7 px, noise 2 grey levels): the small, sparse case a calibration scan meets
+    import cv2
+
+    rng = np.random.default_rng(seed)
+    size = 300
+    yy, xx = np.mgrid[:size, :size]
+    img = np.full((size, size), 120.0)
+    x = 40.0 + 60.0 * np.repeat(np.arange(4), 4) + rng.random(16)
+    y = 40.0 + 60.0 * np.tile(np.arange(4), 4) + rng.random(16)
+    level = 40.0 if polarity == "dark" else 220.0
+    for cx, cy in zip(x, y):
+        cover = np.clip(radius - np.hypot(xx - cx, yy - cy) + 0.5, 0.0, 1.0)
+        img = img * (1 - cover) + level * cover
+    img = cv2.GaussianBlur(img, (0, 0), 0.7) + rng.normal(0.0, 2.0, img.shape)
+    truth = pd.DataFrame({"x": x, "y": y, "r": radius})
+    return np.clip(np.rint(img), 0, 255).astype(np.uint8), truth
+
+
+@pytest.mark.parametrize("look", ["disk", "ring", "core", "bead"])
+@pytest.mark.parametrize(("radius", "polarity"), [(5.0, "dark"), (8.0, "bright")])
+def test_single_scale_looks_find_sparse_small_disks_not_noise(look, radius, polarity):
+    # before the edge-noise test (detect.above_noise) the disk and ring looks' size scans
+    # chose the noise's scale here: 1763 (disk) and 2534 (ring) circles for 16 disks of
+    # r = 5 px, 103 for r = 8 px (disk), or the right disks 17 % too large (ring)
+    image, truth = _sparse_plain_disks(radius, polarity)
+    found = locate(image, look=look)
+    s = score_detections(found, truth, shape=image.shape)
+    assert len(found) == len(truth)
+    assert s["recall"] == 1.0
+    assert abs(found["r"].mean() / radius - 1) <= 0.04
+
+
+@pytest.mark.parametrize("look", ["disk", "ring", "core", "bead"])
+def test_single_scale_looks_find_nothing_in_pure_noise(look):
+    # the core look (the grey videos' own) found 1911 circles here before the
+    # edge-noise test: its contrast floor is a fraction of the 1-99 % range, the noise's
+    image = np.clip(np.random.default_rng(1).normal(128, 10, (512, 512)), 0, 255)
+    with pytest.raises(ParameterError, match="no particles"):
+        locate(image.astype(np.uint8), look=look)
+
+
 def test_ring_look_rim_from_free_edges_where_few_pairs_touch():
     # 20 of clogkit.artificial's wide-rim hydrogel beads in a hopper: too few touching
     # pairs for contact_rim_width, and the detection rays (to 1.3 inner radii) end
     # inside the rim; the rim then comes from rays cast past it on free edges. Before,
     # the fallback read the rise after the rim on four circles that were not beads
-    # (rim 1.23 px, radii 11.5 % small)
+    # (rim 1.23 px, radii 11.5 % small), and refusing those (detect.above_noise) left
+    # no rise at all (rim 0, the bead look chosen, the arch of 3 read as 0)
     from clogkit.artificial import synthetic_video
 
     sv = synthetic_video(

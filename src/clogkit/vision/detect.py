@@ -332,12 +332,17 @@ def candidates(
 # ---------------------------------------------------------------------------------------
 # refinement
 # ---------------------------------------------------------------------------------------
+def ray_sigma(radius: float, *, per_radius: float = 1.0 / 12.0, floor: float = 0.6) -> float:
+    """Gaussian smoothing (σ, px) of the single-scale looks' ray profiles at ``radius``."""
+    return float(np.clip(radius * per_radius, floor, 2.0))
+
+
 def _smooth_for_rays(
     channel: np.ndarray, radius: float, *, per_radius: float = 1.0 / 12.0, floor: float = 0.6
 ) -> np.ndarray:
     import cv2
 
-    sigma = float(np.clip(radius * per_radius, floor, 2.0))
+    sigma = ray_sigma(radius, per_radius=per_radius, floor=floor)
     return cv2.GaussianBlur(channel, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
 
 
@@ -491,10 +496,45 @@ def _dedupe(df: pd.DataFrame, *, reach: float = 0.6, by_evidence: bool = False) 
     return df[keep]
 
 
-def _validate(ref, x0, y0, r_nominal, settings_min_contrast, n_rays, shape, rms_frac=0.06):
+def above_noise(ref: dict, noise: np.ndarray, sigma_s: float) -> np.ndarray:
+    """Circles of :func:`refine` whose median edge drop is significant against the noise.
+
+    The median edge drop (``ref["contrast"]``, channel units per px) must reach
+    ``RAY_SIGMAS`` standard deviations of the slope of the channel's noise smoothed by
+    ``sigma_s`` (px): each ray's edge is the steepest of its samples, and on pure noise
+    that rarely reaches 3.5 σ, so circles fitted to noise or texture fail the test
+    whatever a calibration's floors are.
+
+    Parameters
+    ----------
+    ref : dict
+        :func:`refine` output (``x, y, contrast``).
+    noise : ndarray
+        The channel's pixel-noise map (:func:`~clogkit.vision.evidence.noise_map`).
+    sigma_s : float
+        Smoothing of the channel ``ref``'s rays were cast on, px (:func:`ray_sigma`).
+
+    Returns
+    -------
+    ndarray of bool, ``(P,)``
+    """
+    from clogkit.vision.evidence import RAY_SIGMAS, edge_noise
+
+    slope_sd = edge_noise(noise, ref["x"], ref["y"], sigma_s)
+    with np.errstate(invalid="ignore"):
+        return ref["contrast"] >= RAY_SIGMAS * slope_sd
+
+
+def _validate(
+    ref, x0, y0, r_nominal, settings_min_contrast, n_rays, shape, rms_frac=0.06, *, noise, sigma_s
+):
+    """Candidates of :func:`refine` that are particles at ``r_nominal``: the fit's own
+    tests (inliers, residual, radius, centre), the calibrated contrast floor, and an edge
+    drop above the noise (:func:`above_noise` with ``noise``, ``sigma_s``)."""
     r = ref["r"]
     with np.errstate(invalid="ignore"):
         ok = np.isfinite(r)
+        ok &= above_noise(ref, noise, sigma_s)
         ok &= ref["inliers"] >= 0.5 * n_rays
         # textured plain disks (coins) fit less tightly than synthetic or ringed ones
         ok &= ref["rms"] <= np.maximum(rms_frac * r, 0.5)

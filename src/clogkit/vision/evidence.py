@@ -106,15 +106,8 @@ class Pyramid:
             )
             if img_map is None:
                 img_map = _noise_map(img)
-            noise = np.maximum(img_map, quantum / math.sqrt(12.0) / f)
-            # blurred or compressed noise is correlated and hides from the 3x3 estimate:
-            # the noise is at least that of the halving scaled back as white noise would
-            # be (the rule of the scale-space threshold, scale_space_candidates)
             half_map = _noise_map(half) if min(half.shape) >= 2 else None
-            if half_map is not None:
-                nh = cv2.resize(half_map, noise.shape[::-1], interpolation=cv2.INTER_LINEAR)
-                noise = np.maximum(noise, 2.0 * nh)
-            self.noise.append(noise)
+            self.noise.append(_level_noise(img_map, half_map, quantum / math.sqrt(12.0) / f))
             if max_radius / f < LEVEL_RADIUS or min(img.shape) < 64:
                 break
             img, img_map = half, half_map
@@ -163,6 +156,49 @@ class Pyramid:
         return self._smooth[key]
 
 
+def _level_noise(img_map: np.ndarray, half_map, floor: float) -> np.ndarray:
+    """The noise map of one level from its own 3x3 estimate and its halving's."""
+    import cv2
+
+    noise = np.maximum(img_map, floor)
+    # blurred or compressed noise is correlated and hides from the 3x3 estimate: the
+    # noise is at least that of the halving scaled back as white noise would be (the
+    # rule of the scale-space threshold, scale_space_candidates)
+    if half_map is not None:
+        nh = cv2.resize(half_map, noise.shape[::-1], interpolation=cv2.INTER_LINEAR)
+        noise = np.maximum(noise, 2.0 * nh)
+    return noise
+
+
+def noise_map(channel: np.ndarray) -> np.ndarray:
+    """Pixel-noise σ of a channel per 32×32 block, from the 3×3 estimate alone.
+
+    Unlike :class:`Pyramid`'s maps, it is not raised to the halving's estimate: in a
+    dense pile the halving's 3×3 response is the particles' own structure (on a crystal
+    of touching beads it read 4-6 times the added noise), and a test against this map
+    must not refuse the particles that make up the frame. Correlated (blurred,
+    compressed) noise reads low here, which makes a test against it permissive.
+
+    Parameters
+    ----------
+    channel : ndarray (H, W) float32
+
+    Returns
+    -------
+    ndarray
+        One σ per block, channel units: read at a point with :func:`noise_at`.
+    """
+    return _noise_map(np.ascontiguousarray(channel, np.float32))
+
+
+def edge_noise(noise: np.ndarray, x, y, sigma_s: float) -> np.ndarray:
+    """Standard deviation of an edge slope measured at ``x, y`` on the channel smoothed
+    by ``sigma_s`` (px) where the pixel noise is ``noise`` (:func:`noise_map`), channel
+    units per px: the derivative of Gaussian-smoothed white noise, σ_n / (σ_s² √(8π))."""
+    sigma_n = noise_at(noise, x, y)
+    return np.maximum(sigma_n, 1e-6) / (float(sigma_s) ** 2 * math.sqrt(8.0 * math.pi))
+
+
 def _noise_map(img: np.ndarray, tile: int = 32) -> np.ndarray:
     """Pixel-noise σ per ``tile``×``tile`` block (Immerkær, median form), smoothed."""
     import cv2
@@ -178,13 +214,14 @@ def _noise_map(img: np.ndarray, tile: int = 32) -> np.ndarray:
     return med
 
 
-def _noise_at(noise_map: np.ndarray, x, y, tile: int = 32) -> np.ndarray:
-    th, tw = noise_map.shape
+def noise_at(noise: np.ndarray, x, y, tile: int = 32) -> np.ndarray:
+    """The block values of a noise map (:func:`noise_map`) at the points ``x, y``, px."""
+    th, tw = noise.shape
     x = np.nan_to_num(np.asarray(x, float))
     y = np.nan_to_num(np.asarray(y, float))
     i = np.clip((np.asarray(y) / tile).astype(int), 0, th - 1)
     j = np.clip((np.asarray(x) / tile).astype(int), 0, tw - 1)
-    return noise_map[i, j]
+    return noise[i, j]
 
 
 def refine_at_scale(
@@ -273,9 +310,7 @@ def refine_at_scale(
                 w_med = row_nanmedian(width)
             tol = np.maximum(tol, RIM_TOLERANCE_WIDTH * np.nan_to_num(w_med))
         tol = tol[:, None]
-        sigma_n = _noise_at(pyr.noise[level], fx, fy)
-        # derivative of Gaussian-smoothed white noise: sd = σ_n / (σ_s² √(8π))
-        sigma_d = np.maximum(sigma_n, 1e-6) / (sigma_s**2 * math.sqrt(8.0 * math.pi))
+        sigma_d = edge_noise(pyr.noise[level], fx, fy, sigma_s)
         with np.errstate(invalid="ignore"):
             snr_ray = strength / sigma_d[:, None]
             on = (res <= tol) & (snr_ray >= RAY_SIGMAS)

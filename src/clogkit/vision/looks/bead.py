@@ -23,9 +23,11 @@ from clogkit.vision.detect import (
     _smooth_for_rays,
     _unique_points,
     _validate,
+    ray_sigma,
     refine,
     to_channel_from_raw,
 )
+from clogkit.vision.evidence import noise_map
 from clogkit.vision.looks.core import MIN_CORE_CONTRAST
 
 #: Closest centre distance of two bead-look detections, in units of the larger radius.
@@ -164,6 +166,7 @@ def _bead_probe(
     floor lowered alike.
     """
     smooth = _smooth_for_rays(channel, radius)
+    noise = noise_map(channel)
     acc = bead_votes(smooth, radius, min_gradient=0.25 * min_contrast)
     low = threshold if second is None else second * threshold
     xs, ys, vals = _peaks(acc, 0.9 * radius, low)
@@ -177,7 +180,18 @@ def _bead_probe(
         if second is not None:
             floors.append(min_contrast * second if threshold > 0 else min_contrast)
         valid = [
-            _validate(ref, x, y, radius, f, n_rays, channel.shape, rms_frac=BEAD_RMS_FRACTION)
+            _validate(
+                ref,
+                x,
+                y,
+                radius,
+                f,
+                n_rays,
+                channel.shape,
+                rms_frac=BEAD_RMS_FRACTION,
+                noise=noise,
+                sigma_s=ray_sigma(radius),
+            )
             for f in floors
         ]
         ref["peak"] = vals[sel]

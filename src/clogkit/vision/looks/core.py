@@ -20,11 +20,14 @@ from clogkit.vision.detect import (
     _dedupe,
     _smooth_for_rays,
     _unique_points,
+    above_noise,
     candidates,
     interior_mean,
+    ray_sigma,
     refine,
     to_channel_from_raw,
 )
+from clogkit.vision.evidence import noise_map
 
 #: Smallest median edge drop of a core-look particle, normalised intensity per px.
 MIN_CORE_CONTRAST = 0.15
@@ -70,6 +73,9 @@ def _core_probe(
         # a real edge drops by a sizeable part of the image's range per px (the channel
         # is normalised to its 1-99 % range); noise in flat regions does not
         ok &= ref["contrast"] >= MIN_CORE_CONTRAST
+        # ... and stands above the noise (on a noise-only frame the 1-99 % range is the
+        # noise's, and its wiggles pass the floor above)
+        ok &= above_noise(ref, noise_map(channel), ray_sigma(inner))
     ref["interior"] = interior_mean(smooth, ref["x"], ref["y"], np.where(ok, r, 0.0))
     ref["peak"] = cand["peak"].to_numpy()
     return cand, ref, ok

@@ -26,9 +26,11 @@ from clogkit.vision.detect import (
     _validate,
     candidates,
     interior_mean,
+    ray_sigma,
     refine,
     to_channel_from_raw,
 )
+from clogkit.vision.evidence import noise_map
 from clogkit.vision.looks.core import outer_fraction
 
 
@@ -53,6 +55,8 @@ def _detect_channel(
         n_rays,
         channel.shape,
         rms_frac=0.06 if ring else 0.12,
+        noise=noise_map(channel),
+        sigma_s=ray_sigma(radius),
     )
     ref["interior"] = interior_mean(smooth, ref["x"], ref["y"], ref["r"])
     if settings.interior_tol > 0:
