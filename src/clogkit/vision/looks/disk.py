@@ -240,9 +240,10 @@ def contact_rim_width(x, y, r_inner, *, min_pairs: int = 12) -> float:
     ``r_i + r_j``, the sum of the *outer* radii, while the steepest drop gives the inner
     radii ``e_i, e_j``; half the difference is one rim (plus the blur's shift of the
     inner edge, which this corrects too). Median over particles; nan if fewer than
-    ``min_pairs`` touch (then use :func:`rim_width`, which blur narrows: 20 beads of
-    ``clogkit.artificial``'s hydrogel look came out 22 % small when 20 pairs were asked
-    for).
+    ``min_pairs`` touch (then the calibration measures the rise after the rim on free
+    edges, :func:`~clogkit.vision.looks.core.outer_fraction`, and only where that fails
+    :func:`rim_width`, which blur narrows: 20 beads of ``clogkit.artificial``'s hydrogel
+    look came out 22 % small when 20 pairs were asked for).
     """
     from scipy.spatial import cKDTree
 
