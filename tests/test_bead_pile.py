@@ -151,3 +151,47 @@ def test_own_rim_rays_equals_every_pair_tested(seed):
     got = own_rim_rays(ref, circles)
     assert np.array_equal(got, want)
     assert 0 < np.sum(explained & on_own)  # the field exercises the explained edges
+
+
+def _crystal(r, spacing, blur, *, seed=0, size=300):
+    """A hexagonal crystal of the second world's beads (``hopper_world``'s optics: colour
+    absorption, a dark rim, a highlight), centre distance ``spacing × 2r``, radii ±5 %,
+    on a level of 200 with 2 levels of noise; the frame and the true centres."""
+    import cv2
+
+    from clogkit.artificial.hopper_world import _draw_particles
+
+    rng = np.random.default_rng(seed)
+    step = 2.0 * r * spacing
+    pts = [
+        (20 + i * step + (step / 2 if j % 2 else 0), 20 + j * step * math.sqrt(3.0) / 2)
+        for j in range(int(size / (step * 0.866)))
+        for i in range(int(size / step))
+    ]
+    pts = np.array([p for p in pts if p[0] < size - 20 and p[1] < size - 20])
+    pts += rng.normal(0.0, 0.2, pts.shape)
+    img = np.full((size, size, 3), 200.0, np.float32)
+    radii = r * (1.0 + 0.05 * rng.standard_normal(len(pts)))
+    _draw_particles(img, pts[:, 0], pts[:, 1], radii, "hydrogel")
+    img = cv2.GaussianBlur(img, (0, 0), blur)
+    img = np.clip(np.rint(img + rng.normal(0.0, 2.0, img.shape)), 0, 255).astype(np.uint8)
+    return img, pts
+
+
+@pytest.mark.parametrize(("r", "spacing"), [(8.0, 1.0), (12.0, 1.0), (12.0, 0.96), (12.0, 0.9)])
+def test_crystal_of_second_world_beads_found_whole(r, spacing):
+    """Crystals that fill the frame (143-314 beads, touching or overlapping by up to 10 %
+    of d, blur 0.7 px): >= 96 % found and no false circle. The edge-noise test's map is the
+    3x3 estimate alone: raised to the halving's estimate, as the auto look's pyramid is,
+    it reads the crystal's own structure as 4-6 times the noise, and the r = 8 px case
+    here finds 182 of 314. Crystals the bead look does not find whole (more blur, or
+    r = 8 px overlapping) are in docs/video_analysis.md."""
+    from scipy.spatial import cKDTree
+
+    img, pts = _crystal(r, spacing, 0.7)
+    found = Detector(look="bead")(img)
+    found = found[~found["edge"]]
+    dist, _ = cKDTree(pts).query(found[["x", "y"]].to_numpy())
+    hit = dist <= 0.5 * r
+    assert hit.sum() >= 0.96 * len(pts), (int(hit.sum()), len(pts))
+    assert (~hit).sum() == 0
