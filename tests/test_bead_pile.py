@@ -195,3 +195,23 @@ def test_crystal_of_second_world_beads_found_whole(r, spacing):
     hit = dist <= 0.5 * r
     assert hit.sum() >= 0.96 * len(pts), (int(hit.sum()), len(pts))
     assert (~hit).sum() == 0
+
+
+def test_colour_looks_that_disagree_on_size_give_the_larger_particles():
+    """On a blurred crystal of overlapping 24 px beads (blur 1.4 px, spacing 0.9) the bead
+    look calibrates on the beads' inner structure (d 15.3 px, 42 false circles) and the
+    ring look on the beads (d 25.6 px, none false). `analyze`'s choice of colour look
+    used to keep the bead look whenever the two disagreed; the larger circles are the
+    particles."""
+    from scipy.spatial import cKDTree
+
+    from clogkit.vision.analyze import _colour_detector
+
+    r = 12.0
+    img, pts = _crystal(r, 0.9, 1.4)
+    detector = _colour_detector(img, None)
+    assert abs(detector.settings.diameter / (2.0 * r) - 1) <= 0.1
+    found = detector(img)
+    found = found[~found["edge"]]
+    dist, _ = cKDTree(pts).query(found[["x", "y"]].to_numpy())
+    assert (dist > 0.5 * r).sum() == 0

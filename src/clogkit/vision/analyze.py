@@ -168,10 +168,13 @@ def _colour_detector(frame, diameter):
     ring look adds the rim measured from touching neighbours, so its ratio is about 1 in
     a pile; the bead look is kept unless its ratio exceeds the ring look's by more than
     ``LOOK_GAP_MARGIN`` (a rim-wide gap between every pair of neighbours). The
-    comparison needs both looks to have found the same particles: a ring look whose
-    diameter or count is off the bead look's by more than ``LOOK_AGREEMENT`` (e.g. a
-    few beads high up in an otherwise empty chamber, where its calibration latches onto
-    pixel noise and finds thousands of tiny rings) is not used.
+    comparison needs both looks to have found the same particles. Where their diameters
+    differ by ``LOOK_AGREEMENT`` or more, the look with the larger diameter is taken:
+    the smaller circles are parts of the particles or of the background (on a blurred
+    crystal of overlapping beads the bead look calibrated on the highlights, d 6.6 px
+    for 24; before the single-scale looks' edge-noise test the ring look calibrated on
+    pixel noise in an almost empty chamber). Where only their counts differ that much,
+    the bead look is kept (the ring look misses half of an overlapping pile).
     """
     from clogkit.vision.detect import Detector, contact_ratio
 
@@ -187,11 +190,12 @@ def _colour_detector(frame, diameter):
     def ratio(a, b):
         return max(a, b) / max(min(a, b), 1e-9)
 
-    same_particles = (
-        ratio(bead.settings.diameter, ring.settings.diameter) < LOOK_AGREEMENT
-        and ratio(len(bead_found), len(ring_found)) < LOOK_AGREEMENT
-    )
-    if not same_particles:
+    if ratio(bead.settings.diameter, ring.settings.diameter) >= LOOK_AGREEMENT:
+        # the looks sized different things; circles much smaller than the particles are
+        # parts of them or of the background (a bead's highlight, a rim's inner edge,
+        # pixel noise), so the larger circles are the particles
+        return bead if bead.settings.diameter > ring.settings.diameter else ring
+    if ratio(len(bead_found), len(ring_found)) >= LOOK_AGREEMENT:
         return bead
     bead_gap, ring_gap = contact_ratio(bead_found), contact_ratio(ring_found)
     if np.isfinite(bead_gap) and np.isfinite(ring_gap) and (bead_gap > ring_gap + LOOK_GAP_MARGIN):
