@@ -169,8 +169,10 @@ def test_refit_on_clear_frames_is_kept_only_if_no_less_certain(monkeypatch, w_er
     monkeypatch.setattr(hopper_fit, "fit_hopper", lambda *a, **k: refit)
     monkeypatch.setattr(analyze, "_static_detections", lambda *a, **k: None)
     dets = pd.DataFrame({"frame": [0, 1], "x": [10.0, 12.0], "y": [10.0, 12.0], "r": [8.0, 8.0]})
+    options = analyze.AnalyzeOptions()
+    still = analyze.still_frames(options, None)
     out = analyze._refit_on_clear_frames(
-        [img, img], dets, first, None, analyze.AnalyzeOptions(), img.dtype
+        [img, img], dets, first, None, options, img.dtype, None, still
     )
     assert out is (first if kept == "first" else refit)
 

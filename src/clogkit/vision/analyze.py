@@ -402,18 +402,17 @@ def _static_detections(detector, static, options, region, detections, n_frames, 
 
     Only circles centred on the chamber side of both wall lines (extended past the
     tips) are particles: one centred in a plate's end beside a tip is the plate, and
-    masking it would hide the very pixels the tip is fitted to. With the video's
-    ``detections``, a circle is a resting particle only if the final frames hold it
-    (:func:`held_in_final_frames`): a plate's rounded or bevelled end beside a tip can
-    pass for a circle on the chamber side, and is found in few frames or none.
+    masking it would hide the very pixels the tip is fitted to. Of a video's
+    ``detections`` (``n_frames`` > 1, ``still`` of them its final state), a circle is a
+    resting particle only if the final frames hold it (:func:`held_in_final_frames`): a
+    plate's rounded or bevelled end beside a tip can pass for a circle on the chamber
+    side, and is found in few frames or none.
     """
     found, sides = _static_circles(detector, static, options, region)
     if found is None or sides is None:
         return found
     d_left, d_right, _ = sides
-    keep = (d_left > 0) & (d_right > 0)
-    if n_frames > 1:
-        keep &= held_in_final_frames(found, detections, n_frames, still)
+    keep = (d_left > 0) & (d_right > 0) & held_in_final_frames(found, detections, n_frames, still)
     return found[keep].reset_index(drop=True)
 
 
@@ -461,9 +460,7 @@ def _static_u8(static, dtype):
     return np.clip(static, 0, 255).astype(np.uint8) if dtype == np.uint8 else static
 
 
-def _refit_on_clear_frames(
-    frames, detections, fit, detector, options, dtype, region=None, still=None
-):
+def _refit_on_clear_frames(frames, detections, fit, detector, options, dtype, region, still):
     """The hopper refitted on the frames whose exit corners no particle is near.
 
     A pile resting on the exit covers its corners in most frames, and particles the
@@ -475,7 +472,6 @@ def _refit_on_clear_frames(
     """
     from clogkit.vision.hopper_fit import exit_clear_frames, fit_hopper, masked_static_image
 
-    still = still_frames(options, None) if still is None else still
     d = 2.0 * float(np.median(detections["r"]))
     clear = exit_clear_frames(detections, fit, len(frames), reach=2.0 * d)
     if len(clear) == 0 or len(clear) == len(frames):

@@ -337,12 +337,12 @@ def ray_sigma(radius: float, *, per_radius: float = 1.0 / 12.0, floor: float = 0
     return float(np.clip(radius * per_radius, floor, 2.0))
 
 
-def _smooth_for_rays(
-    channel: np.ndarray, radius: float, *, per_radius: float = 1.0 / 12.0, floor: float = 0.6
-) -> np.ndarray:
+def _smooth_for_rays(channel: np.ndarray, radius: float, **smoothing) -> np.ndarray:
+    """``channel`` smoothed for rays at ``radius`` (:func:`ray_sigma`, with ``smoothing``:
+    ``per_radius``, ``floor``)."""
     import cv2
 
-    sigma = ray_sigma(radius, per_radius=per_radius, floor=floor)
+    sigma = ray_sigma(radius, **smoothing)
     return cv2.GaussianBlur(channel, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
 
 

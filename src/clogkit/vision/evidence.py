@@ -106,8 +106,15 @@ class Pyramid:
             )
             if img_map is None:
                 img_map = _noise_map(img)
+            noise = np.maximum(img_map, quantum / math.sqrt(12.0) / f)
+            # blurred or compressed noise is correlated and hides from the 3x3 estimate:
+            # the noise is at least that of the halving scaled back as white noise would
+            # be (the rule of the scale-space threshold, scale_space_candidates)
             half_map = _noise_map(half) if min(half.shape) >= 2 else None
-            self.noise.append(_level_noise(img_map, half_map, quantum / math.sqrt(12.0) / f))
+            if half_map is not None:
+                nh = cv2.resize(half_map, noise.shape[::-1], interpolation=cv2.INTER_LINEAR)
+                noise = np.maximum(noise, 2.0 * nh)
+            self.noise.append(noise)
             if max_radius / f < LEVEL_RADIUS or min(img.shape) < 64:
                 break
             img, img_map = half, half_map
@@ -154,20 +161,6 @@ class Pyramid:
                 raw, (0, 0), float(sigma), dst=dst, borderType=cv2.BORDER_REPLICATE
             )
         return self._smooth[key]
-
-
-def _level_noise(img_map: np.ndarray, half_map, floor: float) -> np.ndarray:
-    """The noise map of one level from its own 3x3 estimate and its halving's."""
-    import cv2
-
-    noise = np.maximum(img_map, floor)
-    # blurred or compressed noise is correlated and hides from the 3x3 estimate: the
-    # noise is at least that of the halving scaled back as white noise would be (the
-    # rule of the scale-space threshold, scale_space_candidates)
-    if half_map is not None:
-        nh = cv2.resize(half_map, noise.shape[::-1], interpolation=cv2.INTER_LINEAR)
-        noise = np.maximum(noise, 2.0 * nh)
-    return noise
 
 
 def noise_map(channel: np.ndarray) -> np.ndarray:
