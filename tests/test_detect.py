@@ -294,3 +294,70 @@ def test_compete_gives_back_the_circles_of_an_outline_that_loses():
     # without the stronger neighbour the outline is a particle and the beads its cores
     alone = compete(df.iloc[:4])
     assert alone["r"].tolist() == [50.0]
+
+
+def _dedupe_reference(df, reach, by_evidence):
+    """``_dedupe`` as first written: every row in order of merit, its neighbours by a
+    ball query of its own."""
+    import math
+
+    if len(df) < 2:
+        return df
+    if by_evidence:
+        order = np.argsort(-(df["score"].to_numpy() * df["contrast"].to_numpy()), kind="stable")
+    else:
+        order = np.lexsort((-df["contrast"].to_numpy(), -df["score"].to_numpy()))
+    df = df.iloc[order].reset_index(drop=True)
+    pts, r = df[["x", "y"]].to_numpy(), df["r"].to_numpy()
+    tree, keep = cKDTree(pts), np.ones(len(df), dtype=bool)
+    for i in range(len(df)):
+        if keep[i]:
+            for j in tree.query_ball_point(pts[i], reach * max(r[i], float(np.max(r)))):
+                if j > i and keep[j] and math.dist(pts[i], pts[j]) < reach * max(r[i], r[j]):
+                    keep[j] = False
+    return df[keep]
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize(("reach", "by_evidence"), [(0.6, False), (1.15, True)])
+def test_dedupe_keeps_the_rows_of_the_per_row_search(seed, reach, by_evidence):
+    """The pair-list ``_dedupe`` keeps exactly the rows of the per-row search it
+    replaced, on crowded fields of circles of every size with ties in merit."""
+    from clogkit.vision.detect import _dedupe
+
+    rng = np.random.default_rng(seed)
+    n = 800
+    df = pd.DataFrame(
+        {
+            "x": rng.uniform(0, 300, n),
+            "y": rng.uniform(0, 300, n),
+            "r": rng.uniform(3, 20, n),
+            "score": rng.integers(10, 33, n) / 32,  # ties
+            "contrast": np.round(rng.uniform(0.1, 1, n), 1),
+        }
+    )
+    got, want = (
+        _dedupe(df, reach=reach, by_evidence=by_evidence),
+        _dedupe_reference(df, reach, by_evidence),
+    )
+    assert 0 < len(got) < n
+    pd.testing.assert_frame_equal(got, want)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_overlap_with_found_beads_is_the_pairwise_test(seed):
+    """``bead._overlaps_found`` (a tree query) is the all-pairs test: centre distance
+    below the sum of the radii, nan circles overlapping nothing."""
+    from clogkit.vision.looks.bead import _overlaps_found
+
+    rng = np.random.default_rng(seed)
+    ref = {k: rng.uniform(0, 400, 500) for k in ("x", "y")}
+    ref["r"] = rng.uniform(2, 15, 500)
+    ref["r"][:5] = np.nan
+    ref["x"][5:8] = np.nan
+    circles = np.column_stack([rng.uniform(0, 400, (300, 2)), rng.uniform(3, 30, 300)])
+    with np.errstate(invalid="ignore"):
+        gap = np.hypot(ref["x"][:, None] - circles[:, 0], ref["y"][:, None] - circles[:, 1])
+        want = (gap < ref["r"][:, None] + circles[:, 2]).any(axis=1)
+    got = _overlaps_found(ref, circles)
+    assert np.array_equal(got, want) and 0 < got.sum() < 500

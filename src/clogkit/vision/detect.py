@@ -485,14 +485,18 @@ def _dedupe(df: pd.DataFrame, *, reach: float = 0.6, by_evidence: bool = False) 
     pts = df[["x", "y"]].to_numpy()
     r = df["r"].to_numpy()
     r_max = float(np.nanmax(r))
-    tree = cKDTree(pts)
     keep = np.ones(len(df), dtype=bool)
-    for i in range(len(df)):
-        if not keep[i]:
-            continue
-        for j in tree.query_ball_point(pts[i], reach * max(r[i], r_max)):
-            if j > i and keep[j] and math.dist(pts[i], pts[j]) < reach * max(r[i], r[j]):
-                keep[j] = False
+    # greedy in order of merit: the pairs sorted by (better, worse) visit a row's own
+    # suppressors (better rows) before it suppresses any worse one
+    pairs = cKDTree(pts).query_pairs(reach * r_max, output_type="ndarray")
+    if len(pairs):
+        i, j = pairs.min(axis=1), pairs.max(axis=1)
+        close = np.hypot(*(pts[i] - pts[j]).T) < reach * np.maximum(r[i], r[j])
+        i, j = i[close], j[close]
+        order = np.lexsort((j, i))
+        for a, b in zip(i[order].tolist(), j[order].tolist()):
+            if keep[a] and keep[b]:
+                keep[b] = False
     return df[keep]
 
 

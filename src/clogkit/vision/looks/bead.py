@@ -306,6 +306,28 @@ def _sized(light, ref, ok, frame, n_rays):
     )
 
 
+#: The refinement arrays :func:`own_rim_rays` reads.
+_RAY_KEYS = ("x", "y", "r", "edge", "ray_x", "ray_y", "tolerance")
+
+
+def _overlaps_found(ref: dict, circles: np.ndarray) -> np.ndarray:
+    """Per circle of ``ref``, whether it overlaps one of ``circles`` (centre distance
+    below the sum of the radii; a nan circle overlaps nothing)."""
+    from scipy.spatial import cKDTree
+
+    x, y, r = (np.asarray(ref[k], dtype=float) for k in ("x", "y", "r"))
+    out = np.zeros(len(x), dtype=bool)
+    cand = np.flatnonzero(np.isfinite(x) & np.isfinite(y) & np.isfinite(r))
+    if len(cand) == 0 or len(circles) == 0:
+        return out
+    pts = np.column_stack([x[cand], y[cand]])
+    rows, cols = _neighbours(cKDTree(circles[:, :2]), pts, r[cand] + circles[:, 2].max())
+    gap = np.hypot(pts[rows, 0] - circles[cols, 0], pts[rows, 1] - circles[cols, 1])
+    hit = gap < r[cand][rows] + circles[cols, 2]
+    out[cand[rows[hit]]] = True
+    return out
+
+
 def _detect_bead(channel, settings: DetectorSettings, frame: int, *, n_rays=N_RAYS):
     radius = settings.diameter / 2.0
     (ref, ok), (wref, _) = _bead_probe(
@@ -336,12 +358,10 @@ def _detect_bead(channel, settings: DetectorSettings, frame: int, *, n_rays=N_RA
         for cand, keep in ((ref, ref["relaxed"] & ~ok), (wref, wref["relaxed"])):
             if not keep.any():
                 continue
-            gap = np.hypot(
-                cand["x"][:, None] - circles[None, :, 0], cand["y"][:, None] - circles[None, :, 1]
-            ) - (cand["r"][:, None] + circles[None, :, 2])
-            with np.errstate(invalid="ignore"):
-                keep = keep & (gap < 0).any(axis=1)
-            keep &= own_rim_rays(cand, circles) >= BEAD_WEAK_OWN_RAYS * n_rays
+            keep = keep & _overlaps_found(cand, circles)
+            rows = np.flatnonzero(keep)
+            own = own_rim_rays({k: cand[k][rows] for k in _RAY_KEYS}, circles)
+            keep[rows] = own >= BEAD_WEAK_OWN_RAYS * n_rays
             if keep.any():
                 more.append(_sized(light, cand, keep, frame, n_rays))
         if more:
