@@ -215,3 +215,48 @@ def test_colour_looks_that_disagree_on_size_give_the_larger_particles():
     found = found[~found["edge"]]
     dist, _ = cKDTree(pts).query(found[["x", "y"]].to_numpy())
     assert (dist > 0.5 * r).sum() == 0
+
+
+def _second_world_pile(contact, seed):
+    """A jittered hexagonal pile (12 × 8 beads, radii ±15 %, centre distance ``contact ×
+    2r``) of the second world's beads, drawn in painter's order (each bead darkens those
+    under it), blur 0.7 px, 2 levels of noise; the frame and the truth."""
+    import cv2
+
+    from clogkit.artificial.hopper_world import _draw_particles
+
+    xs, ys, rs = _pile(contact, seed=seed, nx=12, ny=8)
+    img = np.full((175, 250, 3), 200.0, np.float32)
+    _draw_particles(img, xs, ys, rs, "hydrogel")
+    img = cv2.GaussianBlur(img, (0, 0), 0.7)
+    img += np.random.default_rng(seed).normal(0.0, 2.0, img.shape)
+    return np.clip(np.rint(img), 0, 255).astype(np.uint8), xs, ys, rs
+
+
+def _pile_recall(monkeypatch, rounds):
+    import clogkit.vision.looks.bead as bead
+
+    monkeypatch.setattr(bead, "BEAD_HOLE_ROUNDS", rounds)
+    hits, n, false = 0, 0, 0
+    for contact in (0.85, 0.9):
+        for seed in range(4):
+            img, xs, ys, rs = _second_world_pile(contact, seed)
+            found = Detector(look="bead")(img)
+            fx, fy = found["x"].to_numpy()[:, None], found["y"].to_numpy()[:, None]
+            dist = np.hypot(fx - xs, fy - ys)
+            hits += int(np.sum(dist.min(axis=0) < 0.5 * rs))
+            n += len(xs)
+            false += int(np.sum(dist.min(axis=1) > 0.5 * rs[dist.argmin(axis=1)]))
+    return hits / n, false
+
+
+def test_beads_whose_votes_make_no_peak_are_found_in_the_holes_they_leave(monkeypatch):
+    """In piles of the second world's beads overlapping by 10-15 % of d, a bead under
+    its neighbours can collect so few votes that its neighbours' swamp them: no vote
+    peak of its own, so neither pass sees it. The hole it leaves among the beads found
+    is searched (``hole_centres``): pooled recall 0.954 (0.906 without the hole search,
+    ``BEAD_HOLE_ROUNDS = 0``), no false circle either way."""
+    recall, false = _pile_recall(monkeypatch, 4)
+    assert recall >= 0.94 and false == 0, (recall, false)
+    without, false0 = _pile_recall(monkeypatch, 0)
+    assert without <= recall - 0.03 and false0 == 0, (without, recall)

@@ -67,6 +67,16 @@ BEAD_WEAK_OWN_RAYS = 0.5
 #: bead's (explained): the spread of a rim's ray edges about its fitted circle in a pile.
 BEAD_EXPLAINED_REACH = 0.1
 
+#: Holes among the beads found that are searched for a bead the vote peaks missed: the
+#: local maxima of the distance to the nearest found circle from 0.45 to 1.4 calibrated
+#: radii. The interstice of three touching equal beads is 0.155 r (2/sqrt(3) - 1), of
+#: four in a square 0.41 r (sqrt(2) - 1): neither is a candidate; a missing bead of
+#: 0.5-1.5 r among found ones, pressed into them, leaves a hole about its own radius.
+BEAD_HOLE_RANGE = (0.45, 1.4)
+
+#: Rounds of the hole search: each bead found in a hole can leave room beside it.
+BEAD_HOLE_ROUNDS = 4
+
 
 def own_rim_rays(ref: dict, circles: np.ndarray, *, reach: float = BEAD_EXPLAINED_REACH):
     """Per candidate of ``ref`` (:func:`~clogkit.vision.detect.refine`), the rays whose
@@ -121,6 +131,67 @@ def own_rim_rays(ref: dict, circles: np.ndarray, *, reach: float = BEAD_EXPLAINE
             hit = np.abs(np.hypot(px[rows] - cx, py[rows] - cy) - cr) <= reach * cr
             np.logical_or.at(explained, rows, hit)
     return np.sum(on_own & ~explained & np.isfinite(edge), axis=1)
+
+
+def hole_centres(shape, circles: np.ndarray, radius: float, *, span=BEAD_HOLE_RANGE):
+    """Centres of the bead-sized holes among ``circles``, px.
+
+    A hole is a local maximum (over a disk of ``radius``) of the distance from the
+    circles' disks, between ``span[0]`` and ``span[1]`` × ``radius`` away from all of
+    them: space that a bead would fill, enclosed by the beads found. A pile's
+    interstices are smaller; open space has such maxima only at the centres of gaps that
+    beads enclose, where the candidate refined then finds no bead's edge (from outside,
+    a bead's rim is a rise, not a drop).
+
+    Parameters
+    ----------
+    shape : (int, int)
+        Image height and width, px.
+    circles : ndarray, ``(k, 3)``
+        x, y, r of the beads found, px.
+    radius : float
+        The calibrated bead radius, px.
+    span : (float, float)
+        Hole sizes searched, in units of ``radius``.
+
+    Returns
+    -------
+    x, y : ndarray
+        Hole centres, px (image coordinates, pixel centres at integers).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> ring = [(50 + 20 * np.cos(a), 50 + 20 * np.sin(a), 10.0)
+    ...         for a in np.linspace(0, 2 * np.pi, 6, endpoint=False)]
+    >>> x, y = hole_centres((100, 100), np.array(ring), 10.0)
+    >>> [(float(a), float(b)) for a, b in zip(x, y)]
+    [(50.0, 50.0)]
+    """
+    import cv2
+
+    h, w = shape
+    circles = np.asarray(circles, dtype=float).reshape(-1, 3)
+    circles = circles[np.isfinite(circles).all(axis=1)]
+    if len(circles) == 0:
+        return np.empty(0), np.empty(0)
+    free = np.full((h, w), 255, np.uint8)
+    sub = 4  # cv2.circle's fixed-point centres and radii, 1/2**2 px
+    fixed = np.rint(circles * sub).astype(np.int64).tolist()
+    for x, y, r in fixed:
+        cv2.circle(free, (x, y), r, 0, -1, lineType=cv2.LINE_8, shift=2)
+    dist = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    size = max(3, int(round(radius)) | 1)
+    top = cv2.dilate(dist, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size)))
+    lo, hi = span
+    hole = (dist == top) & (dist >= lo * radius) & (dist <= hi * radius)
+    # the border's pixels have no outside to be enclosed by
+    hole[[0, -1], :] = False
+    hole[:, [0, -1]] = False
+    # every pixel of a flat maximum is a centre: refinement from each can differ, and
+    # the beads found from them are deduplicated
+    ii, jj = np.nonzero(hole)
+    return jj.astype(float), ii.astype(float)
 
 
 # ---------------------------------------------------------------------------------------
@@ -328,6 +399,40 @@ def _overlaps_found(ref: dict, circles: np.ndarray) -> np.ndarray:
     return out
 
 
+def _holes_filled(channel, df, settings: DetectorSettings, frame, light, n_rays, *, smooth, noise):
+    """``df`` with the beads found in its holes (:func:`hole_centres`): candidates
+    refined there on ``smooth`` (the look's ray smoothing of ``channel``) and kept as
+    the second pass keeps its own (the contrast floor lowered by ``BEAD_WEAK_PEAK``, an
+    edge above ``noise``, and ``BEAD_WEAK_OWN_RAYS`` of the rays on a rim of their
+    own)."""
+    radius = settings.diameter / 2.0
+    circles = df[["x", "y", "r"]].to_numpy()
+    x, y = hole_centres(channel.shape, circles, radius)
+    if len(x) == 0:
+        return df
+    ref = refine(smooth, x, y, radius, ring=False, n_rays=n_rays, span=(0.7, 1.3))
+    ok = _validate(
+        ref,
+        x,
+        y,
+        radius,
+        settings.min_contrast * BEAD_WEAK_PEAK,
+        n_rays,
+        channel.shape,
+        rms_frac=BEAD_RMS_FRACTION,
+        noise=noise,
+        sigma_s=ray_sigma(radius),
+    )
+    ok &= own_rim_rays(ref, circles) >= BEAD_WEAK_OWN_RAYS * n_rays
+    if not ok.any():
+        return df
+    return _dedupe(
+        pd.concat([df, _sized(light, ref, ok, frame, n_rays)], ignore_index=True),
+        reach=BEAD_MIN_SEPARATION,
+        by_evidence=True,
+    )
+
+
 def _detect_bead(channel, settings: DetectorSettings, frame: int, *, n_rays=N_RAYS):
     radius = settings.diameter / 2.0
     (ref, ok), (wref, _) = _bead_probe(
@@ -370,6 +475,15 @@ def _detect_bead(channel, settings: DetectorSettings, frame: int, *, n_rays=N_RA
                 reach=BEAD_MIN_SEPARATION,
                 by_evidence=True,
             )
+        # third pass: beads whose votes made no peak of their own (their neighbours'
+        # votes swamp them), searched where the beads found leave room for one, and kept
+        # on the second pass's evidence
+        holes = {"smooth": _smooth_for_rays(channel, radius), "noise": noise_map(channel)}
+        for _ in range(BEAD_HOLE_ROUNDS):
+            n_before = len(df)
+            df = _holes_filled(channel, df, settings, frame, light, n_rays, **holes)
+            if len(df) == n_before:
+                break
     h, w = channel.shape
     xr, yr, rr = df["x"].to_numpy(), df["y"].to_numpy(), df["r"].to_numpy()
     df["edge"] = (xr - rr < -0.5) | (yr - rr < -0.5) | (xr + rr > w - 0.5) | (yr + rr > h - 0.5)
