@@ -361,3 +361,43 @@ def test_overlap_with_found_beads_is_the_pairwise_test(seed):
         want = (gap < ref["r"][:, None] + circles[:, 2]).any(axis=1)
     got = _overlaps_found(ref, circles)
     assert np.array_equal(got, want) and 0 < got.sum() < 500
+
+
+def _disks_and_specks(seed=0):
+    """12 dark disks of r 40 px and 8 dark specks of r 4 px (specks of dirt), 600² px,
+    blur 1 px, noise 2 levels; the frame and both truths."""
+    import cv2
+
+    rng = np.random.default_rng(seed)
+    img = np.full((600, 600), 150.0, np.float32)
+    disks = np.array(
+        [(100 + 130 * i + rng.uniform(-5, 5), 100 + 130 * j) for i in range(4) for j in range(3)]
+    )
+    for x, y in disks:
+        cv2.circle(img, (int(x * 16), int(y * 16)), 40 * 16, 60.0, -1, cv2.LINE_AA, shift=4)
+    specks = np.array(
+        [(165 + 130 * i, 490 + rng.uniform(-20, 20)) for i in range(4)]
+        + [(165 + 130 * i, 165) for i in range(4)]
+    )
+    for x, y in specks:
+        cv2.circle(img, (int(x * 16), int(y * 16)), 4 * 16, 60.0, -1, cv2.LINE_AA, shift=4)
+    img = cv2.GaussianBlur(img, (0, 0), 1.0) + rng.normal(0.0, 2.0, img.shape)
+    return np.clip(np.rint(img), 0, 255).astype(np.uint8), disks, specks
+
+
+def test_circles_far_smaller_than_the_frames_particles_are_not_particles():
+    """Without a hint, circles under a quarter of the radius that holds half the frame's
+    particle area are dropped (specks beside particles ten times their size: on PeGS2's
+    photograph two bright spots on the box's frame, precision 0.935 -> 1.000); with a
+    diameter range that takes them in, the user's range decides and they are kept."""
+    from clogkit.vision.looks.auto import population_radius
+
+    img, disks, specks = _disks_and_specks()
+    both = locate(img, diameter=(6.0, 100.0))
+    near = cKDTree(both[["x", "y"]].to_numpy())
+    assert (near.query(specks)[0] < 2.0).all()  # the specks are round and strong
+    assert (near.query(disks)[0] < 2.0).all()
+    found = locate(img)
+    assert len(found) == len(disks)
+    assert (cKDTree(found[["x", "y"]].to_numpy()).query(disks)[0] < 2.0).all()
+    assert population_radius(both["r"]) > 35.0

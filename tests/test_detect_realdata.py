@@ -72,16 +72,16 @@ def test_brightfield_colloids_five_and_nothing_else(frame):
 
 
 def test_pegs2_bidisperse_photoelastic():
-    """Recall target met (29/29, both sizes, dim and bright), centres 0.016 d, mean d
-    -0.9 %, r_mad 1.0 % (truth: PeGS2's integer radii; target 2 % met: -4.3 % before the
-    radius was measured on less smoothed rays, :func:`clogkit.vision.looks.auto.sharpen`).
-    Precision 0.935, not the target (it was 1.00 with the steepest-point edge): two small
-    bright spots on the box's dark frame, outside the packing ((50, 96) r 5.5 px, snr 23;
-    (746, 118) r 4.1 px, snr 15; their contrast is real, 10 noise σ), are round enough
-    to pass."""
+    """Every target met: recall 1.000 (29/29, both sizes, dim and bright), precision
+    1.000, centres 0.016 d, mean d -0.9 %, r_mad 1.0 % (truth: PeGS2's integer radii;
+    d was -4.3 % before the radius was measured on less smoothed rays,
+    :func:`clogkit.vision.looks.auto.sharpen`). Precision was 0.935 (two small bright
+    spots on the box's dark frame, (50, 96) r 5.5 px and (746, 118) r 4.1 px, snr 23 and
+    15, round and real) until circles under a quarter of the frame's particle radius
+    were dropped (``auto.SIZE_SPREAD``: the spots are a tenth of it)."""
     s, *_ = _scores("pegs2_bidisperse", "Step09-0002.jpg")
     assert s["recall"] >= 0.97
-    assert s["precision"] >= 0.93  # reached, not the target (0.97)
+    assert s["precision"] >= 0.97
     assert s["centre_error"] <= 0.05
     assert abs(s["d_error"]) <= 0.015  # target (2 %) met: -0.9 %
     assert s["r_mad"] <= 0.015
@@ -102,12 +102,20 @@ def test_hydrogel_beads_monolayer():
 
 
 def test_granular_discs_box():
-    """Reached, not the target: recall 0.64, precision 0.39, centre 0.082 d. The discs
-    are transparent with a thin bright rim and glare streaks; the edge found is often
-    the rim's inner edge (d -41 %) and small dark spots (interstitial voids, a disc's
-    interior between glare bands) pass as particles (the photograph reads
-    particles-dark). (Only 17 of the 72 discs are found within 20 % of their own size;
-    the other matches are dark spots within the 0.25 d gate of a disc's centre.)"""
-    s, *_ = _scores("granular_discs_box", "discs_frame020.png")
-    assert s["recall"] >= 0.63
-    assert s["precision"] >= 0.38
+    """Reached, not the target: 17 of the 72 discs found within 20 % of their own size,
+    recall 0.58 and precision 0.54 at the scorer's gate (0.25 d of a centre), centre
+    0.081 d. The discs are transparent with a thin bright rim and glare streaks; the
+    edge found is often the rim's inner edge (d -36 %) and small dark spots
+    (interstitial voids, a disc's interior between glare bands) pass as particles (the
+    photograph reads particles-dark). Before circles under a quarter of the frame's
+    particle radius were dropped (``auto.SIZE_SPREAD``): 118 detections, recall 0.64,
+    precision 0.39, the same 17 discs at their size (the 4 matches lost were specks
+    within the gate of a disc's centre)."""
+    from scipy.spatial import cKDTree
+
+    s, found, _, t = _scores("granular_discs_box", "discs_frame020.png")
+    assert s["recall"] >= 0.58
+    assert s["precision"] >= 0.53
+    dist, k = cKDTree(found[["x", "y"]].to_numpy()).query(t[["x", "y"]].to_numpy())
+    sized = (dist <= 0.5 * t["r"]) & (np.abs(found["r"].to_numpy()[k] / t["r"] - 1) <= 0.2)
+    assert sized.sum() >= 17

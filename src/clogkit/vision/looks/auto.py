@@ -45,6 +45,12 @@ VIDEO_SIZE_MARGIN = 1.3
 MIN_REGION_CONTRAST = 0.7
 #: A diameter range hint is widened by this factor either side.
 HINT_MARGIN = 1.1
+#: Without a hint, a circle whose radius is under the frame's particle radius (the
+#: area-weighted median, :func:`population_radius`) divided by this factor is not one of
+#: the frame's particles: the particles of one frame span a size ratio of at most 2
+#: (bidisperse packings), and this leaves that much again; the parts of a particle
+#: (highlights, fringes, texture inside it) and specks of dirt fit circles far smaller.
+SIZE_SPREAD = 4.0
 MAX_OVERLAP = 0.5
 #: A circle enclosing passing circles that fill this fraction of its area is a cluster.
 CLUSTER_FILL = 0.4
@@ -385,6 +391,9 @@ def calibrate_detect(image, *, diameter=None, polarity="auto", frame=0):
     area, sign, found = best
     if area <= 0:
         raise ParameterError("no particles found in the image")
+    if diameter is None:
+        found = found[found["r"] >= population_radius(found["r"]) / SIZE_SPREAD]
+        found = found.reset_index(drop=True)
     d = float(2.0 * np.median(found["r"]))
     # later frames of a video search the sizes this frame showed (±VIDEO_SIZE_MARGIN):
     # particles keep their size from frame to frame, and the search is then a few scales
@@ -395,6 +404,24 @@ def calibrate_detect(image, *, diameter=None, polarity="auto", frame=0):
         base, polarity="bright" if sign > 0 else "dark", diameter=d, r_min=r_lo, r_max=r_hi
     )
     return settings, _table(found, channel.shape, frame)
+
+
+def population_radius(r) -> float:
+    """The radius that holds half the particle area: the area-weighted median of ``r``.
+
+    Small circles are many where a frame has specks or a particle's parts; weighting by
+    area lets the particles that fill the frame decide.
+
+    Examples
+    --------
+    >>> population_radius([50.0, 52.0, 70.0, 4.0, 4.5, 5.0, 5.5, 6.0])
+    52.0
+    """
+    r = np.sort(np.asarray(r, dtype=float))
+    if r.size == 0:
+        return float("nan")
+    cum = np.cumsum(r**2)
+    return float(r[np.searchsorted(cum, 0.5 * cum[-1])])
 
 
 def radius_range(diameter, shape) -> tuple[float, float]:
