@@ -260,3 +260,56 @@ def test_beads_whose_votes_make_no_peak_are_found_in_the_holes_they_leave(monkey
     assert recall >= 0.94 and false == 0, (recall, false)
     without, false0 = _pile_recall(monkeypatch, 0)
     assert without <= recall - 0.03 and false0 == 0, (without, recall)
+
+
+def test_a_wall_bounds_the_holes_as_the_beads_do():
+    """A bead missing from the row against a wall leaves no hole while the wall's side
+    is open space; with the chamber given (``free``), the wall encloses it."""
+    from clogkit.vision.looks.bead import hole_centres
+
+    r = 10.0
+    sites = [
+        (30 + 20 * i + (10 if j % 2 else 0), 30 + 17.32 * j) for j in range(4) for i in range(8)
+    ]
+    circles = np.array([(x, y, r) for x, y in sites if (x, y) != (90, 30.0)])
+    free = np.ones((120, 220), dtype=bool)
+    free[:20] = False  # the wall: its face touches the first row
+    x, y = hole_centres((120, 220), circles, r)
+    assert len(x) == 0
+    x, y = hole_centres((120, 220), circles, r, free=free)
+    assert np.allclose(np.column_stack([x, y]), [[90.0, 29.0]], atol=1.0)
+
+
+def test_beads_against_the_lid_are_found_when_the_detector_knows_the_chamber():
+    """Piles of second-world beads (overlapping by 15 % of d) under a lid of their dark
+    rim's grey, which hides 30 % of the first row's diameter: on the lid's side those
+    beads have no edge, and their neighbours' votes swamp theirs. Told the chamber
+    (``region``), the hole search takes the lid as occupied and finds 34 of the 42
+    first-row beads (29 without: the lid's side is open space), none of them false."""
+    import cv2
+
+    from clogkit.artificial.hopper_world import _draw_particles
+
+    counts = {"with": 0, "without": 0}
+    for seed in range(4):
+        xs, ys, rs = _pile(0.85, seed=seed, nx=12, ny=6)
+        first = ys < ys.min() + 3.0
+        lid = int(round(float(np.median(ys[first] - rs[first])) + 0.6 * 8.0))
+        img = np.full((150, 250, 3), 200.0, np.float32)
+        _draw_particles(img, xs, ys, rs, "hydrogel")
+        img[:lid] = (101.0, 99.0, 93.0)  # the rim's grey: 0.45 of the light
+        img = cv2.GaussianBlur(img, (0, 0), 0.7)
+        img += np.random.default_rng(seed).normal(0.0, 2.0, img.shape)
+        img = np.clip(np.rint(img), 0, 255).astype(np.uint8)
+        region = np.zeros(img.shape[:2], dtype=bool)
+        region[lid:] = True
+        det = Detector(look="bead", diameter=16.0)  # the size given: only the lid differs
+        for name, given in (("with", region), ("without", None)):
+            found = det(img, region=given)
+            inside = region[found["y"].round().astype(int), found["x"].round().astype(int)]
+            found = found[inside]  # as detect_in_region keeps them
+            fx, fy = found["x"].to_numpy()[:, None], found["y"].to_numpy()[:, None]
+            dist = np.hypot(fx - xs, fy - ys)
+            counts[name] += int(np.sum(dist[:, first].min(axis=0) < 0.5 * rs[first]))
+            assert np.all(dist.min(axis=1) < 0.5 * rs[dist.argmin(axis=1)]), name
+    assert counts["with"] >= 33 and counts["with"] >= counts["without"] + 3, counts

@@ -136,8 +136,8 @@ def test_broken_radius_makes_validation_fail(monkeypatch):
 
     real = detect.Detector.__call__
 
-    def too_big(self, image, frame=0):
-        found = real(self, image, frame)
+    def too_big(self, image, frame=0, **kwargs):
+        found = real(self, image, frame, **kwargs)
         return found.assign(r=found["r"] * 1.2)
 
     monkeypatch.setattr(detect.Detector, "__call__", too_big)

@@ -647,8 +647,13 @@ class Detector:
         )
         return self.settings
 
-    def __call__(self, image: np.ndarray, frame: int = 0) -> pd.DataFrame:
+    def __call__(self, image: np.ndarray, frame: int = 0, *, region=None) -> pd.DataFrame:
         """Detections of one frame: ``frame, x, y, r, score, contrast, rms, edge``.
+
+        ``region`` (bool, the image's height × width, optional): where particles can be
+        (the hopper chamber, a user's mask), for the looks that use it (the ``bead``
+        look's hole search takes the rest as occupied). It does not drop detections:
+        :func:`detect_in_region` does.
 
         ``x, y, r`` in px (image coordinates, pixel centres at integers); ``score``: the
         fraction of rays on the fitted circle (``auto``: of rays whose edge is on the
@@ -671,7 +676,7 @@ class Detector:
             self.calibrate(image)
         channel = to_channel(image, self.settings)
         module = get_look(self.settings.look)
-        return module.detect(channel, self.settings, frame, n_rays=self.n_rays)
+        return module.detect(channel, self.settings, frame, n_rays=self.n_rays, region=region)
 
 
 def locate(
@@ -806,8 +811,9 @@ def detect_in_region(detector, image, frame: int = 0, *, roi=None, mask=None) ->
     """Detections of ``image`` inside ``roi`` (x0, y0, x1, y1) and ``mask`` (bool, H × W).
 
     The frame is cropped to the ROI (particles cut by it are flagged ``edge``) and the
-    coordinates shifted back to the full frame; detections whose centre lies outside the
-    mask are dropped.
+    coordinates shifted back to the full frame; the detector is told the mask (its
+    ``region``: where particles can be) and detections whose centre lies outside it are
+    dropped.
     """
     img = np.asarray(image)
     h, w = img.shape[:2]
@@ -819,7 +825,12 @@ def detect_in_region(detector, image, frame: int = 0, *, roi=None, mask=None) ->
         if x1 > w or y1 > h:
             raise ParameterError(f"roi {x0},{y0},{x1},{y1} lies outside the {w}x{h} frame")
         img = img[y0:y1, x0:x1]
-    found = detector(img, frame=frame)
+    region = (
+        None
+        if mask is None
+        else np.asarray(mask, dtype=bool)[y0 : y0 + img.shape[0], x0 : x0 + img.shape[1]]
+    )
+    found = detector(img, frame=frame, region=region)
     found = found.assign(x=found["x"] + x0, y=found["y"] + y0)
     if mask is not None and len(found):
         i = np.clip(np.round(found["y"].to_numpy()).astype(int), 0, h - 1)

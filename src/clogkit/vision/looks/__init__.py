@@ -1,9 +1,10 @@
 """The table of particle looks: each look is one module with ``calibrate`` and ``detect``.
 
 ``calibrate(image, *, diameter, polarity, n_rays) -> DetectorSettings`` decides the look's
-settings on one frame; ``detect(channel, settings, frame, *, n_rays) -> DataFrame`` finds
-the particles of a frame already turned into the settings' particles-bright channel
-(:func:`clogkit.vision.detect.to_channel`). A look may also offer
+settings on one frame; ``detect(channel, settings, frame, *, n_rays, region) -> DataFrame``
+finds the particles of a frame already turned into the settings' particles-bright channel
+(:func:`clogkit.vision.detect.to_channel`); ``region`` (bool, or None) is where particles
+can be (the hopper chamber), for a look that uses it. A look may also offer
 ``calibrate_detect(image, *, diameter, polarity, frame) -> (settings, detections)`` when
 calibrating finds the particles anyway. A new look is one new module here plus one line in
 :data:`LOOKS`. Channel preparation and the candidate filters (:mod:`clogkit.vision.detect`)

@@ -457,8 +457,9 @@ def _quantum(image, gain) -> float:
     return 0.0
 
 
-def detect(channel, settings, frame: int, *, n_rays=None) -> pd.DataFrame:
-    """Detections of one frame (particles-bright ``channel``) with ``settings``."""
+def detect(channel, settings, frame: int, *, n_rays=None, region=None) -> pd.DataFrame:
+    """Detections of one frame (particles-bright ``channel``) with ``settings``
+    (``region`` is not used: each circle stands on its own evidence)."""
 
     found = _found(channel, (settings.r_min, settings.r_max), settings.quantum, 1.0)
     return _table(found, channel.shape, frame)

@@ -133,15 +133,16 @@ def own_rim_rays(ref: dict, circles: np.ndarray, *, reach: float = BEAD_EXPLAINE
     return np.sum(on_own & ~explained & np.isfinite(edge), axis=1)
 
 
-def hole_centres(shape, circles: np.ndarray, radius: float, *, span=BEAD_HOLE_RANGE):
+def hole_centres(shape, circles: np.ndarray, radius: float, *, span=BEAD_HOLE_RANGE, free=None):
     """Centres of the bead-sized holes among ``circles``, px.
 
     A hole is a local maximum (over a disk of ``radius``) of the distance from the
     circles' disks, between ``span[0]`` and ``span[1]`` × ``radius`` away from all of
-    them: space that a bead would fill, enclosed by the beads found. A pile's
-    interstices are smaller; open space has such maxima only at the centres of gaps that
-    beads enclose, where the candidate refined then finds no bead's edge (from outside,
-    a bead's rim is a rise, not a drop).
+    them: space that a bead would fill, enclosed by the beads found and by the walls
+    (outside ``free``). A pile's interstices are smaller; open space has such maxima
+    only at the centres of gaps that beads enclose, where the candidate refined then
+    finds no bead's edge (from outside, a bead's rim is a rise, not a drop). Without
+    ``free`` a bead against a wall leaves no hole: its wall side is open.
 
     Parameters
     ----------
@@ -153,6 +154,8 @@ def hole_centres(shape, circles: np.ndarray, radius: float, *, span=BEAD_HOLE_RA
         The calibrated bead radius, px.
     span : (float, float)
         Hole sizes searched, in units of ``radius``.
+    free : ndarray of bool, optional
+        ``shape``: where particles can be (the hopper chamber); elsewhere is occupied.
 
     Returns
     -------
@@ -175,12 +178,14 @@ def hole_centres(shape, circles: np.ndarray, radius: float, *, span=BEAD_HOLE_RA
     circles = circles[np.isfinite(circles).all(axis=1)]
     if len(circles) == 0:
         return np.empty(0), np.empty(0)
-    free = np.full((h, w), 255, np.uint8)
+    room = np.full((h, w), 255, np.uint8)
+    if free is not None:
+        room[~np.asarray(free, dtype=bool)] = 0
     sub = 4  # cv2.circle's fixed-point centres and radii, 1/2**2 px
     fixed = np.rint(circles * sub).astype(np.int64).tolist()
     for x, y, r in fixed:
-        cv2.circle(free, (x, y), r, 0, -1, lineType=cv2.LINE_8, shift=2)
-    dist = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+        cv2.circle(room, (x, y), r, 0, -1, lineType=cv2.LINE_8, shift=2)
+    dist = cv2.distanceTransform(room, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
     size = max(3, int(round(radius)) | 1)
     top = cv2.dilate(dist, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size)))
     lo, hi = span
@@ -399,15 +404,17 @@ def _overlaps_found(ref: dict, circles: np.ndarray) -> np.ndarray:
     return out
 
 
-def _holes_filled(channel, df, settings: DetectorSettings, frame, light, n_rays, *, smooth, noise):
+def _holes_filled(
+    channel, df, settings: DetectorSettings, frame, light, n_rays, *, smooth, noise, region
+):
     """``df`` with the beads found in its holes (:func:`hole_centres`): candidates
     refined there on ``smooth`` (the look's ray smoothing of ``channel``) and kept as
     the second pass keeps its own (the contrast floor lowered by ``BEAD_WEAK_PEAK``, an
     edge above ``noise``, and ``BEAD_WEAK_OWN_RAYS`` of the rays on a rim of their
-    own)."""
+    own); outside ``region`` (bool, or None) counts as occupied."""
     radius = settings.diameter / 2.0
     circles = df[["x", "y", "r"]].to_numpy()
-    x, y = hole_centres(channel.shape, circles, radius)
+    x, y = hole_centres(channel.shape, circles, radius, free=region)
     if len(x) == 0:
         return df
     ref = refine(smooth, x, y, radius, ring=False, n_rays=n_rays, span=(0.7, 1.3))
@@ -433,7 +440,7 @@ def _holes_filled(channel, df, settings: DetectorSettings, frame, light, n_rays,
     )
 
 
-def _detect_bead(channel, settings: DetectorSettings, frame: int, *, n_rays=N_RAYS):
+def _detect_bead(channel, settings: DetectorSettings, frame: int, *, n_rays=N_RAYS, region=None):
     radius = settings.diameter / 2.0
     (ref, ok), (wref, _) = _bead_probe(
         channel,
@@ -478,7 +485,11 @@ def _detect_bead(channel, settings: DetectorSettings, frame: int, *, n_rays=N_RA
         # third pass: beads whose votes made no peak of their own (their neighbours'
         # votes swamp them), searched where the beads found leave room for one, and kept
         # on the second pass's evidence
-        holes = {"smooth": _smooth_for_rays(channel, radius), "noise": noise_map(channel)}
+        holes = {
+            "smooth": _smooth_for_rays(channel, radius),
+            "noise": noise_map(channel),
+            "region": region,
+        }
         for _ in range(BEAD_HOLE_ROUNDS):
             n_before = len(df)
             df = _holes_filled(channel, df, settings, frame, light, n_rays, **holes)
@@ -495,6 +506,8 @@ def calibrate(image, *, diameter=None, polarity="auto", n_rays=N_RAYS):
     return calibrate_bead(image, diameter=diameter, polarity=polarity, n_rays=n_rays)
 
 
-def detect(channel, settings, frame, *, n_rays=N_RAYS):
-    """Detections of one particles-bright channel."""
-    return _detect_bead(channel, settings, frame, n_rays=n_rays)
+def detect(channel, settings, frame, *, n_rays=N_RAYS, region=None):
+    """Detections of one particles-bright channel; ``region`` (bool, the channel's shape:
+    where particles can be, e.g. the hopper chamber) bounds the holes searched as the
+    beads found do (:func:`hole_centres`)."""
+    return _detect_bead(channel, settings, frame, n_rays=n_rays, region=region)

@@ -276,6 +276,6 @@ def calibrate(image, *, diameter=None, polarity="auto", n_rays=N_RAYS):
     return calibrate_core(image, diameter=diameter, polarity=polarity, n_rays=n_rays)
 
 
-def detect(channel, settings, frame, *, n_rays=N_RAYS):
-    """Detections of one particles-bright channel."""
+def detect(channel, settings, frame, *, n_rays=N_RAYS, region=None):
+    """Detections of one particles-bright channel (``region`` is not used)."""
     return _detect_core(channel, settings, frame, n_rays=n_rays)

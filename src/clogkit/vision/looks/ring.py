@@ -17,6 +17,6 @@ def calibrate(image, *, diameter=None, polarity="auto", n_rays=N_RAYS):
     )
 
 
-def detect(channel, settings, frame, *, n_rays=N_RAYS):
-    """Detections of one particles-bright channel."""
+def detect(channel, settings, frame, *, n_rays=N_RAYS, region=None):
+    """Detections of one particles-bright channel (``region`` is not used)."""
     return _detect_channel(channel, settings, frame, n_rays=n_rays)
