@@ -401,3 +401,11 @@ def test_circles_far_smaller_than_the_frames_particles_are_not_particles():
     assert len(found) == len(disks)
     assert (cKDTree(found[["x", "y"]].to_numpy()).query(disks)[0] < 2.0).all()
     assert population_radius(both["r"]) > 35.0
+
+
+def test_a_region_of_another_shape_is_refused():
+    """``Detector(...)(image, region=...)``: a region that is not the image's size gets a
+    one-line error naming both sizes."""
+    img, _, _ = _disks_and_specks()
+    with pytest.raises(ParameterError, match="the region is 10x20 px, the image 600x600"):
+        Detector(look="bead")(img, region=np.ones((20, 10), dtype=bool))

@@ -664,6 +664,10 @@ class Detector:
         """
         from clogkit.vision.looks import get_look
 
+        if region is not None and np.shape(region) != np.shape(image)[:2]:
+            h, w = np.shape(image)[:2]
+            rh, rw = np.shape(region)[:2]
+            raise ParameterError(f"the region is {rw}x{rh} px, the image {w}x{h}")
         if self.settings is None:
             module = get_look(self.look)
             both = getattr(module, "calibrate_detect", None)
