@@ -232,6 +232,8 @@ def _bead_probe(
     min_contrast: float = MIN_CORE_CONTRAST,
     n_rays: int = N_RAYS,
     second: float | None = None,
+    smooth: np.ndarray | None = None,
+    noise: np.ndarray | None = None,
 ):
     """Candidates above ``threshold``, ``(ref, ok)``.
 
@@ -239,10 +241,11 @@ def _bead_probe(
     ``threshold``, refined apart (the search step of refine's second pass follows the
     median radius of the candidates refined together); returns ``[(ref, ok), (weak_ref,
     weak_ok)]``, each ``ref`` with ``relaxed``: the candidates valid at the contrast
-    floor lowered alike.
+    floor lowered alike. ``smooth`` (the channel at the look's ray smoothing) and
+    ``noise`` (its :func:`~clogkit.vision.evidence.noise_map`) are computed unless given.
     """
-    smooth = _smooth_for_rays(channel, radius)
-    noise = noise_map(channel)
+    smooth = _smooth_for_rays(channel, radius) if smooth is None else smooth
+    noise = noise_map(channel) if noise is None else noise
     acc = bead_votes(smooth, radius, min_gradient=0.25 * min_contrast)
     low = threshold if second is None else second * threshold
     xs, ys, vals = _peaks(acc, 0.9 * radius, low)
@@ -442,9 +445,13 @@ def _holes_filled(
 
 def _detect_bead(channel, settings: DetectorSettings, frame: int, *, n_rays=N_RAYS, region=None):
     radius = settings.diameter / 2.0
+    # the ray smoothing and the noise map, shared by the three passes
+    smooth, noise = _smooth_for_rays(channel, radius), noise_map(channel)
     (ref, ok), (wref, _) = _bead_probe(
         channel,
         radius,
+        smooth=smooth,
+        noise=noise,
         threshold=settings.peak_threshold,
         min_contrast=settings.min_contrast,
         n_rays=n_rays,
@@ -485,14 +492,19 @@ def _detect_bead(channel, settings: DetectorSettings, frame: int, *, n_rays=N_RA
         # third pass: beads whose votes made no peak of their own (their neighbours'
         # votes swamp them), searched where the beads found leave room for one, and kept
         # on the second pass's evidence
-        holes = {
-            "smooth": _smooth_for_rays(channel, radius),
-            "noise": noise_map(channel),
-            "region": region,
-        }
         for _ in range(BEAD_HOLE_ROUNDS):
             n_before = len(df)
-            df = _holes_filled(channel, df, settings, frame, light, n_rays, **holes)
+            df = _holes_filled(
+                channel,
+                df,
+                settings,
+                frame,
+                light,
+                n_rays,
+                smooth=smooth,
+                noise=noise,
+                region=region,
+            )
             if len(df) == n_before:
                 break
     h, w = channel.shape
