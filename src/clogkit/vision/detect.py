@@ -827,7 +827,9 @@ def detect_in_region(detector, image, frame: int = 0, *, roi=None, mask=None) ->
     if roi is not None:
         x0, y0, x1, y1 = roi
         if x1 > w or y1 > h:
-            raise ParameterError(f"roi {x0},{y0},{x1},{y1} lies outside the {w}x{h} frame")
+            raise ParameterError(
+                f"roi {x0},{y0},{x1},{y1} reaches past the {w}x{h} frame (x1 <= {w}, y1 <= {h})"
+            )
         img = img[y0:y1, x0:x1]
     region = (
         None
