@@ -1,5 +1,7 @@
 """Hopper geometry from images with known truth."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -223,3 +225,88 @@ def test_exit_clear_frames_picks_frames_without_particles_at_the_corners():
     # frame 0: a particle at the corner; frame 1: one near it; frames 2-4: far or none
     assert exit_clear_frames(found, fit, 5, reach=20.0).tolist() == [2, 3, 4]
     assert exit_clear_frames(found, fit, 5, reach=20.0, wide=20.0).tolist() == [1, 2, 3, 4]
+
+
+def _line_fit_draws(rho: float, n_draws: int = 400, n: int = 120, seed: int = 0):
+    """Intercepts at t0 of straight-line fits to AR(1) noise of lag-1 correlation rho,
+    and each fit's :class:`OffsetFit` standard error there."""
+    from clogkit.vision.hopper_fit import offset_fit
+
+    rng = np.random.default_rng(seed)
+    t = np.arange(n, dtype=float)
+    t0 = -20.0  # extrapolated beyond the points, as a corner is beyond the fitted edge
+    got, se = [], []
+    for _ in range(n_draws):
+        e = rng.normal(0.0, 0.2, n)
+        for i in range(1, n):
+            e[i] = rho * e[i - 1] + math.sqrt(1.0 - rho**2) * e[i]
+        y = 1.5 + 0.01 * t + e
+        a, b = np.polyfit(t, y, 1)
+        got.append(a * t0 + b - (1.5 + 0.01 * t0))
+        se.append(offset_fit(t, y, a, b).se(t0))
+    return np.asarray(got), np.asarray(se)
+
+
+@pytest.mark.parametrize("rho", [0.0, 0.6])
+def test_line_fit_standard_error_is_the_scatter_of_repeated_fits(rho):
+    """A wall or underside edge is fitted to sub-pixel edges of profiles 1 px apart, whose
+    errors blur and texture correlate; the standard error counts them as the independent
+    points they are worth (AR(1)). Over 400 noise draws the rms of the intercept error
+    agrees with the mean standard error within 20 %, white or correlated (without the
+    correlation's correction the correlated case reads half its scatter)."""
+    err, se = _line_fit_draws(rho)
+    ratio = float(np.sqrt(np.mean(err**2)) / np.mean(se))
+    assert 0.8 <= ratio <= 1.25, ratio
+
+
+@pytest.mark.parametrize(
+    "blur",
+    [
+        1.0,
+        pytest.param(
+            2.0,
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason="known limit (docs/video_analysis.md, Blocks): with a 2 px blur the "
+                "wall profiles' chamber level is read 3 px from the edge, short of it, and "
+                "w comes out +0.9 ... +1.7 px, beyond w_err",
+            ),
+        ),
+    ],
+)
+def test_block_walls_exit_width_and_its_error(blur):
+    """Block walls (the corner search): each trial row's ``w_err`` is a standard error,
+    not NaN (the two line fits' offset errors carried to their intersection). Over eight
+    sub-pixel placements and noise draws at 1 px blur, |w error| <= 0.4 px and the
+    errors' rms over w_err is 0.65-1.26 (w_err is the statistical part: it leaves out the
+    edge rule's own sub-pixel bias)."""
+    errs, z = [], []
+    for k in range(8):
+        for material, flow in (("emulsion", "up"), ("hydrogel", "down")):
+            hopper, frame = make_hopper(
+                (512, 512),
+                exit_width=30.0 + 0.11 * k,
+                wall_angle_deg=34,
+                flow=flow,
+                exit_fraction=0.78 + 0.0026 * k,
+                exit_x=256.0 + 0.29 * k,
+            )
+            img = draw_frame(
+                np.array([-99.0]),
+                np.array([-99.0]),
+                np.array([3.0]),
+                (512, 512),
+                material=material,
+                hopper=hopper,
+                pixel_frame=frame,
+                noise=0.03,
+                blur=blur,
+                seed=k,
+            )
+            fit = fit_hopper(img)
+            assert np.isfinite(fit.w_err) and 0.0 < fit.w_err < 0.1 * D
+            errs.append(fit.exit_width - hopper.exit_width)
+            z.append(errs[-1] / fit.w_err)
+    errs, z = np.abs(errs), np.asarray(z)
+    assert errs.max() <= 0.4
+    assert float(np.sqrt(np.mean(z**2))) <= 1.5

@@ -103,7 +103,8 @@ def test_analysis_report_is_self_contained_and_applies_corrections(analysis, tmp
         (analysis / "corrections.csv").unlink()
     text = capsys.readouterr().out
     assert "1 correction(s) applied, 1 trial row(s) changed" in text
-    assert f"review {target} (doubt 1.00): outcome ambiguous" in text
+    # the outcome's doubt (1) plus the small one of the trial's w/d standard error
+    assert re.search(rf"review {re.escape(target)} \(doubt 1\.\d\d\): outcome ambiguous", text)
     page = out.read_text()
     assert _rows(page) == list(trials["trial"])
     assert page.count('class="thumb"') == 3 and page.count('class="viewer"') == 3

@@ -72,6 +72,84 @@ class WallLine:
 
 
 @dataclass(frozen=True)
+class OffsetFit:
+    """Statistics of a straight-line fit ``offset = a t + b`` of edge points along ``t``.
+
+    The edge points of one line (sub-pixel edges of profiles taken 1 px apart) have
+    errors correlated over a few profiles (blur, texture); ``n_eff`` counts them as the
+    independent points an AR(1) series of the residuals' lag-1 correlation is worth.
+    """
+
+    t_mean: float
+    sxx: float  # sum of (t - t_mean)^2 over the points fitted
+    n: int
+    n_eff: float
+    sigma: float  # residual standard deviation, px
+
+    def se(self, t: float) -> float:
+        """Standard error of the fitted offset at ``t``, px."""
+        scale = self.n / self.n_eff  # variance inflation of correlated residuals
+        var = self.sigma**2 * scale * (1.0 / self.n + (t - self.t_mean) ** 2 / self.sxx)
+        return float(math.sqrt(var))
+
+
+def offset_fit(t, offset, a: float, b: float) -> OffsetFit:
+    """:class:`OffsetFit` of the points ``(t, offset)`` about the line ``a t + b``.
+
+    Examples
+    --------
+    >>> t = np.arange(100.0)
+    >>> noise = np.random.default_rng(0).normal(0.0, 0.1, t.size)
+    >>> f = offset_fit(t, 0.5 + noise, 0.0, 0.5)
+    >>> round(f.sigma, 2), f.n, bool(f.n_eff > 50)
+    (0.1, 100, True)
+    """
+    t = np.asarray(t, dtype=float)
+    order = np.argsort(t)
+    t = t[order]
+    res = np.asarray(offset, dtype=float)[order] - (a * t + b)
+    n = int(t.size)
+    dof = max(n - 2, 1)
+    sigma = float(math.sqrt(np.sum(res**2) / dof))
+    # lag-1 correlation of neighbouring points only (a gap of masked profiles breaks it)
+    near = np.diff(t) <= 1.5 * float(np.median(np.diff(t))) if n > 2 else np.zeros(0, bool)
+    rho = 0.0
+    if near.sum() >= 5:
+        r0, r1 = res[:-1][near], res[1:][near]
+        den = math.sqrt(float(np.sum(r0**2) * np.sum(r1**2)))
+        rho = float(np.sum(r0 * r1) / den) if den > 0 else 0.0
+    rho = min(max(rho, 0.0), 0.95)
+    n_eff = float(min(max(n * (1.0 - rho) / (1.0 + rho), 2.0), n))
+    sxx = float(np.sum((t - t.mean()) ** 2))
+    return OffsetFit(float(t.mean()), max(sxx, 1e-9), n, n_eff, sigma)
+
+
+def corner_covariance(first: WallLine, se_first: float, second: WallLine, se_second: float):
+    """Covariance (2 × 2, px²) of the intersection of two lines from their offsets' errors.
+
+    Each line is known up to a shift along its normal with standard error ``se_*`` (px,
+    at the intersection), independently of the other; the intersection moves by
+    ``M^-1 (δ1, δ2)`` with ``M`` the two unit normals as rows.
+    """
+    m = np.array([[-first.uy, first.ux], [-second.uy, second.ux]], dtype=float)
+    inv = np.linalg.inv(m)
+    return inv @ np.diag([se_first**2, se_second**2]) @ inv.T
+
+
+def width_error(cov_left, cov_right, left, right) -> float:
+    """Standard error (px) of the distance between two points with covariances ``cov_*``
+    (independent), along the line joining them; NaN if either is None."""
+    if cov_left is None or cov_right is None:
+        return float("nan")
+    e = np.subtract(right, left).astype(float)
+    norm = float(np.linalg.norm(e))
+    if norm <= 0:
+        return float("nan")
+    e /= norm
+    return float(math.sqrt(e @ cov_left @ e + e @ cov_right @ e))
+
+
+@dataclass(frozen=True)
 class HopperFit:
     """Detected hopper geometry.
 
@@ -440,13 +518,14 @@ def _refine_line(img, line: WallLine, mask, shape, *, half_width: float = 5.0) -
 
 def _refine_line_material(
     img, line: WallLine, material_normal, shape, *, reach: float = 6.0, step: float = 0.25
-) -> WallLine:
+) -> tuple[WallLine, OffsetFit]:
     """Refine a wall line from the edge of its uniform material side.
 
     Along profiles across the line, going from inside the material toward the chamber,
     the wall edge is where the intensity first departs from the material's own level by
     half the typical material-to-chamber step. Particles pressed against the wall only
-    change what lies beyond that point, so no masking is needed.
+    change what lies beyond that point, so no masking is needed. Returns the line and
+    its last fit's :class:`OffsetFit` (offsets along the normal, against s on the line).
     """
     from clogkit.vision.kernels import sample_points
 
@@ -507,6 +586,7 @@ def _refine_line_material(
         if ok.sum() < max(20, 0.5 * crossing.sum(), 0.15 * len(s)):
             raise FitError("no straight wall edge along the candidate line")
         a, b = np.polyfit(ss[ok], edge_t[ok], 1)
+        stats = offset_fit(ss[ok], edge_t[ok], a, b)
         p0 = np.array([current.x0 + b * n[0], current.y0 + b * n[1]])
         d = np.array([current.ux + a * n[0], current.uy + a * n[1]])
         d /= np.linalg.norm(d)
@@ -516,7 +596,7 @@ def _refine_line_material(
         material_normal = nn if np.dot(nn, n) > 0 else -nn
         if abs(a) < 1e-5 and abs(b) < 1e-3:
             break
-    return current
+    return current, stats
 
 
 def _corner(
@@ -574,11 +654,13 @@ def _corner(
 
 def _underside_corner(
     img, wall: WallLine, corner: np.ndarray, outward: float, mask, shape, *, span: float = 80.0
-) -> np.ndarray | None:
+):
     """Refine an exit corner as the wall line's intersection with the underside edge.
 
     The underside is the edge of the wall material that runs outward from the corner
     (near-horizontal, as hopper blocks are cut); it is fitted from vertical profiles.
+    Returns ``(point, underside, stats)`` (the underside's :class:`OffsetFit`, vertical
+    offsets against image x), or None.
     """
     from clogkit.vision.kernels import line_profile_edges
 
@@ -611,12 +693,13 @@ def _underside_corner(
     if ok.sum() < 12 or abs(a) > 0.2:
         return None
     a, b = np.polyfit(s[ok], off[ok], 1)
+    stats = offset_fit(s[ok], off[ok], a, b)
     d = np.array([1.0, a]) / math.hypot(1.0, a)
     under = WallLine(0.0, float(corner[1] + b), float(d[0]), float(d[1]))
     point = wall.intersect(under)
     if np.hypot(*(point - corner)) > 12.0:
         return None
-    return point
+    return point, under, stats
 
 
 def _underside_line(img, edges, wall: WallLine, apex, outward: float, shape):
@@ -624,7 +707,9 @@ def _underside_line(img, edges, wall: WallLine, apex, outward: float, shape):
 
     Found by a Hough transform of the edges in the band of heights between the apex and
     the wall, restricted to the material's side of the exit, then refined from vertical
-    profiles. Returns a WallLine or None.
+    profiles. Returns ``(line, stats)``: a WallLine (through x = 0) and its
+    :class:`OffsetFit` (vertical offsets against image x; None where the line was not
+    refined), or None.
     """
     from skimage.transform import hough_line
 
@@ -659,11 +744,12 @@ def _underside_line(img, edges, wall: WallLine, apex, outward: float, shape):
     if best is None:
         return None
     _, line, corner = best
+    unrefined = (line, None)
     # refine from vertical profiles outward of the corner
     xs = corner[0] + outward * np.arange(6.0, 0.45 * w, 1.0)
     xs = xs[(xs > 2) & (xs < w - 3)]
     if xs.size < 12:
-        return line
+        return unrefined
     y_at = corner[1] + (xs - corner[0]) * (line.uy / line.ux if abs(line.ux) > 1e-9 else 0.0)
     from clogkit.vision.kernels import sample_points
 
@@ -678,7 +764,7 @@ def _underside_line(img, edges, wall: WallLine, apex, outward: float, shape):
     # pixel rows, a quarter pixel off when the edge lies on a row of pixel centres)
     ok = np.isfinite(v).all(axis=1)
     if ok.sum() < 12:
-        return line
+        return unrefined
     vv = np.where(np.isfinite(v), v, 0.0)
     k = 4
     lo_level = np.median(vv[:, :k], axis=1)
@@ -696,14 +782,15 @@ def _underside_line(img, edges, wall: WallLine, apex, outward: float, shape):
     off = ts[f - 1] + np.clip(frac, 0.0, 1.0) * (ts[1] - ts[0])
     for _ in range(4):
         if ok.sum() < 12:
-            return line
+            return unrefined
         p1, p0 = np.polyfit(xs[ok], y_at[ok] + off[ok], 1)
         res = (y_at + off) - (p1 * xs + p0)
         mad = 1.4826 * np.median(np.abs(res[ok])) + 1e-3
         ok &= np.abs(res) < max(3 * mad, 0.4)
     p1, p0 = np.polyfit(xs[ok], (y_at + off)[ok], 1)
+    stats = offset_fit(xs[ok], (y_at + off)[ok], p1, p0)
     d = np.array([1.0, p1]) / math.hypot(1.0, p1)
-    return WallLine(0.0, float(p0), float(d[0]), float(d[1]))
+    return WallLine(0.0, float(p0), float(d[0]), float(d[1])), stats
 
 
 def _fit_corner_search(
@@ -773,26 +860,30 @@ def _fit_corner_search(
         return -n if np.dot(other_mid - np.array([ln.x0, ln.y0]), n) > 0 else n
 
     left_n, right_n = material_side(left, right), material_side(right, left)
-    left = _refine_line_material(smooth, left, left_n, shape)
-    right = _refine_line_material(smooth, right, right_n, shape)
+    left, left_stats = _refine_line_material(smooth, left, left_n, shape)
+    right, right_stats = _refine_line_material(smooth, right, right_n, shape)
     apex = left.intersect(right)
-    corners = []
-    for ln, other in ((left, right), (right, left)):
+    corners, covs = [], []
+    for ln, other, ln_stats in ((left, right, left_stats), (right, left, right_stats)):
         lo, hi = _clip_extent(ln, shape)
         s_apex = float(np.dot(apex - np.array([ln.x0, ln.y0]), [ln.ux, ln.uy]))
         toward = 1.0 if s_apex > 0.5 * (lo + hi) else -1.0
         n = material_side(ln, other)
         outward = -1.0 if ln is left else 1.0
-        under = _underside_line(smooth, edges, ln, apex, outward, shape)
-        corner = None
-        if under is not None:
+        found = _underside_line(smooth, edges, ln, apex, outward, shape)
+        corner = under = under_stats = None
+        if found is not None:
+            under, under_stats = found
             corner = ln.intersect(under)
         if corner is None:
             s_c = _corner(smooth, ln, toward, n, shape)
             corner = ln.point(s_c)
             refined = _underside_corner(smooth, ln, corner, outward, mask, shape)
-            corner = corner if refined is None else refined
+            if refined is not None:
+                corner, under, under_stats = refined
         corners.append(corner)
+        covs.append(_corner_cov(ln, ln_stats, under, under_stats, corner))
+
     hopper, frame = _hopper_from_tips(corners, left, right, shape, used_flow, what="corners")
     (xl, yl), (xr, yr) = corners
     return HopperFit(
@@ -803,7 +894,22 @@ def _fit_corner_search(
         left_wall=left,
         right_wall=right,
         flow_source="shape" if flow == "auto" else "given",
+        w_err=width_error(covs[0], covs[1], corners[0], corners[1]),
     )
+
+
+def _corner_cov(wall: WallLine, wall_stats, under, under_stats, corner):
+    """Covariance of a corner found as ``wall`` ∩ ``under`` from the two line fits'
+    offset errors at the corner; None where the corner has no such error (the underside
+    not refined, or the corner found as the material's end alone)."""
+    if under is None or under_stats is None or wall_stats is None:
+        return None
+    corner = np.asarray(corner, dtype=float)
+    s_c = float(np.dot(corner - np.array([wall.x0, wall.y0]), [wall.ux, wall.uy]))
+    se_wall = wall_stats.se(s_c)
+    # the underside's offsets are vertical, against x: along its normal, times cos(slope)
+    se_under = under_stats.se(float(corner[0])) * abs(under.ux)
+    return corner_covariance(wall, se_wall, under, se_under)
 
 
 def _sample_grid(img, line: WallLine, normal, s, offsets) -> np.ndarray:
@@ -1546,8 +1652,9 @@ def fit_hopper(
     keep its result. Walls that are blocks go to the corner search
     (:func:`_fit_corner_search`: each exit corner where the material ends along its wall
     or where the wall meets the block's underside); where it finds no corner, the plate
-    fit's result stands. ``w_err`` is the standard error of w, px (NaN from the corner
-    search, which has no error model).
+    fit's result stands. ``w_err`` is the standard error of w, px: on plates the tip
+    fits' with their model checks; from the corner search the two line fits' statistical
+    error at each corner (NaN where a corner is the material's end alone).
 
     Parameters
     ----------
