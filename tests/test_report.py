@@ -91,6 +91,17 @@ def _rows(page: str) -> list[str]:
 
 
 @pytest.mark.xdist_group("report_analysis")
+def test_block_wall_trials_carry_the_exit_widths_standard_error(analysis):
+    """The renderer's block walls (the corner search) give each trial row a finite
+    ``w_err`` (px): the statistical error of the two line fits at each corner (NaN
+    before session 19), a small fraction of a pixel on this clean sample video."""
+    trials = tables.read_table(analysis / "trials.csv")
+    assert (trials["geometry"] == "auto").all()
+    w_err = trials["w_err"].astype(float)
+    assert np.isfinite(w_err).all() and (w_err > 0).all() and (w_err < 0.5).all()
+
+
+@pytest.mark.xdist_group("report_analysis")
 def test_analysis_report_is_self_contained_and_applies_corrections(analysis, tmp_path, capsys):
     trials = tables.read_table(analysis / "trials.csv")
     assert list(trials["outcome"]) == ["clogged", "clogged", "drained"]

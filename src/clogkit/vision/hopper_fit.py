@@ -557,8 +557,10 @@ def _refine_line_material(
         chamber = np.median(chamber_end[crossing])
         # profiles whose material end is not material (beyond the corner, outside the wall)
         good = np.abs(material - mat_level) < 0.25 * abs(chamber - mat_level) + 0.01
-        # half of each profile's own step (the chamber side differs: background, rims...)
-        far = v[:, int(np.argmin(np.abs(t + 3.0)))]
+        # half of each profile's own step (the chamber side differs: background, rims...),
+        # read where the edge's blur has reached the chamber's level: 2.5 blur widths from
+        # the edge, at least 3 px (the median profile's 25-75 % width is 1.35 sigma)
+        far = v[:, int(np.argmin(np.abs(t + _chamber_reach(v[crossing], t, mat_level, chamber))))]
         local = np.abs(far - material)
         good &= local > 0.3 * abs(chamber - mat_level)
         thr = (0.5 * local)[:, None]
@@ -597,6 +599,24 @@ def _refine_line_material(
         if abs(a) < 1e-5 and abs(b) < 1e-3:
             break
     return current, stats
+
+
+def _chamber_reach(profiles, t, material: float, chamber: float, *, floor: float = 3.0) -> float:
+    """How far into the chamber (px) a wall profile has reached the chamber's level: 2.5
+    blur sigmas of the median profile from its half-level, at least ``floor`` and at
+    most the profiles' reach less 1 px (a profile of a particle resting on the wall
+    departs from it within a few px: the nearer, the safer, once the blur allows)."""
+    if len(profiles) < 5 or chamber == material:
+        return floor
+    q = (np.median(profiles, axis=0) - material) / (chamber - material)  # 0 -> 1 along t
+    order = np.argsort(-t)  # material (t > 0) to chamber (t < 0)
+    tt, qq = -t[order], np.maximum.accumulate(np.clip(q[order], 0.0, 1.0))
+    if qq[-1] < 0.75 or qq[0] > 0.25:
+        return floor
+    t25, t75 = np.interp([0.25, 0.75], qq + 1e-9 * np.arange(qq.size), tt)
+    sigma = (t75 - t25) / 1.349
+    reach = -float(t.min()) - 1.0
+    return float(min(max(floor, 2.5 * sigma), reach))
 
 
 def _corner(
