@@ -17,6 +17,23 @@ from clogkit.vision.hopper_fit import (
 D = 30.0  # particle diameter of a 1024² frame with ~800 particles (the w/d tolerance)
 
 
+def _empty_hopper(material, hopper, frame, *, blur, seed=0, noise=0.03):
+    """A 512² frame of ``clogkit.artificial``'s empty hopper (one particle out of view)."""
+    one = np.array([-99.0])
+    return draw_frame(
+        one,
+        one,
+        np.array([3.0]),
+        (512, 512),
+        material=material,
+        hopper=hopper,
+        pixel_frame=frame,
+        noise=noise,
+        blur=blur,
+        seed=seed,
+    )
+
+
 @pytest.mark.parametrize(
     ("material", "flow", "w", "left", "right"),
     [
@@ -30,18 +47,7 @@ def test_walls_exit_and_flow_of_empty_hopper(material, flow, w, left, right):
     hopper, frame = make_hopper(
         (512, 512), exit_width=w, wall_angle_deg=left, right_wall_angle_deg=right, flow=flow
     )
-    img = draw_frame(
-        np.array([-99.0]),
-        np.array([-99.0]),
-        np.array([3.0]),
-        (512, 512),
-        material=material,
-        hopper=hopper,
-        pixel_frame=frame,
-        noise=0.03,
-        blur=1.2,
-    )
-    fit = fit_hopper(img)
+    fit = fit_hopper(_empty_hopper(material, hopper, frame, blur=1.2))
     assert fit.pixel_frame.flow == flow
     assert abs(fit.hopper.left_angle_deg - left) < 0.5
     assert abs(fit.hopper.right_angle_deg - right) < 0.5
@@ -291,19 +297,7 @@ def test_block_walls_exit_width_and_its_error(blur, worst, z_rms):
                 exit_fraction=0.78 + 0.0026 * k,
                 exit_x=256.0 + 0.29 * k,
             )
-            img = draw_frame(
-                np.array([-99.0]),
-                np.array([-99.0]),
-                np.array([3.0]),
-                (512, 512),
-                material=material,
-                hopper=hopper,
-                pixel_frame=frame,
-                noise=0.03,
-                blur=blur,
-                seed=k,
-            )
-            fit = fit_hopper(img)
+            fit = fit_hopper(_empty_hopper(material, hopper, frame, blur=blur, seed=k))
             assert np.isfinite(fit.w_err) and 0.0 < fit.w_err < 0.1 * D
             errs.append(fit.exit_width - hopper.exit_width)
             z.append(errs[-1] / fit.w_err)
