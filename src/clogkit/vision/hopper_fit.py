@@ -602,10 +602,11 @@ def _refine_line_material(
 
 
 def _chamber_reach(profiles, t, material: float, chamber: float, *, floor: float = 3.0) -> float:
-    """How far into the chamber (px) a wall profile has reached the chamber's level: 2.5
-    blur sigmas of the median profile from its half-level, at least ``floor`` and at
-    most the profiles' reach less 1 px (a profile of a particle resting on the wall
-    departs from it within a few px: the nearer, the safer, once the blur allows)."""
+    """How far into the chamber (px) from the line a wall profile has reached the
+    chamber's level: 2.5 blur sigmas (from the 25-75 % width of the median of
+    ``profiles``, sampled at ``t``, positive into the material), at least ``floor`` and
+    at most the profiles' reach less 1 px (a particle resting on the wall changes a
+    profile within a few px of it: the nearer, the safer, once the blur allows)."""
     if len(profiles) < 5 or chamber == material:
         return floor
     q = (np.median(profiles, axis=0) - material) / (chamber - material)  # 0 -> 1 along t
@@ -903,7 +904,6 @@ def _fit_corner_search(
                 corner, under, under_stats = refined
         corners.append(corner)
         covs.append(_corner_cov(ln, ln_stats, under, under_stats, corner))
-
     hopper, frame = _hopper_from_tips(corners, left, right, shape, used_flow, what="corners")
     (xl, yl), (xr, yr) = corners
     return HopperFit(
