@@ -283,9 +283,10 @@ def test_block_walls_exit_width_and_its_error(blur, worst, z_rms):
     holds on blurred walls. Each wall profile's chamber level is read 2.5 blur sigmas
     from the edge (at least 3 px); at a fixed 3 px a 2 px blur had not reached it, and
     w came out +0.9 … +1.7 px (mean +0.87, +1.10; now −0.25, −0.01). Over eight
-    sub-pixel placements and noise draws the errors' rms over ``w_err`` is 0.8-0.9 at
-    1 px blur and 1.4-1.5 at 2 px (``w_err`` is the statistical part: it leaves out the
-    edge rule's own sub-pixel bias)."""
+    sub-pixel placements and noise draws the errors' rms over ``w_err`` is 0.7-0.75 at
+    1 px blur and 1.3-1.5 at 2 px (``w_err``: the line fits' statistical error and the
+    edges' departure from their lines near the corner; not the edge rule's own
+    sub-pixel bias)."""
     errs, z = [], []
     for k in range(8):
         for material, flow in (("emulsion", "up"), ("hydrogel", "down")):

@@ -36,7 +36,7 @@ that maps it into the image.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
@@ -85,12 +85,29 @@ class OffsetFit:
     n: int
     n_eff: float
     sigma: float  # residual standard deviation, px
+    t: np.ndarray = field(default=None, compare=False, repr=False)  # the points, sorted
+    res: np.ndarray = field(default=None, compare=False, repr=False)  # their residuals
 
     def se(self, t: float) -> float:
         """Standard error of the fitted offset at ``t``, px."""
         scale = self.n / self.n_eff  # variance inflation of correlated residuals
         var = self.sigma**2 * scale * (1.0 / self.n + (t - self.t_mean) ** 2 / self.sxx)
         return float(math.sqrt(var))
+
+    def departure(self, t: float, half: float) -> float:
+        """How far (px) the edge within ``half`` of ``t`` departs from the line fitted to
+        all of it, beyond what the points' own noise explains: the mean residual there,
+        less (in quadrature) its expected size for noise alone, σ² (n / n_eff) / k for
+        k points (0 with fewer than 5 points, or where noise explains it)."""
+        if self.t is None:
+            return 0.0
+        near = np.abs(self.t - t) <= half
+        k = int(near.sum())
+        if k < 5:
+            return 0.0
+        mean = float(np.mean(self.res[near]))
+        noise = self.sigma**2 * (self.n / self.n_eff) / k
+        return float(math.sqrt(max(mean**2 - noise, 0.0)))
 
 
 def offset_fit(t, offset, a: float, b: float) -> OffsetFit:
@@ -121,7 +138,7 @@ def offset_fit(t, offset, a: float, b: float) -> OffsetFit:
     rho = min(max(rho, 0.0), 0.95)
     n_eff = float(min(max(n * (1.0 - rho) / (1.0 + rho), 2.0), n))
     sxx = float(np.sum((t - t.mean()) ** 2))
-    return OffsetFit(float(t.mean()), max(sxx, 1e-9), n, n_eff, sigma)
+    return OffsetFit(float(t.mean()), max(sxx, 1e-9), n, n_eff, sigma, t, res)
 
 
 def corner_covariance(first: WallLine, se_first: float, second: WallLine, se_second: float):
@@ -918,6 +935,11 @@ def _fit_corner_search(
     )
 
 
+#: Stretch of each edge either side of an exit corner (px) whose departure from its
+#: line enters the corner search's ``w_err`` as a model check.
+CORNER_REACH = 20.0
+
+
 def _corner_cov(wall: WallLine, wall_stats, under, under_stats, corner):
     """Covariance of a corner found as ``wall`` ∩ ``under`` from the two line fits'
     offset errors at the corner; None where the corner has no such error (the underside
@@ -926,10 +948,14 @@ def _corner_cov(wall: WallLine, wall_stats, under, under_stats, corner):
         return None
     corner = np.asarray(corner, dtype=float)
     s_c = float(np.dot(corner - np.array([wall.x0, wall.y0]), [wall.ux, wall.uy]))
-    se_wall = wall_stats.se(s_c)
+    # the line's error at the corner, and (a model check) how far the edge within
+    # CORNER_REACH of the corner departs from the line fitted to the whole wall: a
+    # rounded or chipped corner, or particles left in a median image near the exit
+    se_wall = math.hypot(wall_stats.se(s_c), wall_stats.departure(s_c, CORNER_REACH))
     # the underside's offsets are vertical, against x: along its normal, times cos(slope)
-    se_under = under_stats.se(float(corner[0])) * abs(under.ux)
-    return corner_covariance(wall, se_wall, under, se_under)
+    x_c = float(corner[0])
+    se_under = math.hypot(under_stats.se(x_c), under_stats.departure(x_c, CORNER_REACH))
+    return corner_covariance(wall, se_wall, under, se_under * abs(under.ux))
 
 
 def _sample_grid(img, line: WallLine, normal, s, offsets) -> np.ndarray:
@@ -1673,8 +1699,9 @@ def fit_hopper(
     (:func:`_fit_corner_search`: each exit corner where the material ends along its wall
     or where the wall meets the block's underside); where it finds no corner, the plate
     fit's result stands. ``w_err`` is the standard error of w, px: on plates the tip
-    fits' with their model checks; from the corner search the two line fits' statistical
-    error at each corner (NaN where a corner is the material's end alone).
+    fits' with their model checks; from the corner search the two edge lines' fit error
+    at each corner and the edges' departure from them near it (NaN where a corner is the
+    material's end alone).
 
     Parameters
     ----------
