@@ -279,6 +279,34 @@ def test_ffv1_and_h264_copies_agree(square_run, tmp_path):
     assert a["geometry"] == "auto" and np.isfinite(a["w_err"])
 
 
+def test_hopper_on_a_flowing_video_masks_its_particles(tmp_path, capsys):
+    """``clogkit hopper VIDEO`` fits the geometry as ``analyze`` does, on the frames with
+    their detected particles masked out. The plain median of a flowing video keeps a
+    trace of the particles that pass the exit: on the sample ``emulsion_drained.mp4``
+    (w 32.00 px) it gave 31.70 px (and ± 0.07 px, which does not cover it); masked,
+    31.96 ± 0.10. A video without particles is fitted on its median, as before."""
+    import tomllib
+
+    import clogkit as ck
+    from clogkit.io.video import open_video, write_video
+
+    video = ck.data.video_path("emulsion_drained")
+    truth_w = ck.data.truth("emulsion_drained")["trial"]["w"]
+    out = tmp_path / "hopper.toml"
+    assert main(["hopper", str(video), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "particles masked out" in printed
+    stored = tomllib.loads(out.read_text())["hopper"]
+    assert abs(stored["exit_width_px"] - truth_w) <= 0.15
+    assert abs(stored["exit_width_px"] - truth_w) <= 3.0 * stored["w_err_px"]
+    with open_video(video) as frames:
+        last = np.asarray(frames[len(frames) - 1])  # the drained, empty hopper
+    write_video(tmp_path / "empty.avi", [last] * 5, fps=10.0, codec="FFV1")
+    assert main(["hopper", str(tmp_path / "empty.avi"), "--out", str(out)]) == 0
+    assert "the median of 5 frames (no particles found)" in capsys.readouterr().out
+    assert abs(tomllib.loads(out.read_text())["hopper"]["exit_width_px"] - truth_w) <= 0.15
+
+
 @pytest.mark.xdist_group("hopper_world_square_run")
 def test_hopper_file_round_trip(square_run, tmp_path, capsys):
     """clogkit hopper on the empty view -> hopper.toml -> clogkit analyze --hopper."""
