@@ -10,7 +10,11 @@ The walls meet at the funnel's apex: the flow runs from the wide side toward it 
 direction comes from the funnel's shape). Each exit corner is where the wall material
 ends along its wall line: the intensity on the material side changes from the wall's to
 the open region's there; sampling it at two distances from the line and extrapolating
-to the line itself removes the offset a slanted underside would cause.
+to the line itself removes the offset a slanted underside would cause. Where the block's
+underside is found, the corner is the wall line's intersection with it, and ``w_err``
+carries both lines' fit errors (:func:`offset_fit`, residuals counted as AR(1)) and
+their edges' departure from them near the corner to w (:func:`corner_covariance`,
+:func:`width_error`).
 
 Walls that are *plates* (a band with a parallel outer face: spacers, plates of any
 thickness, drawn lines) take the plate fit instead (:func:`fit_plate_walls`): of the
