@@ -40,7 +40,7 @@ that maps it into the image.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
@@ -75,27 +75,50 @@ class WallLine:
         return self.point(s)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class OffsetFit:
-    """Statistics of a straight-line fit ``offset = a t + b`` of edge points along ``t``.
+    """A straight-line fit ``offset = a t + b`` of one edge's points: their positions
+    ``t`` along the line (sorted) and residuals ``res``, px (:func:`offset_fit`).
 
     The edge points of one line (sub-pixel edges of profiles taken 1 px apart) have
-    errors correlated over a few profiles (blur, texture); ``n_eff`` counts them as the
-    independent points an AR(1) series of the residuals' lag-1 correlation is worth.
+    errors correlated over a few profiles (blur, texture); :attr:`n_eff` counts them as
+    the independent points an AR(1) series of the residuals' lag-1 correlation is worth.
     """
 
-    t_mean: float
-    sxx: float  # sum of (t - t_mean)^2 over the points fitted
-    n: int
-    n_eff: float
-    sigma: float  # residual standard deviation, px
-    t: np.ndarray = field(default=None, compare=False, repr=False)  # the points, sorted
-    res: np.ndarray = field(default=None, compare=False, repr=False)  # their residuals
+    t: np.ndarray
+    res: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return int(self.t.size)
+
+    @property
+    def sigma(self) -> float:
+        """Residual standard deviation, px (two parameters fitted)."""
+        return float(math.sqrt(np.sum(self.res**2) / max(self.n - 2, 1)))
+
+    @property
+    def n_eff(self) -> float:
+        """Independent points the residuals are worth: n (1 - ρ) / (1 + ρ), ρ the lag-1
+        correlation of neighbouring points (a gap of masked profiles breaks it), 0-0.95."""
+        n = self.n
+        rho = 0.0
+        if n > 2:
+            step = np.diff(self.t)
+            near = step <= 1.5 * float(np.median(step))
+            if near.sum() >= 5:
+                r0, r1 = self.res[:-1][near], self.res[1:][near]
+                den = math.sqrt(float(np.sum(r0**2) * np.sum(r1**2)))
+                rho = float(np.sum(r0 * r1) / den) if den > 0 else 0.0
+        rho = min(max(rho, 0.0), 0.95)
+        return float(min(max(n * (1.0 - rho) / (1.0 + rho), 2.0), n))
 
     def se(self, t: float) -> float:
         """Standard error of the fitted offset at ``t``, px."""
-        scale = self.n / self.n_eff  # variance inflation of correlated residuals
-        var = self.sigma**2 * scale * (1.0 / self.n + (t - self.t_mean) ** 2 / self.sxx)
+        n = self.n
+        sxx = max(float(np.sum((self.t - self.t.mean()) ** 2)), 1e-9)
+        scale = n / self.n_eff  # variance inflation of correlated residuals
+        var = self.sigma**2 * scale * (1.0 / n + (t - float(self.t.mean())) ** 2 / sxx)
         return float(math.sqrt(var))
 
     def departure(self, t: float, half: float) -> float:
@@ -103,8 +126,6 @@ class OffsetFit:
         all of it, beyond what the points' own noise explains: the mean residual there,
         less (in quadrature) its expected size for noise alone, σ² (n / n_eff) / k for
         k points (0 with fewer than 5 points, or where noise explains it)."""
-        if self.t is None:
-            return 0.0
         near = np.abs(self.t - t) <= half
         k = int(near.sum())
         if k < 5:
@@ -128,21 +149,7 @@ def offset_fit(t, offset, a: float, b: float) -> OffsetFit:
     t = np.asarray(t, dtype=float)
     order = np.argsort(t)
     t = t[order]
-    res = np.asarray(offset, dtype=float)[order] - (a * t + b)
-    n = int(t.size)
-    dof = max(n - 2, 1)
-    sigma = float(math.sqrt(np.sum(res**2) / dof))
-    # lag-1 correlation of neighbouring points only (a gap of masked profiles breaks it)
-    near = np.diff(t) <= 1.5 * float(np.median(np.diff(t))) if n > 2 else np.zeros(0, bool)
-    rho = 0.0
-    if near.sum() >= 5:
-        r0, r1 = res[:-1][near], res[1:][near]
-        den = math.sqrt(float(np.sum(r0**2) * np.sum(r1**2)))
-        rho = float(np.sum(r0 * r1) / den) if den > 0 else 0.0
-    rho = min(max(rho, 0.0), 0.95)
-    n_eff = float(min(max(n * (1.0 - rho) / (1.0 + rho), 2.0), n))
-    sxx = float(np.sum((t - t.mean()) ** 2))
-    return OffsetFit(float(t.mean()), max(sxx, 1e-9), n, n_eff, sigma, t, res)
+    return OffsetFit(t, np.asarray(offset, dtype=float)[order] - (a * t + b))
 
 
 def corner_covariance(first: WallLine, se_first: float, second: WallLine, se_second: float):
