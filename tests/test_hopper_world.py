@@ -303,7 +303,7 @@ def test_hopper_on_a_flowing_video_masks_its_particles(tmp_path, capsys):
         last = np.asarray(frames[len(frames) - 1])  # the drained, empty hopper
     write_video(tmp_path / "empty.avi", [last] * 5, fps=10.0, codec="FFV1")
     assert main(["hopper", str(tmp_path / "empty.avi"), "--out", str(out)]) == 0
-    assert "the median of 5 frames (no particles found)" in capsys.readouterr().out
+    assert "the median of 5 frames (no particles found in any frame)" in capsys.readouterr().out
     assert abs(tomllib.loads(out.read_text())["hopper"]["exit_width_px"] - truth_w) <= 0.15
 
 

@@ -71,11 +71,11 @@ def command(source, out_path, overlay_path, flow, frame_index):
             image = static_image(frames)
             if np.asarray(frames[0]).dtype == np.uint8:
                 image = np.clip(np.rint(image), 0, 255).astype(np.uint8)
-            fit = _fit_with_particles_masked(frames, source, flow)
+            fit, why = _fit_with_particles_masked(frames, source, flow)
             how = (
                 f"{n} frames, their particles masked out"
                 if fit is not None
-                else f"the median of {n} frames (no particles found)"
+                else f"the median of {n} frames ({why})"
             )
     if fit is None:
         try:
@@ -107,27 +107,24 @@ def command(source, out_path, overlay_path, flow, frame_index):
 
 
 def _fit_with_particles_masked(frames, source, flow):
-    """The geometry `clogkit analyze` fits to a video (every frame's detected particles
-    masked out of the background, then refitted on the frames whose exit is clear), or
-    None where no particles are found (an empty-hopper video: its median is then right).
+    """``(fit, None)``: the geometry `clogkit analyze` fits to a video (every frame's
+    detected particles masked out of the background, then refitted on the frames whose
+    exit is clear); or ``(None, reason)`` where the analysis cannot run (no particles
+    found: an empty-hopper video, whose median is then right).
 
     A flowing video's plain median keeps a trace of the particles that pass the exit in
     many frames: on the sample ``emulsion_drained.mp4`` (w 32.00 px) it gave 31.70 px.
     """
     from pathlib import Path
 
-    from clogkit.errors import ClogkitError, InputError
-    from clogkit.vision.analyze import AnalyzeOptions, analyze_frames
+    from clogkit.errors import ClogkitError
+    from clogkit.vision.analyze import AnalyzeOptions, analyze_video
 
-    frame_list = [frames[i] for i in range(len(frames))] if len(frames) <= 400 else frames
     try:
-        result = analyze_frames(
-            frame_list, fps=None, options=AnalyzeOptions(flow=flow), path=Path(source)
+        _, result, _ = analyze_video(
+            frames, Path(source), options=AnalyzeOptions(flow=flow), trial_prefix="hopper"
         )
-    except InputError as exc:
-        if "no hopper" in str(exc):
-            raise
-        return None
-    except ClogkitError:
-        return None
-    return result.fit
+    except ClogkitError as exc:
+        # the median fit then stands, or says itself that there is no hopper
+        return None, getattr(exc, "problem", str(exc))
+    return result.fit, None
