@@ -123,7 +123,9 @@ def test_exit_on_and_between_pixel_rows(material):
     The renderer samples each pixel's wall cover on a 4 × 4 grid, so a horizontal
     underside is drawn at the nearest quarter pixel: the same image for an exit at y =
     300.36 and 300.15, and w errors up to ±0.35 px at some rows (the two rows this test
-    used to check, 48.0 and 300.5, gave 0.01-0.12 px)."""
+    used to check, 48.0 and 300.5, gave 0.01-0.12 px); the exit centre is then within
+    0.2 px (0.125 off where the raster moves the underside by its quarter pixel, e.g. an
+    exit at y = 48.125 drawn at 48.25)."""
     import pandas as pd
 
     from clogkit.hopper import Hopper, PixelFrame
